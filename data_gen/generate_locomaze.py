@@ -1,0 +1,189 @@
+"""Collect an OGBench-format locomotion-maze dataset with a noisy oracle (OGBench's pipeline, our code).
+
+    python data_gen/generate_locomaze.py --env_name=pointmaze-medium-v0 --dataset_type=navigate \
+        --noise=0.5 --num_episodes=1000 --max_episode_steps=1001 \
+        --save_path=~/.ogbench/data/pointmaze-medium-navigate-v0.npz
+
+Collection, per episode (OGBench ``data_gen_scripts/generate_locomaze.py``):
+  * start in a uniformly random free cell; the goal is a uniformly random vertex cell (navigate,
+    path, explore) or a cell at BFS distance exactly 4 (stitch; the start cell if there is none);
+  * each step the oracle direction d is the unit vector towards the BFS subgoal cell's centre
+    (explore: a random unit vector redrawn every 10 steps); the point body acts with a = d, a body
+    with a locomotion expert with a = expert([obs without x-y; d]);
+  * noise: a <- clip(a + N(0, noise^2), -1, 1), per dimension;
+  * navigate: each time the goal is reached a new vertex goal is drawn;
+  * exactly ``max_episode_steps`` rows per episode, ``terminals`` True on the last one.
+``num_episodes + num_episodes // 10`` episodes are run; the last 10 % go to ``<save_path>-val.npz``.
+
+Differences from OGBench: our cell choices and action noise come from one ``np.random.Generator``
+seeded by ``--seed``, and the environment's own numpy-global draws (reset jitter, teleports) are
+seeded from it too, so the same seed gives the same file (OGBench's generator is unseeded).
+Files are written atomically (temporary file, then rename).
+"""
+
+import io
+import os
+import sys
+
+if __package__ in (None, ''):  # allow `python data_gen/generate_locomaze.py` from the repo root
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import numpy as np
+import tqdm
+from absl import app, flags
+
+from envs.env_utils import make_env
+from envs.maze_utils import MazeOracle, ScopedNumpyRNG, bfs_distances, free_cells, vertex_cells
+from utils.flax_utils import atomic_write_bytes
+
+DATASET_TYPES = ('navigate', 'stitch', 'explore', 'path')
+EXPLORE_RESAMPLE_STEPS = 10
+STITCH_DISTANCE = 4
+
+
+def pick_goal_cell(rng, dataset_type, init_ij, maze_map, vertices):
+    if dataset_type == 'stitch':
+        dist = bfs_distances(maze_map, init_ij)
+        candidates = [tuple(c) for c in zip(*np.nonzero(dist == STITCH_DISTANCE))]
+        return candidates[rng.integers(len(candidates))] if candidates else init_ij
+    return vertices[rng.integers(len(vertices))]
+
+
+def point_policy(ob, direction):
+    """The point body's oracle action is the direction itself."""
+    return direction
+
+
+def make_body_policy(env_name, restore_path=None, restore_epoch=None):
+    """Map (observation, oracle direction) -> action before noise, for the env's body."""
+    if env_name.startswith('pointmaze'):
+        return point_policy
+    raise SystemExit(f'Collecting {env_name} needs a trained locomotion expert checkpoint, which this version of '
+                     'data_gen does not load yet; only pointmaze-* datasets can be generated.')
+
+
+def collect_episode(env, oracle, policy, rng, dataset_type, noise, max_episode_steps, free, vertices):
+    """One episode of exactly ``max_episode_steps`` rows; returns (arrays dict, goals reached)."""
+    u = env.unwrapped
+    init_ij = free[rng.integers(len(free))]
+    goal_ij = pick_goal_cell(rng, dataset_type, init_ij, u.maze_map, vertices)
+    ob, _ = env.reset(options=dict(task_info=dict(init_ij=init_ij, goal_ij=goal_ij)))
+    rows = {k: [] for k in ('observations', 'actions', 'terminals', 'qpos', 'qvel')}
+    reached = 0
+    direction = None
+    for t in range(max_episode_steps):
+        if dataset_type == 'explore':
+            if t % EXPLORE_RESAMPLE_STEPS == 0:
+                direction = rng.standard_normal(2)
+                direction = direction / (np.linalg.norm(direction) + 1e-6)
+        else:
+            direction = oracle.direction(u.get_xy(), u.cur_goal_xy)
+        action = np.asarray(policy(ob, direction), dtype=np.float64)
+        action = np.clip(action + rng.normal(0.0, noise, size=action.shape), -1.0, 1.0)
+        rows['qpos'].append(u.data.qpos.copy())
+        rows['qvel'].append(u.data.qvel.copy())
+        next_ob, _, _, _, info = env.step(action)
+        rows['observations'].append(ob)
+        rows['actions'].append(action)
+        rows['terminals'].append(t == max_episode_steps - 1)
+        if info['success'] and dataset_type != 'explore':
+            reached += 1
+            if dataset_type == 'navigate':
+                goal_ij = vertices[rng.integers(len(vertices))]
+                u.set_goal(goal_ij=goal_ij)
+        ob = next_ob
+    arrays = {k: np.asarray(v) for k, v in rows.items()}
+    return arrays, reached
+
+
+def save_npz(path, arrays):
+    """``np.savez_compressed`` through a temporary file and a rename (a kill leaves the old file or none)."""
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def to_file_arrays(episodes):
+    cat = {k: np.concatenate([e[k] for e in episodes]) for k in episodes[0]}
+    return dict(
+        observations=cat['observations'].astype(np.float32),
+        actions=cat['actions'].astype(np.float32),
+        terminals=cat['terminals'].astype(bool),
+        qpos=cat['qpos'].astype(np.float32),
+        qvel=cat['qvel'].astype(np.float32),
+    )
+
+
+def generate(env_name, dataset_type, noise, num_episodes, max_episode_steps, seed, save_path,
+             restore_path=None, restore_epoch=None, progress=True):
+    """Collect and save train and val files; returns a summary dict."""
+    if dataset_type not in DATASET_TYPES:
+        raise SystemExit(f'--dataset_type must be one of {DATASET_TYPES}, got {dataset_type!r}.')
+    if num_episodes <= 0 or max_episode_steps < 2 or noise < 0:
+        raise SystemExit('--num_episodes must be > 0, --max_episode_steps >= 2 and --noise >= 0.')
+    save_path = os.path.expanduser(save_path)
+    if not save_path.endswith('.npz'):
+        raise SystemExit(f'--save_path must end with .npz (got {save_path!r}).')
+    os.makedirs(os.path.dirname(os.path.abspath(save_path)), exist_ok=True)
+
+    env = make_env(env_name, terminate_at_goal=False, max_episode_steps=max_episode_steps)
+    oracle = MazeOracle.from_env(env)
+    policy = make_body_policy(env_name, restore_path, restore_epoch)
+    maze_map = env.unwrapped.maze_map
+    free, vertices = free_cells(maze_map), vertex_cells(maze_map)
+
+    rng = np.random.default_rng(seed)
+    env_rng = ScopedNumpyRNG(int(rng.integers(2**31)))
+    env.reset(seed=int(rng.integers(2**31)))
+    env.action_space.seed(int(rng.integers(2**31)))
+
+    total = num_episodes + num_episodes // 10
+    episodes, reached = [], []
+    for _ in tqdm.trange(total, desc=f'{env_name} {dataset_type} noise={noise:g}', disable=not progress):
+        with env_rng.active():
+            arrays, n = collect_episode(env, oracle, policy, rng, dataset_type, noise, max_episode_steps, free,
+                                        vertices)
+        episodes.append(arrays)
+        reached.append(n)
+
+    train, val = to_file_arrays(episodes[:num_episodes]), None
+    save_npz(save_path, train)
+    val_path = save_path.replace('.npz', '-val.npz')
+    if num_episodes // 10 > 0:
+        val = to_file_arrays(episodes[num_episodes:])
+        save_npz(val_path, val)
+    reached = np.asarray(reached[:num_episodes])
+    summary = dict(
+        save_path=save_path, val_path=val_path if val is not None else None,
+        transitions=int(len(train['observations']) - num_episodes), rows=int(len(train['observations'])),
+        episodes=num_episodes, success_share=float(np.mean(reached > 0)), goals_per_episode=float(reached.mean()),
+    )
+    return summary
+
+
+FLAGS = flags.FLAGS
+flags.DEFINE_string('env_name', 'pointmaze-medium-v0', 'Environment id, e.g. pointmaze-large-v0.')
+flags.DEFINE_string('dataset_type', 'navigate', 'navigate, stitch, explore or path.')
+flags.DEFINE_string('restore_path', None, 'Locomotion expert checkpoint directory (ant, humanoid).')
+flags.DEFINE_integer('restore_epoch', None, 'Locomotion expert checkpoint step.')
+flags.DEFINE_string('save_path', None, 'Output .npz path (the val file goes beside it as <name>-val.npz).')
+flags.DEFINE_float('noise', 0.2, 'Std of the Gaussian action noise (0.5 point / 0.2 ant for near-expert data).')
+flags.DEFINE_integer('num_episodes', 1000, 'Number of training episodes (10% more are collected for val).')
+flags.DEFINE_integer('max_episode_steps', 1001, 'Stored rows per episode.')
+flags.DEFINE_integer('seed', 0, 'Seed of every random choice of the collection.')
+
+
+def main(_):
+    if FLAGS.save_path is None:
+        raise SystemExit('--save_path is required, e.g. --save_path=~/.ogbench/data/pointmaze-medium-navigate-v0.npz')
+    s = generate(FLAGS.env_name, FLAGS.dataset_type, FLAGS.noise, FLAGS.num_episodes, FLAGS.max_episode_steps,
+                 FLAGS.seed, FLAGS.save_path, FLAGS.restore_path, FLAGS.restore_epoch)
+    print(f"Wrote {s['save_path']}: {s['episodes']} episodes, {s['rows']} rows, {s['transitions']} transitions; "
+          f"episodes reaching a goal: {100 * s['success_share']:.1f}%, goals reached per episode: "
+          f"{s['goals_per_episode']:.2f}")
+    if s['val_path']:
+        print(f"Wrote {s['val_path']}")
+
+
+if __name__ == '__main__':
+    app.run(main)

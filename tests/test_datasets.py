@@ -1,0 +1,180 @@
+"""Dataset layouts and goal relabelling (OGBench semantics), numpy reference and JAX twin."""
+
+import jax
+import numpy as np
+import ogbench
+import pytest
+
+from tests.helpers import toy_rows
+from envs.env_utils import load_dataset
+from utils.datasets import (Dataset, GCDataset, HGCDataset, JaxGCSampler, JaxHGCSampler, device_arrays)
+
+
+def sampler_config(**overrides):
+    c = dict(discount=0.99, value_p_curgoal=0.2, value_p_trajgoal=0.5, value_p_randomgoal=0.3, value_geom_sample=True,
+             actor_p_curgoal=0.0, actor_p_trajgoal=1.0, actor_p_randomgoal=0.0, actor_geom_sample=False,
+             gc_negative=True, subgoal_steps=3)
+    c.update(overrides)
+    return c
+
+
+def idx_of(x):
+    return np.asarray(x)[..., 0].astype(np.int64)
+
+
+# --- layouts -----------------------------------------------------------------------------------
+
+
+def test_compact_layout_matches_hand_example(toy_file):
+    d = load_dataset(toy_file, compact_dataset=True)
+    np.testing.assert_array_equal(idx_of(d['observations']), np.arange(10))
+    np.testing.assert_array_equal(d['terminals'], [0, 0, 0, 1, 1, 0, 0, 0, 1, 1])
+    np.testing.assert_array_equal(d['valids'], [1, 1, 1, 1, 0, 1, 1, 1, 1, 0])
+    np.testing.assert_array_equal(d.valid_idxs, [0, 1, 2, 3, 5, 6, 7, 8])
+    # Trajectory end of every valid row is the episode's last valid transition (row 3 or 8).
+    np.testing.assert_array_equal(d.traj_ends[d.valid_idxs], [3, 3, 3, 3, 8, 8, 8, 8])
+    np.testing.assert_array_equal(idx_of(d.next_observations(d.valid_idxs)), d.valid_idxs + 1)
+
+
+def test_regular_layout_matches_hand_example(toy_file):
+    d = load_dataset(toy_file, compact_dataset=False)
+    np.testing.assert_array_equal(idx_of(d['observations']), [0, 1, 2, 3, 5, 6, 7, 8])
+    np.testing.assert_array_equal(idx_of(d['next_observations']), [1, 2, 3, 4, 6, 7, 8, 9])
+    np.testing.assert_array_equal(d['terminals'], [0, 0, 0, 1, 0, 0, 0, 1])
+    np.testing.assert_array_equal(d.traj_ends, [3, 3, 3, 3, 7, 7, 7, 7])
+
+
+@pytest.mark.parametrize('compact', [True, False])
+def test_layouts_match_ogbench_loader(toy_file, compact):
+    ours = load_dataset(toy_file, compact_dataset=compact)
+    theirs = ogbench.load_dataset(toy_file, compact_dataset=compact)
+    assert set(theirs) <= set(ours)
+    for k, v in theirs.items():
+        np.testing.assert_array_equal(ours[k], v, err_msg=k)
+
+
+def test_dataset_without_final_terminal_is_rejected():
+    rows = toy_rows([5, 5])
+    rows['terminals'][-1] = False
+    with pytest.raises(ValueError, match='terminal'):
+        Dataset(dict(observations=rows['observations'], actions=rows['actions'], terminals=rows['terminals']))
+
+
+# --- goal sampling ----------------------------------------------------------------------------
+
+
+def big_dataset(num_episodes=200, length=50):
+    rows = toy_rows([length] * num_episodes)
+    from envs.env_utils import to_layout
+    return Dataset(to_layout(rows, compact_dataset=True))
+
+
+def numpy_sample(dataset, config, n, hierarchical=False, seed=0):
+    cls = HGCDataset if hierarchical else GCDataset
+    return cls(dataset, config).sample(n, np.random.default_rng(seed))
+
+
+def jax_sample(dataset, config, n, hierarchical=False, seed=0):
+    cls = JaxHGCSampler if hierarchical else JaxGCSampler
+    batch = jax.jit(cls(config).sample, static_argnums=2)(jax.random.PRNGKey(seed), device_arrays(dataset), n)
+    return {k: np.asarray(v) for k, v in batch.items()}
+
+
+SAMPLERS = [numpy_sample, jax_sample]
+
+
+def goal_types(dataset, batch, key):
+    """Share of (current, future in trajectory, other) goals."""
+    i, g = idx_of(batch['observations']), idx_of(batch[key])
+    same_traj_future = (g > i) & (g <= dataset.traj_ends[i])
+    return np.mean(g == i), np.mean(same_traj_future), np.mean(~(g == i) & ~same_traj_future)
+
+
+@pytest.mark.parametrize('sample', SAMPLERS)
+def test_value_goal_mixture_frequencies(sample):
+    d = big_dataset()
+    batch = sample(d, sampler_config(), 40000)
+    cur, traj, other = goal_types(d, batch, 'value_goals')
+    # A random goal lands in the same trajectory about 1/200 of the time; current goals also come
+    # from trajectory goals drawn at the last transition (offset clipped to 0).
+    assert abs(cur - 0.2) < 0.02 and abs(traj - 0.5) < 0.02 and abs(other - 0.3) < 0.02, (cur, traj, other)
+    success = idx_of(batch['observations']) == idx_of(batch['value_goals'])
+    np.testing.assert_array_equal(batch['rewards'], success - 1.0)
+    np.testing.assert_array_equal(batch['masks'], 1.0 - success)
+
+
+@pytest.mark.parametrize('sample', SAMPLERS)
+def test_current_goal_probability_one(sample):
+    d = big_dataset(20, 20)
+    c = sampler_config(value_p_curgoal=1.0, value_p_trajgoal=0.0, value_p_randomgoal=0.0)
+    batch = sample(d, c, 2000)
+    np.testing.assert_array_equal(idx_of(batch['value_goals']), idx_of(batch['observations']))
+    assert np.all(batch['rewards'] == 0) and np.all(batch['masks'] == 0)
+
+
+@pytest.mark.parametrize('sample', SAMPLERS)
+def test_geometric_offsets_stay_in_trajectory_with_the_right_mean(sample):
+    d = big_dataset(10, 3000)
+    c = sampler_config(discount=0.9, value_p_curgoal=0.0, value_p_trajgoal=1.0, value_p_randomgoal=0.0)
+    batch = sample(d, c, 40000)
+    i, g = idx_of(batch['observations']), idx_of(batch['value_goals'])
+    end = d.traj_ends[i]
+    assert np.all(g <= end) and np.all((g > i) | (i == end))
+    far = end - i > 200  # truncation is negligible there
+    assert abs(np.mean(g[far] - i[far]) - 10.0) < 0.3  # mean of Geometric(0.1) on {1, 2, ...}
+
+
+@pytest.mark.parametrize('sample', SAMPLERS)
+def test_uniform_future_goals_give_ends_half_weight(sample):
+    d = big_dataset(2000, 5)  # episodes of 4 valid rows: from row 0 the end is 3 rows ahead
+    c = sampler_config(actor_p_trajgoal=1.0)
+    batch = sample(d, c, 60000)
+    i, g = idx_of(batch['observations']), idx_of(batch['actor_goals'])
+    first = (i % 5) == 0
+    freq = np.bincount(g[first] - i[first], minlength=4)[1:] / first.sum()
+    np.testing.assert_allclose(freq, [0.25, 0.5, 0.25], atol=0.02)
+    last = i == d.traj_ends[i]
+    np.testing.assert_array_equal(g[last], i[last])
+
+
+@pytest.mark.parametrize('sample', SAMPLERS)
+def test_final_state_is_never_sampled_or_a_goal(sample):
+    d = big_dataset(50, 7)
+    final_rows = set(np.nonzero(d['valids'] == 0)[0])
+    batch = sample(d, sampler_config(), 20000, hierarchical=True)
+    for key in ('observations', 'value_goals', 'low_actor_goals', 'high_actor_goals', 'high_actor_targets'):
+        assert not final_rows & set(idx_of(batch[key])), key
+
+
+@pytest.mark.parametrize('sample', SAMPLERS)
+def test_hierarchical_subgoals(sample):
+    d = big_dataset(100, 30)
+    k = 3
+    batch = sample(d, sampler_config(subgoal_steps=k), 20000, hierarchical=True)
+    i = idx_of(batch['observations'])
+    end = d.traj_ends[i]
+    np.testing.assert_array_equal(idx_of(batch['low_actor_goals']), np.minimum(i + k, end))
+    g, t = idx_of(batch['high_actor_goals']), idx_of(batch['high_actor_targets'])
+    np.testing.assert_array_equal(t, np.minimum(i + k, g))  # trajectory branch only (p_random = 0)
+    batch = sample(d, sampler_config(subgoal_steps=k, actor_p_randomgoal=1.0, actor_p_trajgoal=0.0), 20000,
+                   hierarchical=True)
+    i = idx_of(batch['observations'])
+    np.testing.assert_array_equal(idx_of(batch['high_actor_targets']), np.minimum(i + k, d.traj_ends[i]))
+    assert goal_types(d, batch, 'high_actor_goals')[2] > 0.95
+
+
+def test_jax_and_numpy_samplers_agree_in_distribution():
+    d = big_dataset(100, 200)
+    c = sampler_config()
+    b_np, b_jax = numpy_sample(d, c, 40000, True), jax_sample(d, c, 40000, True)
+    for key in ('value_goals', 'high_actor_goals'):
+        np.testing.assert_allclose(goal_types(d, b_np, key), goal_types(d, b_jax, key), atol=0.015)
+    traj_share = lambda b: goal_types(d, b, 'value_goals')[1]  # noqa: E731
+    assert abs(traj_share(b_np) - traj_share(b_jax)) < 0.015
+    mean_offset = lambda b: np.mean(idx_of(b['high_actor_targets']) - idx_of(b['observations']))  # noqa: E731
+    assert abs(mean_offset(b_np) - mean_offset(b_jax)) < 0.2
+
+
+def test_goal_mixture_must_sum_to_one():
+    with pytest.raises(ValueError, match='sum to 1'):
+        GCDataset(big_dataset(2, 5), sampler_config(value_p_curgoal=0.5))

@@ -1,0 +1,70 @@
+"""Hand-computed checks of the pure loss helpers (rlax style), with and without jit."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from utils.losses import awr_weights, ddpgbc_actor_loss, expectile_loss, iql_value_loss
+from utils.networks import DiagGaussian, length_normalize
+
+JIT = [lambda f: f, jax.jit]
+
+
+@pytest.mark.parametrize('wrap', JIT)
+def test_expectile_loss_by_hand(wrap):
+    adv = jnp.array([1.0, -2.0, 0.0])
+    diff = jnp.array([2.0, 1.0, 3.0])
+    # weights 0.7, 0.3, 0.7 (adv = 0 counts as non-negative): (0.7*4 + 0.3*1 + 0.7*9) / 3
+    assert float(wrap(expectile_loss)(adv, diff, 0.7)) == pytest.approx((2.8 + 0.3 + 6.3) / 3, rel=1e-6)
+
+
+@pytest.mark.parametrize('wrap', JIT)
+def test_length_normalisation_by_hand(wrap):
+    x = jnp.array([[3.0, 4.0], [0.0, -2.0]])
+    out = wrap(lambda v: length_normalize(v, jnp.sqrt(2.0)))(x)
+    np.testing.assert_allclose(out, [[0.6 * 2**0.5, 0.8 * 2**0.5], [0.0, -(2**0.5)]], rtol=1e-6)
+    np.testing.assert_allclose(jnp.linalg.norm(out, axis=-1), [2**0.5] * 2, rtol=1e-6)
+
+
+@pytest.mark.parametrize('wrap', JIT)
+def test_awr_weights_capped_at_100(wrap):
+    w = wrap(awr_weights)(jnp.array([0.0, 1.0, 10.0]), 3.0)
+    np.testing.assert_allclose(w, [1.0, np.exp(3.0), 100.0], rtol=1e-6)
+
+
+@pytest.mark.parametrize('wrap', JIT)
+def test_iql_value_loss_by_hand(wrap):
+    r, m, gamma = jnp.array([-1.0, 0.0]), jnp.array([1.0, 0.0]), 0.5
+    next_v1_t, next_v2_t = jnp.array([-2.0, -4.0]), jnp.array([-3.0, -1.0])
+    v1_t, v2_t = jnp.array([-1.0, 0.0]), jnp.array([-3.0, 0.0])
+    v1, v2 = jnp.array([-2.0, 1.0]), jnp.array([-2.5, 0.5])
+    loss, adv, q = wrap(iql_value_loss)(r, m, gamma, next_v1_t, next_v2_t, v1_t, v2_t, v1, v2, 0.7)
+    # q = r + gamma*m*min(next) = [-1 + 0.5*-3, 0] = [-2.5, 0]; baseline mean(v_t) = [-2, 0]; adv = [-0.5, 0]
+    np.testing.assert_allclose(q, [-2.5, 0.0])
+    np.testing.assert_allclose(adv, [-0.5, 0.0])
+    # q1 = [-1 + 0.5*-2, 0] = [-2, 0]; q2 = [-1 + 0.5*-3, 0] = [-2.5, 0]; weights [0.3, 0.7]
+    l1 = (0.3 * (-2 - -2.0) ** 2 + 0.7 * (0 - 1.0) ** 2) / 2
+    l2 = (0.3 * (-2.5 - -2.5) ** 2 + 0.7 * (0 - 0.5) ** 2) / 2
+    assert float(loss) == pytest.approx(l1 + l2, rel=1e-6)
+
+
+@pytest.mark.parametrize('wrap', JIT)
+def test_ddpgbc_actor_loss_by_hand(wrap):
+    q = jnp.array([-1.0, -3.0])
+    log_prob = jnp.array([-2.0, -4.0])
+    total, q_loss, bc_loss = wrap(ddpgbc_actor_loss)(q, log_prob, 0.5)
+    assert float(q_loss) == pytest.approx(2.0 / 2.0, rel=1e-5)  # -mean(q) / mean|q| = 2 / 2
+    assert float(bc_loss) == pytest.approx(1.5, rel=1e-6)  # -(0.5 * mean(log_prob)) = 1.5
+    assert float(total) == pytest.approx(2.5, rel=1e-5)
+
+
+def test_gaussian_log_prob_by_hand():
+    dist = DiagGaussian(jnp.array([[0.0, 1.0]]), jnp.array([[1.0, 2.0]]))
+    x = jnp.array([[1.0, 1.0]])
+    expected = (-0.5 - 0.5 * np.log(2 * np.pi)) + (-np.log(2.0) - 0.5 * np.log(2 * np.pi))
+    assert float(dist.log_prob(x)[0]) == pytest.approx(expected, rel=1e-6)
+    np.testing.assert_allclose(dist.mode(), [[0.0, 1.0]])
+    # Zero temperature: sampling returns the mean exactly.
+    point = DiagGaussian(jnp.array([[0.3, -0.2]]), jnp.zeros((1, 2)))
+    np.testing.assert_array_equal(point.sample(jax.random.PRNGKey(0)), np.float32([[0.3, -0.2]]))

@@ -1,0 +1,279 @@
+"""Datasets and goal-conditioned samplers (OGBench semantics), in numpy and in JAX.
+
+Stored layout (what ``envs.env_utils.load_dataset`` returns)
+---------------------------------------------------------------
+Episodes are concatenated row by row. Two layouts, as in OGBench:
+
+* **compact** (used for training): every stored row is kept; ``valids[i] = 0`` on the final stored
+  state of each episode (it has no action with a successor), and each episode carries *two*
+  terminal flags, on its last valid transition and on its final state. The next observation of
+  valid row ``i`` is row ``i + 1``.
+* **regular**: the final row of each episode is dropped, ``next_observations`` is stored, and the
+  terminal flag sits on the last transition only.
+
+Worked example, two episodes of 3 stored rows ``a0 a1 a2 | b0 b1 b2``::
+
+    compact  observations a0 a1 a2 b0 b1 b2    regular  observations       a0 a1 b0 b1
+             terminals     0  1  1  0  1  1             next_observations  a1 a2 b1 b2
+             valids        1  1  0  1  1  0             terminals           0  1  0  1
+
+Derived index arrays (both layouts): ``valid_idxs`` (rows that may be sampled) and ``traj_ends``
+(``traj_ends[i]`` = the first terminal row ``>= i``, i.e. the episode's last valid transition).
+So the final stored state of an episode is never a sampled state and never a goal.
+
+Batch keys (batch axis first; ``obs_dim``/``act_dim`` from the data; float32 unless stated)
+-----------------------------------------------------------------------------------------
+==========================  ============  ===================================================
+key                         shape         meaning
+==========================  ============  ===================================================
+``observations``            (B, obs_dim)  s_t, a valid row
+``next_observations``       (B, obs_dim)  s_{t+1}
+``actions``                 (B, act_dim)  a_t
+``terminals``               (B,)          terminal flag of row t
+``value_goals``             (B, obs_dim)  goal for the value loss (mixture of current /
+                                          future-in-trajectory / random goals)
+``rewards``                 (B,)          ``success - 1`` (``gc_negative``) or ``success``,
+                                          success = (goal index == t)
+``masks``                   (B,)          ``1 - success``
+``actor_goals``             (B, obs_dim)  goal for the flat actor loss (GCDataset only)
+``low_actor_goals``         (B, obs_dim)  s_{min(t+k, end)} (HGCDataset only)
+``high_actor_goals``        (B, obs_dim)  goal of the high-level actor (HGCDataset only)
+``high_actor_targets``      (B, obs_dim)  s_{min(t+k, goal)}: the subgoal it should predict
+==========================  ============  ===================================================
+
+Config keys read by the samplers: ``discount``, ``value_p_curgoal``, ``value_p_trajgoal``,
+``value_p_randomgoal``, ``value_geom_sample``, ``actor_p_curgoal``, ``actor_p_trajgoal``,
+``actor_p_randomgoal``, ``actor_geom_sample``, ``gc_negative``, and ``subgoal_steps``
+(HGCDataset). Like OGBench, HGCDataset reads only ``actor_p_randomgoal`` of the actor mixture.
+
+Randomness: the numpy samplers take an explicit ``np.random.Generator``; the JAX samplers are
+pure functions of ``(key, data)`` and run inside the jitted training loop with the data on the device.
+The two use different random streams, so they agree in distribution, not sample by sample.
+"""
+
+import numpy as np
+
+import jax
+import jax.numpy as jnp
+
+GOAL_MIXTURE_TOL = 1e-6
+
+
+# --- stored arrays ----------------------------------------------------------------------------
+
+
+class Dataset(dict):
+    """A dict of equally long numpy arrays with the derived index arrays of the module docstring."""
+
+    def __init__(self, arrays):
+        super().__init__({k: np.asarray(v) for k, v in arrays.items()})
+        self.size = len(self['observations'])
+        if 'valids' in self:
+            self.valid_idxs = np.nonzero(self['valids'] > 0)[0]
+        else:
+            self.valid_idxs = np.arange(self.size)
+        self.terminal_locs = np.nonzero(self['terminals'] > 0)[0]
+        if len(self.terminal_locs) == 0 or self.terminal_locs[-1] != self.size - 1:
+            raise ValueError('Dataset must end with a terminal row (the last row of the last episode).')
+        self.traj_ends = self.terminal_locs[np.searchsorted(self.terminal_locs, np.arange(self.size))]
+        self.compact = 'next_observations' not in self
+
+    def next_observations(self, idxs):
+        if self.compact:
+            return self['observations'][np.minimum(idxs + 1, self.size - 1)]
+        return self['next_observations'][idxs]
+
+    def num_transitions(self):
+        return len(self.valid_idxs)
+
+
+def check_goal_mixture(config, prefix):
+    total = config[f'{prefix}_p_curgoal'] + config[f'{prefix}_p_trajgoal'] + config[f'{prefix}_p_randomgoal']
+    if abs(total - 1.0) > GOAL_MIXTURE_TOL:
+        raise ValueError(f'{prefix}_p_curgoal + {prefix}_p_trajgoal + {prefix}_p_randomgoal must sum to 1 (got {total}).')
+
+
+# --- shared index arithmetic (xp is numpy or jax.numpy) ----------------------------------------
+
+
+def _future_in_trajectory(xp, idxs, ends, geom_offsets, uniform, geom_sample):
+    """Future index in the same trajectory: geometric offset >= 1, or OGBench's rounded uniform on (i, end]."""
+    if geom_sample:
+        return xp.minimum(idxs + geom_offsets, ends)
+    lo = xp.minimum(idxs + 1, ends)
+    return xp.round(lo * uniform + ends * (1 - uniform)).astype(idxs.dtype)
+
+
+def _mix_goals(xp, idxs, traj_goals, random_goals, u_traj, u_cur, p_cur, p_traj):
+    """OGBench's mixture: trajectory vs random goal, then the current state with probability p_cur."""
+    if p_cur == 1.0:
+        return idxs
+    goals = xp.where(u_traj < p_traj / (1.0 - p_cur), traj_goals, random_goals)
+    return xp.where(u_cur < p_cur, idxs, goals)
+
+
+# --- numpy reference samplers -----------------------------------------------------------------
+
+
+class GCDataset:
+    """Flat goal-conditioned sampler (OGBench's GCDataset), numpy reference implementation."""
+
+    def __init__(self, dataset, config):
+        self.dataset = dataset
+        self.config = config
+        check_goal_mixture(config, 'value')
+        check_goal_mixture(config, 'actor')
+
+    def random_idxs(self, rng, n):
+        return self.dataset.valid_idxs[rng.integers(0, len(self.dataset.valid_idxs), n)]
+
+    def sample_goals(self, rng, idxs, prefix):
+        c, n = self.config, len(idxs)
+        traj = _future_in_trajectory(
+            np, idxs, self.dataset.traj_ends[idxs], rng.geometric(1 - c['discount'], n), rng.random(n),
+            c[f'{prefix}_geom_sample'])
+        return _mix_goals(np, idxs, traj, self.random_idxs(rng, n), rng.random(n), rng.random(n),
+                          c[f'{prefix}_p_curgoal'], c[f'{prefix}_p_trajgoal'])
+
+    def base_batch(self, rng, batch_size, idxs=None):
+        if idxs is None:
+            idxs = self.random_idxs(rng, batch_size)
+        d = self.dataset
+        batch = dict(
+            observations=d['observations'][idxs],
+            next_observations=d.next_observations(idxs),
+            actions=d['actions'][idxs],
+            terminals=d['terminals'][idxs].astype(np.float32),
+        )
+        value_goal_idxs = self.sample_goals(rng, idxs, 'value')
+        success = (idxs == value_goal_idxs).astype(np.float32)
+        batch['value_goals'] = d['observations'][value_goal_idxs]
+        batch['masks'] = 1.0 - success
+        batch['rewards'] = success - 1.0 if self.config['gc_negative'] else success
+        return idxs, batch
+
+    def sample(self, batch_size, rng, idxs=None):
+        idxs, batch = self.base_batch(rng, batch_size, idxs)
+        batch['actor_goals'] = self.dataset['observations'][self.sample_goals(rng, idxs, 'actor')]
+        return batch
+
+
+class HGCDataset(GCDataset):
+    """Hierarchical sampler (OGBench's HGCDataset): adds HIQL's low- and high-level goal keys."""
+
+    def sample(self, batch_size, rng, idxs=None):
+        c = self.config
+        idxs, batch = self.base_batch(rng, batch_size, idxs)
+        n, ends, obs = len(idxs), self.dataset.traj_ends[idxs], self.dataset['observations']
+        k = c['subgoal_steps']
+        batch['low_actor_goals'] = obs[np.minimum(idxs + k, ends)]
+        high_traj = _future_in_trajectory(
+            np, idxs, ends, rng.geometric(1 - c['discount'], n), rng.random(n), c['actor_geom_sample'])
+        pick_random = rng.random(n) < c['actor_p_randomgoal']
+        high_goals = np.where(pick_random, self.random_idxs(rng, n), high_traj)
+        high_targets = np.where(pick_random, np.minimum(idxs + k, ends), np.minimum(idxs + k, high_traj))
+        batch['high_actor_goals'] = obs[high_goals]
+        batch['high_actor_targets'] = obs[high_targets]
+        return batch
+
+
+# --- JAX samplers (pure functions of (key, data); run on the device inside the jitted loop) -
+
+
+def device_arrays(dataset):
+    """The arrays a JAX sampler needs, as a dict to put on the device (``jax.device_put``)."""
+    arrays = dict(
+        observations=dataset['observations'],
+        actions=dataset['actions'],
+        terminals=dataset['terminals'].astype(np.float32),
+        valid_idxs=dataset.valid_idxs.astype(np.int32),
+        traj_ends=dataset.traj_ends.astype(np.int32),
+    )
+    if not dataset.compact:
+        arrays['next_observations'] = dataset['next_observations']
+    return arrays
+
+
+class JaxGCSampler:
+    """JAX twin of :class:`GCDataset`: ``sample(key, data, batch_size)`` is pure and jittable.
+
+    ``data`` is :func:`device_arrays` of the dataset (an argument, not a closure, so a 1M-row
+    dataset is not baked into the compiled program as a constant).
+    """
+
+    hierarchical = False
+
+    def __init__(self, config):
+        self.config = config
+        check_goal_mixture(config, 'value')
+        check_goal_mixture(config, 'actor')
+
+    @staticmethod
+    def _random_idxs(key, data, n):
+        valid = data['valid_idxs']
+        return valid[jax.random.randint(key, (n,), 0, valid.shape[0])]
+
+    def _sample_goals(self, key, data, idxs, geom_sample, p_cur, p_traj):
+        k_geo, k_uni, k_rand, k_traj, k_cur = jax.random.split(key, 5)
+        n = idxs.shape[0]
+        traj = _future_in_trajectory(
+            jnp, idxs, data['traj_ends'][idxs],
+            jax.random.geometric(k_geo, 1 - self.config['discount'], (n,)).astype(idxs.dtype),
+            jax.random.uniform(k_uni, (n,)), geom_sample)
+        return _mix_goals(jnp, idxs, traj, self._random_idxs(k_rand, data, n),
+                          jax.random.uniform(k_traj, (n,)), jax.random.uniform(k_cur, (n,)), p_cur, p_traj)
+
+    def _goals(self, key, data, idxs, prefix):
+        c = self.config
+        return self._sample_goals(key, data, idxs, c[f'{prefix}_geom_sample'], c[f'{prefix}_p_curgoal'],
+                                  c[f'{prefix}_p_trajgoal'])
+
+    def _base_batch(self, key, data, batch_size):
+        k_idx, k_goal = jax.random.split(key)
+        idxs = self._random_idxs(k_idx, data, batch_size)
+        obs = data['observations']
+        if 'next_observations' in data:
+            next_obs = data['next_observations'][idxs]
+        else:
+            next_obs = obs[jnp.minimum(idxs + 1, obs.shape[0] - 1)]
+        batch = dict(observations=obs[idxs], next_observations=next_obs, actions=data['actions'][idxs],
+                     terminals=data['terminals'][idxs])
+        goal_idxs = self._goals(k_goal, data, idxs, 'value')
+        success = (idxs == goal_idxs).astype(jnp.float32)
+        batch['value_goals'] = obs[goal_idxs]
+        batch['masks'] = 1.0 - success
+        batch['rewards'] = success - 1.0 if self.config['gc_negative'] else success
+        return idxs, batch
+
+    def sample(self, key, data, batch_size):
+        k_base, k_actor = jax.random.split(key)
+        idxs, batch = self._base_batch(k_base, data, batch_size)
+        batch['actor_goals'] = data['observations'][self._goals(k_actor, data, idxs, 'actor')]
+        return batch
+
+
+class JaxHGCSampler(JaxGCSampler):
+    """JAX twin of :class:`HGCDataset`."""
+
+    hierarchical = True
+
+    def sample(self, key, data, batch_size):
+        c = self.config
+        k_base, k_geo, k_uni, k_pick, k_rand = jax.random.split(key, 5)
+        idxs, batch = self._base_batch(k_base, data, batch_size)
+        obs, ends, k = data['observations'], data['traj_ends'][idxs], c['subgoal_steps']
+        batch['low_actor_goals'] = obs[jnp.minimum(idxs + k, ends)]
+        high_traj = _future_in_trajectory(
+            jnp, idxs, ends,
+            jax.random.geometric(k_geo, 1 - c['discount'], (batch_size,)).astype(idxs.dtype),
+            jax.random.uniform(k_uni, (batch_size,)), c['actor_geom_sample'])
+        pick_random = jax.random.uniform(k_pick, (batch_size,)) < c['actor_p_randomgoal']
+        high_goals = jnp.where(pick_random, self._random_idxs(k_rand, data, batch_size), high_traj)
+        high_targets = jnp.where(pick_random, jnp.minimum(idxs + k, ends), jnp.minimum(idxs + k, high_traj))
+        batch['high_actor_goals'] = obs[high_goals]
+        batch['high_actor_targets'] = obs[high_targets]
+        return batch
+
+
+NUMPY_SAMPLERS = dict(GCDataset=GCDataset, HGCDataset=HGCDataset)
+JAX_SAMPLERS = dict(GCDataset=JaxGCSampler, HGCDataset=JaxHGCSampler)

@@ -1,0 +1,91 @@
+"""OGBench's evaluation protocol, run in lockstep over many environment instances.
+
+For each of the environment's tasks (ids 1..5), ``num_episodes`` episodes: reset with
+``options={'task_id': k}``, goal = ``info['goal']`` (a full observation), act with
+``agent.sample_actions`` at ``temperature`` until the goal is reached (``terminated``) or the time
+limit; success = the final step's ``info['success']``. ``evaluation/overall_success`` is the mean
+of the per-task success rates.
+
+Speed: the episodes of a task run side by side in ``num_envs`` environment instances with one
+batched policy call per step (``num_envs=1`` is the sequential reference). Each episode owns its
+reset seed and its numpy-global RNG state (see ``envs.maze_utils.ScopedNumpyRNG``), so an episode
+sees the same environment randomness whether it runs alone or beside others: with a deterministic
+policy, batched and sequential evaluation give identical results.
+"""
+
+import collections
+
+import jax
+import numpy as np
+
+from envs.maze_utils import ScopedNumpyRNG
+
+
+def episode_seed(seed, task_id, episode):
+    return int(np.random.SeedSequence([seed, task_id, episode]).generate_state(1)[0] % (2**31))
+
+
+def _reset(env, seed, task_id):
+    rng = ScopedNumpyRNG(seed)
+    env.unwrapped.action_space.seed(seed)
+    with rng.active():
+        ob, info = env.reset(seed=seed, options=dict(task_id=task_id))
+    return rng, ob, info['goal']
+
+
+def run_episodes(agent, envs, task_id, episode_ids, seed, temperature, eval_gaussian=None):
+    """Run one wave of episodes (one per env instance) in lockstep; returns per-episode results."""
+    n = len(episode_ids)
+    rngs, obs, goals = [], [], []
+    for env, ep in zip(envs[:n], episode_ids):
+        rng, ob, goal = _reset(env, episode_seed(seed, task_id, ep), task_id)
+        rngs.append(rng), obs.append(ob), goals.append(goal)
+    obs, goals = np.asarray(obs, dtype=np.float32), np.asarray(goals, dtype=np.float32)
+    active = np.ones(n, dtype=bool)
+    success = np.zeros(n)
+    length = np.zeros(n, dtype=np.int64)
+    noise_rng = np.random.default_rng([seed, task_id, int(episode_ids[0])])
+    key = jax.random.PRNGKey(episode_seed(seed, task_id, int(episode_ids[0])))
+    t = 0
+    while active.any():
+        actions = np.asarray(agent.sample_actions(obs, goals, seed=jax.random.fold_in(key, t), temperature=temperature))
+        if eval_gaussian is not None:
+            actions = np.clip(actions + noise_rng.normal(0, eval_gaussian, actions.shape), -1, 1)
+        for i in np.nonzero(active)[0]:
+            with rngs[i].active():
+                ob, _, terminated, truncated, info = envs[i].step(actions[i])
+            obs[i] = ob
+            length[i] += 1
+            if terminated or truncated:
+                active[i] = False
+                success[i] = info['success']
+        t += 1
+    return success, length
+
+
+def evaluate(agent, envs, task_id, num_episodes, seed=0, temperature=0.0, eval_gaussian=None):
+    """Success rate and mean episode length over ``num_episodes`` episodes of ``task_id``."""
+    if num_episodes <= 0:
+        raise ValueError('--eval_episodes must be > 0.')
+    results = collections.defaultdict(list)
+    for start in range(0, num_episodes, len(envs)):
+        ids = np.arange(start, min(start + len(envs), num_episodes))
+        success, length = run_episodes(agent, envs, task_id, ids, seed, temperature, eval_gaussian)
+        results['success'].extend(success)
+        results['episode_length'].extend(length)
+    return {k: float(np.mean(v)) for k, v in results.items()}
+
+
+def evaluate_all_tasks(agent, envs, num_episodes, seed=0, temperature=0.0, eval_tasks=None, eval_gaussian=None):
+    """Per-task and overall metrics with OGBench's names (``evaluation/task1_success``, ...)."""
+    u = envs[0].unwrapped
+    task_ids = eval_tasks or list(range(1, u.num_tasks + 1))
+    metrics, overall = {}, []
+    for task_id in task_ids:
+        name = u.task_infos[task_id - 1]['task_name']
+        info = evaluate(agent, envs, task_id, num_episodes, seed, temperature, eval_gaussian)
+        for k, v in info.items():
+            metrics[f'evaluation/{name}_{k}'] = v
+        overall.append(info['success'])
+    metrics['evaluation/overall_success'] = float(np.mean(overall))
+    return metrics

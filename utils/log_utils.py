@@ -1,0 +1,68 @@
+"""CSV logs and run directories. Every file is rewritten atomically (temporary file + rename)."""
+
+import csv
+import io
+import json
+import os
+
+from utils.flax_utils import atomic_write_bytes
+
+
+class CsvLogger:
+    """Rows of ``{metric: value}`` keyed by ``step``; the whole file is rewritten on each ``log``.
+
+    Rewriting (instead of appending) keeps the file valid at every instant, lets new metric names
+    appear mid-run, and makes a resumed run's log carry each step exactly once.
+    """
+
+    def __init__(self, path):
+        self.path = path
+        self.rows = []
+        if os.path.exists(path):
+            with open(path, newline='') as f:
+                self.rows = [{k: _parse(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+    def truncate_after(self, step):
+        """Drop rows logged after ``step`` (used when a run resumes from an earlier checkpoint)."""
+        self.rows = [r for r in self.rows if r['step'] <= step]
+        self._write()
+
+    def log(self, row, step):
+        row = {'step': int(step), **{k: _scalar(v) for k, v in row.items()}}
+        self.rows = [r for r in self.rows if r['step'] != row['step']] + [row]
+        self._write()
+
+    def _write(self):
+        keys = ['step'] + sorted({k for r in self.rows for k in r} - {'step'})
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=keys)
+        writer.writeheader()
+        for r in self.rows:
+            writer.writerow(r)
+        atomic_write_bytes(self.path, buf.getvalue().encode())
+
+
+def _scalar(v):
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return v
+
+
+def _parse(v):
+    if v == '':
+        return ''
+    try:
+        f = float(v)
+        return int(f) if f.is_integer() and 'e' not in v and '.' not in v else f
+    except ValueError:
+        return v
+
+
+def write_json(path, obj):
+    atomic_write_bytes(path, json.dumps(obj, indent=2, sort_keys=True, default=str).encode())
+
+
+def read_csv(path):
+    with open(path, newline='') as f:
+        return [{k: _parse(v) for k, v in row.items()} for row in csv.DictReader(f)]

@@ -1,0 +1,51 @@
+"""Named run presets: documented overrides for machines smaller than the paper's GPU.
+
+A preset sets agent config entries and run flags *only where the command line does not*: an
+explicit ``--agent.batch_size=...`` or ``--train_steps=...`` always wins. The resolved values are
+written to the run's ``flags.json``. Agent defaults stay the paper's (``--preset=none``).
+
+* ``cpu``: the documented small setting with which HIQL learns pointmaze-medium on 2 CPU cores in
+  about 15 minutes per seed (see README, "CPU preset"); evaluation as the benchmark (50 episodes).
+* ``tiny``: seconds-long smoke runs for tests and CI; it learns nothing useful.
+"""
+
+PRESETS = {
+    'none': dict(agent={}, run={}),
+    'cpu': dict(
+        agent=dict(batch_size=256, actor_hidden_dims=(256, 256), value_hidden_dims=(256, 256)),
+        run=dict(train_steps=50_000, log_interval=1_000, eval_interval=25_000, save_interval=50_000,
+                 eval_episodes=50),
+    ),
+    'tiny': dict(
+        agent=dict(batch_size=32, actor_hidden_dims=(32, 32), value_hidden_dims=(32, 32)),
+        run=dict(train_steps=40, log_interval=10, eval_interval=20, save_interval=40, eval_episodes=2),
+    ),
+}
+
+
+def explicit_agent_keys(argv, flag_name='agent'):
+    """Agent config keys given on the command line as ``--agent.KEY=...`` (or ``--agent.KEY ...``)."""
+    keys = set()
+    prefix = f'--{flag_name}.'
+    for arg in argv:
+        if arg.startswith(prefix):
+            keys.add(arg[len(prefix):].split('=', 1)[0].split('.', 1)[0])
+    return keys
+
+
+def apply_preset(name, config, flags_obj, argv):
+    """Apply preset ``name`` in place to the agent ``config`` and the absl ``flags_obj``; returns what changed."""
+    if name not in PRESETS:
+        raise ValueError(f'Unknown --preset={name!r}; choose one of {sorted(PRESETS)}.')
+    preset = PRESETS[name]
+    explicit = explicit_agent_keys(argv)
+    changed = {}
+    for key, value in preset['agent'].items():
+        if key not in explicit and key in config:
+            config[key] = value
+            changed[f'agent.{key}'] = value
+    for key, value in preset['run'].items():
+        if not flags_obj[key].present:
+            flags_obj[key].value = value
+            changed[key] = value
+    return changed
