@@ -46,13 +46,17 @@ def run_episodes(agent, envs, task_id, episode_ids, seed, temperature, eval_gaus
     length = np.zeros(n, dtype=np.int64)
     noise_rng = np.random.default_rng([seed, task_id, int(episode_ids[0])])
     key = jax.random.PRNGKey(episode_seed(seed, task_id, int(episode_ids[0])))
+    teleports = getattr(envs[0].unwrapped, '_teleport_info', None) is not None
     t = 0
     while active.any():
         actions = np.asarray(agent.sample_actions(obs, goals, seed=jax.random.fold_in(key, t), temperature=temperature))
         if eval_gaussian is not None:
             actions = np.clip(actions + noise_rng.normal(0, eval_gaussian, actions.shape), -1, 1)
         for i in np.nonzero(active)[0]:
-            with rngs[i].active():
+            if teleports:  # only teleport mazes draw from numpy's global RNG while stepping
+                with rngs[i].active():
+                    ob, _, terminated, truncated, info = envs[i].step(actions[i])
+            else:
                 ob, _, terminated, truncated, info = envs[i].step(actions[i])
             obs[i] = ob
             length[i] += 1

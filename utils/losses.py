@@ -46,3 +46,91 @@ def ddpgbc_actor_loss(q, log_prob, alpha):
     q_loss = -q.mean() / jax.lax.stop_gradient(jnp.abs(q).mean() + 1e-6)
     bc_loss = -(alpha * log_prob).mean()
     return q_loss + bc_loss, q_loss, bc_loss
+
+
+# --- QRL: quasimetrics and the constrained value objective -----------------------------------
+
+
+def interval_union_length(starts, ends):
+    """Lebesgue length of the union of the intervals [starts_j, max(starts_j, ends_j)] along the last axis.
+
+    Shapes: ``(..., n)`` -> ``(...)``. An interval with ``end <= start`` is empty. Method: sort the
+    intervals by start; interval j then adds ``max(0, end_j - max(start_j, reach_{j-1}))``, where
+    ``reach_{j-1}`` is the furthest end among the intervals before it (every earlier interval starts
+    at or before ``start_j``, so the part of their union right of ``start_j`` is ``[start_j, reach]``).
+    Differentiable almost everywhere in the endpoints (sorting only selects them).
+    """
+    ends = jnp.maximum(ends, starts)  # empty intervals become zero-length intervals at their start
+    order = jnp.argsort(starts, axis=-1)
+    s = jnp.take_along_axis(starts, order, axis=-1)
+    e = jnp.take_along_axis(ends, order, axis=-1)
+    reach = jax.lax.cummax(e, axis=e.ndim - 1)
+    prev_reach = jnp.concatenate([s[..., :1], reach[..., :-1]], axis=-1)  # nothing precedes the first interval
+    return jnp.sum(jnp.maximum(e - jnp.maximum(s, prev_reach), 0.0), axis=-1)
+
+
+def iqe_components(x, y, dim_per_component):
+    """IQE components of latents ``x`` (from s) and ``y`` (from g): ``(..., D), (..., D) -> (..., D // k)``.
+
+    The latent is cut into groups of ``k = dim_per_component`` coordinates; component c is the total
+    length of the union over the group's coordinates j of [x_j, y_j] (empty where x_j >= y_j).
+    """
+    if x.shape[-1] % dim_per_component:
+        raise ValueError(f'IQE latent dim {x.shape[-1]} is not a multiple of dim_per_component={dim_per_component}.')
+    shape = (*x.shape[:-1], x.shape[-1] // dim_per_component, dim_per_component)
+    return interval_union_length(x.reshape(shape), y.reshape(shape))
+
+
+def iqe_distance(x, y, dim_per_component, mix):
+    """IQE quasimetric d(x, y) = mix * mean_c(component_c) + (1 - mix) * max_c(component_c); ``mix`` in [0, 1]."""
+    components = iqe_components(x, y, dim_per_component)
+    return mix * components.mean(axis=-1) + (1 - mix) * components.max(axis=-1)
+
+
+def mrn_distance(x, y):
+    """MRN quasimetric: first half of the latent symmetric, second half asymmetric.
+
+    d = sqrt(max(|x_sym - y_sym|^2, 1e-12)) + max_j relu(x_asym - y_asym)_j. Shapes ``(..., D) -> (...)``.
+    """
+    half = x.shape[-1] // 2
+    d_sym = jnp.sqrt(jnp.maximum(jnp.sum((x[..., :half] - y[..., :half]) ** 2, axis=-1), 1e-12))
+    d_asym = jnp.max(jax.nn.relu(x[..., half:] - y[..., half:]), axis=-1)
+    return d_sym + d_asym
+
+
+def qrl_value_and_dual_losses(d_neg, d_pos, lam, eps):
+    """QRL's constrained objective as OGBench trains it (one Adam over both terms).
+
+    * push random pairs apart with a saturating reward: ``neg = mean 100 * softplus(5 - d_neg / 100)``;
+    * constraint on transitions d(s, s') <= 1: ``pos = mean relu(d_pos - 1)^2``;
+    * value loss ``neg + sg(lam) * pos``; dual loss ``lam * (eps - sg(pos))`` (lam grows while pos > eps).
+
+    ``d_neg``, ``d_pos``: ``(B,)``; ``lam``: a positive scalar. Returns (value_loss, dual_loss, neg, pos).
+    """
+    neg = jnp.mean(100.0 * jax.nn.softplus(5.0 - d_neg / 100.0))
+    pos = jnp.mean(jax.nn.relu(d_pos - 1.0) ** 2)
+    value_loss = neg + jax.lax.stop_gradient(lam) * pos
+    dual_loss = lam * (eps - jax.lax.stop_gradient(pos))
+    return value_loss, dual_loss, neg, pos
+
+
+# --- CRL: contrastive critic ---------------------------------------------------------------------
+
+
+def contrastive_logits(phi, psi):
+    """All-pairs logits ``L[i, j] = <phi_i, psi_j> / sqrt(D)``: ``(..., B, D), (..., B, D) -> (..., B, B)``.
+
+    Leading axes (e.g. the ensemble axis) are kept; row i's positive is column i.
+    """
+    return jnp.einsum('...ik,...jk->...ij', phi, psi) / jnp.sqrt(phi.shape[-1])
+
+
+def binary_cross_entropy_with_logits(logits, labels):
+    """Elementwise -[y log sigmoid(l) + (1 - y) log sigmoid(-l)], computed stably with log_sigmoid."""
+    return -(labels * jax.nn.log_sigmoid(logits) + (1.0 - labels) * jax.nn.log_sigmoid(-logits))
+
+
+def contrastive_bce_loss(logits):
+    """CRL's loss: BCE with label 1 on the diagonal and 0 elsewhere, averaged over all entries (and leading axes)."""
+    labels = jnp.eye(logits.shape[-1], dtype=logits.dtype)
+    return jnp.mean(binary_cross_entropy_with_logits(logits, labels))

@@ -231,3 +231,71 @@ class GCEncoder(nn.Module):
                 if self.concat_encoder is not None:
                     reps.append(self.concat_encoder(jnp.concatenate([observations, goals], axis=-1)))
         return jnp.concatenate(reps, axis=-1)
+
+
+# --- quasimetric values and latent dynamics (QRL) -----------------------------------------------
+
+from utils.losses import iqe_distance, mrn_distance  # noqa: E402  (the pure quasimetric math lives in losses.py)
+
+
+class GCIQEValue(nn.Module):
+    """IQE quasimetric d(s, g) on a shared encoder phi (QRL's default value; V = -d).
+
+    ``phi`` is an MLP to ``latent_dim`` (LayerNorm per config); the mean/max mixing weight is
+    ``sigmoid(alpha)`` with a learned scalar ``alpha`` initialised at 0 (weight 0.5). With
+    ``is_phi=True`` the two inputs already are latents; with ``info=True`` it also returns them.
+    """
+
+    hidden_dims: Sequence[int]
+    latent_dim: int
+    dim_per_component: int = 8
+    layer_norm: bool = True
+
+    def setup(self):
+        self.phi = MLP((*self.hidden_dims, self.latent_dim), activate_final=False, layer_norm=self.layer_norm)
+        self.alpha = self.param('alpha', nn.initializers.zeros, ())
+
+    def __call__(self, observations, goals, is_phi=False, info=False):
+        phi_s, phi_g = (observations, goals) if is_phi else (self.phi(observations), self.phi(goals))
+        d = iqe_distance(phi_s, phi_g, self.dim_per_component, jax.nn.sigmoid(self.alpha))
+        return (d, phi_s, phi_g) if info else d
+
+
+class GCMRNValue(nn.Module):
+    """MRN quasimetric d(s, g) on a shared encoder phi (QRL's alternative value); same interface as GCIQEValue."""
+
+    hidden_dims: Sequence[int]
+    latent_dim: int
+    layer_norm: bool = True
+
+    def setup(self):
+        self.phi = MLP((*self.hidden_dims, self.latent_dim), activate_final=False, layer_norm=self.layer_norm)
+
+    def __call__(self, observations, goals, is_phi=False, info=False):
+        phi_s, phi_g = (observations, goals) if is_phi else (self.phi(observations), self.phi(goals))
+        d = mrn_distance(phi_s, phi_g)
+        return (d, phi_s, phi_g) if info else d
+
+
+class LatentDynamics(nn.Module):
+    """Residual latent model z' = z + f([z; a]) (QRL's ddpgbc actor plans through it)."""
+
+    hidden_dims: Sequence[int]
+    latent_dim: int
+    layer_norm: bool = True
+
+    @nn.compact
+    def __call__(self, latents, actions):
+        f = MLP((*self.hidden_dims, self.latent_dim), activate_final=False, layer_norm=self.layer_norm)
+        return latents + f(jnp.concatenate([latents, actions], axis=-1))
+
+
+class LogParam(nn.Module):
+    """A positive scalar stored as its log (init ``log(init_value)``); calling it returns the scalar."""
+
+    init_value: float = 1.0
+
+    @nn.compact
+    def __call__(self):
+        log_value = self.param('log_value', nn.initializers.constant(jnp.log(self.init_value)), ())
+        return jnp.exp(log_value)

@@ -1,0 +1,90 @@
+"""main.py end to end on a tiny generated dataset, through the real command line."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from data_gen.generate_locomaze import generate
+from utils.log_utils import read_csv
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DATASET = 'pointmaze-medium-navigate-v0'
+
+
+@pytest.fixture(scope='module')
+def dataset_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp('data')
+    generate('pointmaze-medium-v0', 'navigate', 0.5, 10, 101, seed=0, save_path=str(d / f'{DATASET}.npz'),
+             progress=False)
+    return str(d)
+
+
+def run_main(*args, check=True):
+    cmd = [sys.executable, os.path.join(ROOT, 'main.py'), '--preset=tiny', '--progress=false', '--eval_tasks=2',
+           '--eval_episodes=2', *args]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    if check and proc.returncode != 0:
+        raise AssertionError(f'main.py failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}')
+    return proc
+
+
+def without_time_columns(rows):
+    return [{k: v for k, v in r.items() if not k.startswith('time/')} for r in rows]
+
+
+@pytest.fixture(scope='module')
+def two_runs(dataset_dir, tmp_path_factory):
+    save_dir = str(tmp_path_factory.mktemp('exp'))
+    outs = [run_main(f'--dataset_dir={dataset_dir}', f'--save_dir={save_dir}', f'--run_name=run{i}', '--seed=1')
+            for i in range(2)]
+    return save_dir, outs
+
+
+def test_end_to_end_writes_run_directory(two_runs):
+    save_dir, outs = two_runs
+    run_dir = os.path.join(save_dir, 'Debug', 'run0')
+    assert {'flags.json', 'train.csv', 'eval.csv', 'params_40.pkl'} <= set(os.listdir(run_dir))
+    flags = json.load(open(os.path.join(run_dir, 'flags.json')))
+    assert flags['agent']['agent_name'] == 'hiql' and flags['agent']['batch_size'] == 32  # tiny preset applied
+    assert flags['flags']['train_steps'] == 40 and flags['flags']['seed'] == 1
+    train = read_csv(os.path.join(run_dir, 'train.csv'))
+    assert [r['step'] for r in train] == [10, 20, 30, 40]
+    evals = read_csv(os.path.join(run_dir, 'eval.csv'))
+    assert [r['step'] for r in evals] == [1, 20, 40]
+    assert 'evaluation/overall_success' in evals[0] and 'evaluation/task2_success' in evals[0]
+    assert 'overall' in outs[0].stdout and 'task1' in outs[0].stdout
+
+
+def test_same_seed_gives_identical_logs(two_runs):
+    save_dir, _ = two_runs
+    logs = [read_csv(os.path.join(save_dir, 'Debug', f'run{i}', 'train.csv')) for i in range(2)]
+    assert without_time_columns(logs[0]) == without_time_columns(logs[1])
+    evals = [read_csv(os.path.join(save_dir, 'Debug', f'run{i}', 'eval.csv')) for i in range(2)]
+    assert without_time_columns(evals[0]) == without_time_columns(evals[1])
+
+
+def test_explicit_override_beats_preset_and_host_sampler_runs(dataset_dir, tmp_path):
+    run_main(f'--dataset_path={dataset_dir}/{DATASET}.npz', f'--save_dir={tmp_path}', '--run_name=r',
+             '--agent.batch_size=16', '--train_steps=12', '--sampler=host')
+    flags = json.load(open(tmp_path / 'Debug' / 'r' / 'flags.json'))
+    assert flags['agent']['batch_size'] == 16 and flags['flags']['train_steps'] == 12
+    assert [r['step'] for r in read_csv(str(tmp_path / 'Debug' / 'r' / 'train.csv'))] == [10, 12]
+
+
+def test_missing_dataset_names_the_generate_command(tmp_path):
+    proc = run_main(f'--dataset_dir={tmp_path}', f'--save_dir={tmp_path}', check=False)
+    assert proc.returncode == 2
+    err = proc.stderr.strip().splitlines()
+    assert len(err) == 1 and 'does not exist' in err[0]
+    assert 'python data_gen/generate_locomaze.py --env_name=pointmaze-medium-v0 --dataset_type=navigate' in err[0]
+    assert 'Traceback' not in proc.stderr
+
+
+def test_existing_run_directory_is_not_overwritten(two_runs, dataset_dir):
+    save_dir, _ = two_runs
+    proc = run_main(f'--dataset_dir={dataset_dir}', f'--save_dir={save_dir}', '--run_name=run0', '--seed=1',
+                    check=False)
+    assert proc.returncode == 2 and '--overwrite' in proc.stderr
