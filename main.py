@@ -47,6 +47,12 @@ flags.DEFINE_float('eval_gaussian', None, 'Std of extra Gaussian action noise at
 flags.DEFINE_integer('video_episodes', 0, 'Accepted for OGBench compatibility; videos are not rendered.')
 flags.DEFINE_string('dataset_dir', DEFAULT_DATASET_DIR, 'Directory holding <env_name>.npz files.')
 flags.DEFINE_string('dataset_path', None, 'Explicit path of the training .npz (overrides dataset_dir).')
+flags.DEFINE_string('suboptimal_dataset_name', None,
+                    'Noisy dataset D_low by name from dataset_dir, e.g. pointmaze-medium-navigate_noise30-v0.')
+flags.DEFINE_string('suboptimal_dataset_path', None, 'Explicit path of the noisy dataset D_low.')
+flags.DEFINE_integer('suboptimal_transitions', None, 'Use this many D_low transitions (whole episodes).')
+flags.DEFINE_float('suboptimal_ratio', None, 'Use |D_low| = ratio * |D_high| transitions (whole episodes).')
+flags.DEFINE_integer('suboptimal_seed', 0, 'Seed of the episode order that picks the D_low subset.')
 flags.DEFINE_string('preset', 'none', 'Run preset: none (paper defaults), cpu, tiny (utils/presets.py).')
 flags.DEFINE_enum('sampler', 'device', ['device', 'host'],
                   'device: data on the device, all updates between two log points in one jitted loop; host: numpy batches, '

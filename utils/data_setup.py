@@ -1,7 +1,17 @@
 """From run flags and an agent config to an environment, samplers and device-resident data.
 
 One place decides how the datasets reach the agent, driven by the agent's config only (``main.py``
-never looks at the agent's name): ``config.dataset_class`` picks the sampler.
+never looks at the agent's name): ``config.dataset_class`` picks the sampler, and a suboptimal
+dataset (``--suboptimal_dataset_path`` or ``--suboptimal_dataset_name``) is used in one of two ways:
+
+* the agent config sets ``decoupled_datasets=True`` (DreamHIQL): D_high and D_low stay apart and
+  each batch holds one sample of each (``utils.datasets.JaxDualSampler``);
+* otherwise (every baseline): D_low is appended to D_high and the agent sees one merged dataset
+  (Table 3's "Baseline (HIQL)").
+
+Without a suboptimal dataset every agent trains on D_high alone; an agent that asks for two
+datasets then gets an error. ``--suboptimal_transitions`` (a count) or ``--suboptimal_ratio``
+(|D_low| / |D_high|) take whole episodes of D_low in an order seeded by ``--suboptimal_seed``.
 """
 
 import dataclasses
@@ -11,7 +21,8 @@ import jax
 import numpy as np
 
 from envs.env_utils import DatasetError, dataset_paths, env_name_from_dataset, load_dataset, make_env
-from utils.datasets import JAX_SAMPLERS, NUMPY_SAMPLERS, device_arrays
+from utils.datasets import (JAX_SAMPLERS, NUMPY_SAMPLERS, DualDataset, JaxDualSampler, concatenate_datasets,
+                            device_arrays, take_episodes)
 
 
 @dataclasses.dataclass
@@ -42,25 +53,98 @@ def make_samplers(config):
     return JAX_SAMPLERS[name](config), NUMPY_SAMPLERS[name]
 
 
+def suboptimal_request(flags, high):
+    """The number of D_low transitions asked for (None = all of them)."""
+    count, ratio = flags.suboptimal_transitions, flags.suboptimal_ratio
+    if count is not None and ratio is not None:
+        raise ValueError('Pass only one of --suboptimal_transitions and --suboptimal_ratio.')
+    if count is not None:
+        if count <= 0:
+            raise ValueError(f'--suboptimal_transitions must be > 0 (got {count}).')
+        return int(count)
+    if ratio is not None:
+        if ratio <= 0:
+            raise ValueError(f'--suboptimal_ratio must be > 0 (got {ratio}).')
+        return int(round(ratio * high.num_transitions()))
+    return None
+
+
+def load_suboptimal(flags, env, high):
+    """D_low from --suboptimal_dataset_path / --suboptimal_dataset_name, cut to the requested size."""
+    name, path = flags.suboptimal_dataset_name, flags.suboptimal_dataset_path
+    if name is None and path is None:
+        if flags.suboptimal_transitions is not None or flags.suboptimal_ratio is not None:
+            raise ValueError('--suboptimal_transitions / --suboptimal_ratio need --suboptimal_dataset_name or '
+                             '--suboptimal_dataset_path.')
+        return None, {}
+    if name is None:
+        name = flags.env_name  # only used to name the generate command in errors
+    low_path, _ = dataset_paths(name, flags.dataset_dir, path)
+    low = load_dataset(low_path, name)
+    check_env_shapes(env, low, low_path)
+    if low['observations'].shape[1:] != high['observations'].shape[1:] or \
+            low['actions'].shape[1:] != high['actions'].shape[1:]:
+        raise DatasetError(f"Suboptimal dataset {low_path} has observation/action shapes "
+                           f"{low['observations'].shape[1:]}/{low['actions'].shape[1:]} but the main dataset has "
+                           f"{high['observations'].shape[1:]}/{high['actions'].shape[1:]}; both must come from "
+                           'the same environment.')
+    available = low.num_transitions()
+    requested = suboptimal_request(flags, high)
+    episodes = None
+    if requested is not None:
+        low, episodes = take_episodes(low, requested, flags.suboptimal_seed)
+    summary = dict(suboptimal_path=low_path, suboptimal_available_transitions=int(available),
+                   suboptimal_requested_transitions=requested, suboptimal_transitions=int(low.num_transitions()),
+                   suboptimal_episodes=int(len(episodes)) if episodes is not None else None)
+    return low, summary
+
+
+def complete_config(config, high):
+    """Fill data-derived config entries; DreamHIQL's warm-up defaults to one pass over D_high."""
+    if 'warmup_steps' in config and config.warmup_steps is None:
+        config.warmup_steps = int(np.ceil(high.num_transitions() / config.batch_size))
+    return config
+
+
 def build_training_data(flags, config):
     dataset_name = flags.env_name
     env_name = env_name_from_dataset(dataset_name)
     env = make_env(env_name)
     train_path, val_path = dataset_paths(dataset_name, flags.dataset_dir, flags.dataset_path)
-    train = load_dataset(train_path, dataset_name)
-    check_env_shapes(env, train, train_path)
-    val = None
+    high = load_dataset(train_path, dataset_name)
+    check_env_shapes(env, high, train_path)
     try:
         val = load_dataset(val_path, dataset_name)
     except DatasetError:
         val = None  # validation losses are optional, as in OGBench's use of the val split
-    sampler, host_sampler_class = make_samplers(config)
+    low, low_summary = load_suboptimal(flags, env, high)
+    decoupled = bool(config.get('decoupled_datasets', False))
     summary = dict(train_path=train_path, val_path=val_path if val is not None else None,
-                   train_transitions=int(train.num_transitions()),
-                   train_episodes=int(np.sum(train['terminals'] > 0) // (2 if train.compact else 1)))
+                   train_transitions=int(high.num_transitions()), **low_summary)
+
+    if decoupled:
+        if low is None:
+            raise ValueError(f'{config.agent_name} trains on two datasets: pass --suboptimal_dataset_name or '
+                             '--suboptimal_dataset_path.')
+        config = complete_config(config, high)
+        summary.update(mode='decoupled', warmup_steps=config.warmup_steps)
+        sampler = JaxDualSampler(config)
+        data = dict(high=device_arrays(high), low=device_arrays(low))
+        host_sampler = DualDataset(high, low, config)
+        val_data = None if val is None else dict(high=device_arrays(val), low=device_arrays(low))
+    else:
+        if low is not None:
+            high = concatenate_datasets(high, low)
+            summary.update(mode='merged', merged_transitions=int(high.num_transitions()))
+        else:
+            summary.update(mode='single')
+        config = complete_config(config, high)
+        sampler, host_sampler_class = make_samplers(config)
+        data = device_arrays(high)
+        host_sampler = host_sampler_class(high, config)
+        val_data = None if val is None else device_arrays(val)
+
     return TrainingData(
-        env=env, make_env=lambda: make_env(env_name), sampler=sampler,
-        host_sampler=host_sampler_class(train, config),
-        data=jax.device_put(device_arrays(train)),
-        val_data=None if val is None else jax.device_put(device_arrays(val)),
+        env=env, make_env=lambda: make_env(env_name), sampler=sampler, host_sampler=host_sampler,
+        data=jax.device_put(data), val_data=None if val_data is None else jax.device_put(val_data),
         agent_config=config, summary=summary)

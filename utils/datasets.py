@@ -275,5 +275,79 @@ class JaxHGCSampler(JaxGCSampler):
         return batch
 
 
+
+
+# --- two datasets (DreamHIQL) ------------------------------------------------------------------
+
+
+class JaxDualSampler:
+    """D_high and D_low sampled side by side for agents whose config sets ``decoupled_datasets``.
+
+    ``data`` is ``{'high': device_arrays(D_high), 'low': device_arrays(D_low)}``. The batch is the
+    primary sampler's batch from D_high (all of its usual keys) plus ``batch['suboptimal']``: a
+    GCDataset batch from D_low (goals relabelled inside D_low) of ``suboptimal_batch_size`` rows.
+    """
+
+    def __init__(self, config):
+        self.config = config
+        self.high = JAX_SAMPLERS[config['dataset_class']](config)
+        self.low = JaxGCSampler(config)
+        self.hierarchical = self.high.hierarchical
+
+    def low_batch_size(self, batch_size):
+        return self.config.get('suboptimal_batch_size') or batch_size
+
+    def sample(self, key, data, batch_size):
+        k_high, k_low = jax.random.split(key)
+        batch = self.high.sample(k_high, data['high'], batch_size)
+        batch['suboptimal'] = self.low.sample(k_low, data['low'], self.low_batch_size(batch_size))
+        return batch
+
+
+class DualDataset:
+    """Numpy twin of :class:`JaxDualSampler`."""
+
+    def __init__(self, high, low, config):
+        self.config = config
+        self.high = NUMPY_SAMPLERS[config['dataset_class']](high, config)
+        self.low = GCDataset(low, config)
+
+    def sample(self, batch_size, rng):
+        batch = self.high.sample(batch_size, rng)
+        batch['suboptimal'] = self.low.sample(self.config.get('suboptimal_batch_size') or batch_size, rng)
+        return batch
+
+
+def concatenate_datasets(first, second):
+    """Rows of ``second`` after those of ``first``; episodes stay intact (each keeps its terminals)."""
+    keys = sorted(set(first) & set(second))
+    return Dataset({k: np.concatenate([first[k], second[k]]) for k in keys})
+
+
+def episode_bounds(dataset):
+    """(start, end) row ranges of the stored episodes (end exclusive), in the dataset's layout."""
+    if dataset.compact:
+        ends = np.nonzero(dataset['valids'] == 0)[0] + 1  # each episode ends on its final state
+    else:
+        ends = dataset.terminal_locs + 1
+    starts = np.concatenate([[0], ends[:-1]])
+    return np.stack([starts, ends], axis=1)
+
+
+def take_episodes(dataset, num_transitions, seed):
+    """Whole episodes in a seeded random order until they hold at least ``num_transitions`` transitions."""
+    bounds = episode_bounds(dataset)
+    order = np.random.default_rng(seed).permutation(len(bounds))
+    per_episode = bounds[:, 1] - bounds[:, 0] - (1 if dataset.compact else 0)
+    total = np.cumsum(per_episode[order])
+    if num_transitions > total[-1]:
+        raise ValueError(f'Asked for {num_transitions} suboptimal transitions but the dataset holds only '
+                         f'{int(total[-1])}; lower --suboptimal_transitions / --suboptimal_ratio or generate more.')
+    count = int(np.searchsorted(total, num_transitions) + 1)
+    chosen = np.sort(order[:count])  # keep the file's order of the chosen episodes
+    rows = np.concatenate([np.arange(*bounds[i]) for i in chosen])
+    return Dataset({k: v[rows] for k, v in dataset.items()}), chosen
+
+
 NUMPY_SAMPLERS = dict(GCDataset=GCDataset, HGCDataset=HGCDataset)
 JAX_SAMPLERS = dict(GCDataset=JaxGCSampler, HGCDataset=JaxHGCSampler)

@@ -1,0 +1,172 @@
+"""DreamHIQL: HIQL that learns from a near-expert dataset D_high and a very noisy dataset D_low together.
+
+Paper: "DreamExplorations: leveraging suboptimal noisy trajectories in offline RL" (Sections 4.6-5.3,
+Algorithm 1). Builds on this project's ``agents/hiql.py`` (OGBench's HIQL). The spec, which settles
+the paper's open points, is restated here:
+
+  * Decoupled values (Eqs. 13-14). V_exploit = HIQL's value (ensemble of two, target network,
+    expectile loss, goal representation phi_exploit) trained only on D_high batches, goals
+    relabelled inside D_high. V_explore = a second value of the same architecture with its own
+    parameters, target network and goal representation phi_explore, trained only on D_low batches
+    (``batch['suboptimal']``), goals relabelled inside D_low.
+  * Novelty ratio (Eq. 15). R(s) = sigmoid(MLP(s)) on the state alone, trained with
+    mean_{D_high}(R(s) - A_minus)^2 + mean_{D_low}(R(s) - A_plus)^2. With equal batch sizes its
+    minimiser is (p_h(s) A_minus + p_l(s) A_plus) / (p_h(s) + p_l(s)).
+  * Mixed value (Eqs. 16-18), for the low-level advantage only:
+    V_mix(s, g) = (1 - R(s)) V_exploit(s, g) + R(s) V_explore(s, g), with R evaluated at the state the
+    value is evaluated at; A_l = V_mix(s_{t+1}, s_{t+k}) - V_mix(s_t, s_{t+k}). R and both values are
+    frozen inside the policy losses. The low-level policy trains on D_high transitions only and is
+    conditioned on phi_exploit(s_t, s_{t+k}).
+  * High-level policy: unchanged HIQL, on D_high with V_exploit's advantage, predicting phi_exploit.
+  * Warm-up (Sec. 5.3, Table 2): for the first ``warmup_steps`` updates V_mix = V_exploit. Default
+    (``None``): one pass over D_high, ceil(|D_high| / batch_size), filled in by ``utils/data_setup.py``
+    and written to ``flags.json``; 0 turns warm-up off. Values and R train from step 1 throughout.
+
+Differences from the paper: none intended beyond HIQL's own OGBench details (see agents/hiql.py).
+Where the paper is silent we chose: R's MLP has ``novelty_hidden_dims`` (default three layers of
+512 like the other networks) with LayerNorm, its loss joins the single summed Adam objective like
+every other loss; the D_low batch has the D_high batch size unless ``suboptimal_batch_size`` is set;
+the warm-up counter is the update counter (``TrainState.step``), so a restored run continues it.
+
+Logged metrics (besides HIQL's ``value/*``, ``low_actor/*``, ``high_actor/*``, which refer to
+V_exploit and the two policies):
+  ``explore_value/*``: V_explore's loss and value statistics on D_low batches;
+  ``novelty/loss``, ``novelty/r_high`` and ``novelty/r_low`` (mean R on D_high and D_low states);
+  ``low_actor/r_mean`` (mean R at the low actor's states), ``low_actor/explore_share`` (share of the
+  mixed advantage's magnitude that comes from the V_explore terms, mean |R' X' - R X| over
+  mean |(1-R') E' - (1-R) E| + mean |R' X' - R X|), ``low_actor/v_exploit_mean``,
+  ``low_actor/v_explore_mean``, ``low_actor/adv_exploit``, ``low_actor/adv_mix``, and
+  ``low_actor/in_warmup`` (1 while the low-level advantage is V_exploit's).
+"""
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import ml_collections
+
+from agents.hiql import HIQLAgent, goal_rep_module
+from agents.hiql import get_config as hiql_config
+from utils.networks import GCValue, MLP
+
+EXPLORE = 'explore_'
+
+
+class NoveltyNetwork(nn.Module):
+    """R(s) in [0, 1]: sigmoid of an MLP on the state alone."""
+
+    hidden_dims: tuple
+    layer_norm: bool = True
+
+    @nn.compact
+    def __call__(self, observations):
+        logits = MLP((*self.hidden_dims, 1), activate_final=False, layer_norm=self.layer_norm)(observations)
+        return jax.nn.sigmoid(logits.squeeze(-1))
+
+
+def novelty_loss(r_high, r_low, a_minus, a_plus):
+    """Paper Eq. 15: mean (R - A_minus)^2 on D_high states + mean (R - A_plus)^2 on D_low states."""
+    return jnp.mean((r_high - a_minus) ** 2) + jnp.mean((r_low - a_plus) ** 2)
+
+
+def mix_values(r, v_exploit, v_explore):
+    """Paper Eq. 16."""
+    return (1 - r) * v_exploit + r * v_explore
+
+
+class DreamHIQLAgent(HIQLAgent):
+    """HIQL with decoupled exploit/explore values mixed by a learned novelty ratio (OGBench interface)."""
+
+    # --- losses --------------------------------------------------------------------------------
+
+    def novelty(self, observations, params=None):
+        return self.network.select('novelty')(observations, params=params)
+
+    def novelty_loss(self, batch, grad_params):
+        r_high = self.novelty(batch['observations'], params=grad_params)
+        r_low = self.novelty(batch['suboptimal']['observations'], params=grad_params)
+        loss = novelty_loss(r_high, r_low, self.config['a_minus'], self.config['a_plus'])
+        return loss, {'loss': loss, 'r_high': r_high.mean(), 'r_low': r_low.mean()}
+
+    def in_warmup(self):
+        """True during updates 1..warmup_steps (``network.step`` is the number of the current update)."""
+        return self.network.step <= self.config['warmup_steps']
+
+    def low_actor_advantage(self, batch):
+        """V_mix(s_{t+1}, w) - V_mix(s_t, w) on D_high transitions; V_exploit's advantage during warm-up."""
+        s_t, s_tp1, w = batch['observations'], batch['next_observations'], batch['low_actor_goals']
+        exploit_t, exploit_tp1 = self.mean_value(s_t, w), self.mean_value(s_tp1, w)
+        explore_t, explore_tp1 = self.mean_value(s_t, w, prefix=EXPLORE), self.mean_value(s_tp1, w, prefix=EXPLORE)
+        r_t, r_tp1 = self.novelty(s_t), self.novelty(s_tp1)
+        adv_exploit = exploit_tp1 - exploit_t
+        adv_mix = mix_values(r_tp1, exploit_tp1, explore_tp1) - mix_values(r_t, exploit_t, explore_t)
+        warm = self.in_warmup()
+        adv = jnp.where(warm, adv_exploit, adv_mix)
+        exploit_part = jnp.abs((1 - r_tp1) * exploit_tp1 - (1 - r_t) * exploit_t).mean()
+        explore_part = jnp.abs(r_tp1 * explore_tp1 - r_t * explore_t).mean()
+        info = {'r_mean': r_t.mean(), 'explore_share': explore_part / (exploit_part + explore_part + 1e-12),
+                'v_exploit_mean': exploit_t.mean(), 'v_explore_mean': explore_t.mean(),
+                'adv_exploit': adv_exploit.mean(), 'adv_mix': adv_mix.mean(), 'in_warmup': warm.astype(jnp.float32)}
+        return jax.lax.stop_gradient(adv), info
+
+    @jax.jit
+    def total_loss(self, batch, grad_params, rng=None):
+        """V_exploit (D_high) + V_explore (D_low) + novelty + low actor (D_high) + high actor (D_high)."""
+        parts = {
+            'value': self.value_loss(batch, grad_params),
+            'explore_value': self.value_loss(batch['suboptimal'], grad_params, prefix=EXPLORE),
+            'novelty': self.novelty_loss(batch, grad_params),
+            'low_actor': self.low_actor_loss(batch, grad_params),
+            'high_actor': self.high_actor_loss(batch, grad_params),
+        }
+        info = {f'{name}/{k}': v for name, (_, part) in parts.items() for k, v in part.items()}
+        return sum(loss for loss, _ in parts.values()), info
+
+    def target_updates(self):
+        return ('value', f'{EXPLORE}value')
+
+    # --- construction --------------------------------------------------------------------------
+
+    @classmethod
+    def network_defs(cls, config, action_dim):
+        defs = super().network_defs(config, action_dim)
+        explore_value = GCValue(hidden_dims=config['value_hidden_dims'], layer_norm=config['layer_norm'], ensemble=True)
+        defs.update({
+            f'{EXPLORE}goal_rep': goal_rep_module(config),
+            f'{EXPLORE}value': explore_value,
+            f'target_{EXPLORE}value': explore_value.clone(),
+            'novelty': NoveltyNetwork(hidden_dims=tuple(config['novelty_hidden_dims']), layer_norm=config['layer_norm']),
+        })
+        return defs
+
+    @classmethod
+    def example_inputs(cls, ex_observations, ex_goal_reps):
+        inputs = super().example_inputs(ex_observations, ex_goal_reps)
+        inputs.update({
+            f'{EXPLORE}goal_rep': inputs['goal_rep'],
+            f'{EXPLORE}value': inputs['value'],
+            f'target_{EXPLORE}value': inputs['target_value'],
+            'novelty': (ex_observations,),
+        })
+        return inputs
+
+    @classmethod
+    def create(cls, seed, ex_observations, ex_actions, config):
+        if config.get('warmup_steps') is None:
+            raise ValueError('warmup_steps is unset: main.py fills it from the dataset size '
+                             '(one pass over D_high); pass --agent.warmup_steps=N when building the agent by hand.')
+        if not config['a_plus'] > config['a_minus']:
+            raise ValueError(f"a_plus ({config['a_plus']}) must be greater than a_minus ({config['a_minus']}).")
+        return super().create(seed, ex_observations, ex_actions, config)
+
+
+def get_config():
+    config = hiql_config()  # every HIQL entry, with HIQL's defaults (see agents/hiql.py)
+    config.agent_name = 'dream_hiql'  # Agent name (the key in agents/__init__.py).
+    config.decoupled_datasets = True  # Feed D_high and D_low separately (batch['suboptimal'] holds D_low).
+    config.a_minus = 0.0  # Novelty target A_minus for D_high states (paper: always 0).
+    config.a_plus = 0.5  # Novelty target A_plus for D_low states (paper's robust choice; Fig. 3 sweeps 0.1-1.0).
+    config.novelty_hidden_dims = (512, 512, 512)  # Hidden sizes of the novelty network R(s).
+    # Updates during which V_mix = V_exploit; None = one pass over D_high (ceil(|D_high| / batch_size)); 0 = off.
+    config.warmup_steps = ml_collections.config_dict.placeholder(int)
+    config.suboptimal_batch_size = ml_collections.config_dict.placeholder(int)  # D_low batch size (None = batch_size).
+    return config
