@@ -88,3 +88,46 @@ def test_existing_run_directory_is_not_overwritten(two_runs, dataset_dir):
     proc = run_main(f'--dataset_dir={dataset_dir}', f'--save_dir={save_dir}', '--run_name=run0', '--seed=1',
                     check=False)
     assert proc.returncode == 2 and '--overwrite' in proc.stderr
+
+
+@pytest.fixture(scope='module')
+def noisy_path(dataset_dir):
+    path = os.path.join(dataset_dir, 'pointmaze-medium-navigate_noise30-v0.npz')
+    generate('pointmaze-medium-v0', 'navigate', 30.0, 10, 101, seed=1, save_path=path, progress=False)
+    return path
+
+
+def test_dream_hiql_decoupled_end_to_end(dataset_dir, noisy_path, tmp_path):
+    run_main(f'--dataset_dir={dataset_dir}', f'--save_dir={tmp_path}', '--run_name=d', '--agent=agents/dream_hiql.py',
+             '--suboptimal_dataset_name=pointmaze-medium-navigate_noise30-v0', '--suboptimal_transitions=300')
+    flags = json.load(open(tmp_path / 'Debug' / 'd' / 'flags.json'))
+    assert flags['data']['mode'] == 'decoupled' and flags['data']['suboptimal_transitions'] == 300
+    assert flags['agent']['warmup_steps'] == 1000 // 32 + 1  # one pass over D_high (1000 transitions, batch 32)
+    rows = read_csv(str(tmp_path / 'Debug' / 'd' / 'train.csv'))
+    row = rows[-1]
+    for key in ('novelty/r_high', 'novelty/r_low', 'low_actor/explore_share', 'low_actor/in_warmup',
+                'explore_value/value_loss', 'low_actor/v_explore_mean'):
+        assert f'training/{key}' in row
+    # Warm-up covers updates 1..32: on at steps 10-30, off at step 40.
+    assert [r['training/low_actor/in_warmup'] for r in rows] == [1.0, 1.0, 1.0, 0.0]
+
+
+def test_baseline_with_suboptimal_dataset_trains_on_the_merge(dataset_dir, noisy_path, tmp_path):
+    run_main(f'--dataset_dir={dataset_dir}', f'--save_dir={tmp_path}', '--run_name=m',
+             f'--suboptimal_dataset_path={noisy_path}', '--suboptimal_ratio=0.5', '--train_steps=10')
+    data = json.load(open(tmp_path / 'Debug' / 'm' / 'flags.json'))['data']
+    assert data['mode'] == 'merged' and data['merged_transitions'] == 1000 + 500
+
+
+def test_two_dataset_agent_without_suboptimal_data_is_a_clear_error(dataset_dir, tmp_path):
+    proc = run_main(f'--dataset_dir={dataset_dir}', f'--save_dir={tmp_path}', '--agent=agents/dream_hiql.py',
+                    check=False)
+    assert proc.returncode == 2 and '--suboptimal_dataset_name' in proc.stderr and 'Traceback' not in proc.stderr
+
+
+def test_mismatched_suboptimal_shapes_are_a_clear_error(dataset_dir, tmp_path):
+    from tests.helpers import toy_rows, write_npz
+    bad = write_npz(tmp_path / 'bad.npz', toy_rows([5, 5], obs_dim=3))
+    proc = run_main(f'--dataset_dir={dataset_dir}', f'--save_dir={tmp_path}', '--agent=agents/dream_hiql.py',
+                    f'--suboptimal_dataset_path={bad}', check=False)
+    assert proc.returncode == 2 and 'dim 3' in proc.stderr and 'Traceback' not in proc.stderr

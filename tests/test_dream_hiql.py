@@ -1,0 +1,171 @@
+"""DreamHIQL's mechanism on datasets built for it: novelty ratio, warm-up, data separation, sizes."""
+
+import types
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from agents.dream_hiql import DreamHIQLAgent, get_config, mix_values
+from envs.env_utils import to_layout
+from utils.data_setup import suboptimal_request
+from utils.datasets import Dataset, DualDataset, JaxDualSampler, device_arrays, take_episodes
+from utils.train_loop import fused_updates
+
+
+def tiny_config(**overrides):
+    c = get_config()
+    c.batch_size = 128
+    c.actor_hidden_dims = (32, 32)
+    c.value_hidden_dims = (32, 32)
+    c.novelty_hidden_dims = (64, 64)
+    c.subgoal_steps = 3
+    c.warmup_steps = 10
+    c.lr = 1e-3
+    for k, v in overrides.items():
+        c[k] = v
+    return c
+
+
+def region_dataset(rng, low, high, num_episodes=40, length=11):
+    """Episodes whose states are uniform on x in [low, high) (y = 0)."""
+    n = num_episodes * length
+    obs = np.zeros((n, 2), np.float32)
+    obs[:, 0] = rng.uniform(low, high, n)
+    terminals = np.zeros(n, bool)
+    terminals[length - 1::length] = True
+    actions = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+    return Dataset(to_layout(dict(observations=obs, actions=actions, terminals=terminals)))
+
+
+@pytest.fixture(scope='module')
+def two_regions():
+    rng = np.random.default_rng(0)
+    return region_dataset(rng, 0.0, 2.0, 200), region_dataset(rng, 1.0, 3.0, 200)  # overlap on [1, 2)
+
+
+def make_agent(high, config, seed=0):
+    return DreamHIQLAgent.create(seed, high['observations'][:1], high['actions'][:1], config)
+
+
+def numpy_batch(high, low, config, seed=0):
+    return jax.tree_util.tree_map(jnp.asarray, DualDataset(high, low, config).sample(config.batch_size,
+                                                                                       np.random.default_rng(seed)))
+
+
+def test_novelty_ratio_converges_to_targets_and_density_ratio(two_regions):
+    high, low = two_regions
+    config = tiny_config(a_plus=0.5, a_minus=0.0)
+    agent = make_agent(high, config)
+    data = jax.device_put(dict(high=device_arrays(high), low=device_arrays(low)))
+    agent, info = fused_updates(agent, data, jax.random.PRNGKey(0), 0, 3000, JaxDualSampler(config), config.batch_size)
+    probe = lambda a, b: agent.novelty(jnp.stack([jnp.linspace(a, b, 50), jnp.zeros(50)], -1))  # noqa: E731
+    only_high, both, only_low = probe(0.1, 0.9), probe(1.2, 1.8), probe(2.1, 2.9)
+    assert abs(float(only_high.mean()) - 0.0) < 0.05, only_high.mean()
+    assert abs(float(both.mean()) - 0.25) < 0.05, both.mean()  # equal densities: (A_minus + A_plus) / 2
+    assert abs(float(only_low.mean()) - 0.5) < 0.05, only_low.mean()
+
+
+def test_warmup_uses_exploit_advantage_exactly_then_the_mix(two_regions):
+    high, low = two_regions
+    config = tiny_config(warmup_steps=5)
+    agent = make_agent(high, config)
+    batch = numpy_batch(high, low, config)
+    s, s1, w = batch['observations'], batch['next_observations'], batch['low_actor_goals']
+    exploit = agent.mean_value(s1, w) - agent.mean_value(s, w)
+    mixed = (mix_values(agent.novelty(s1), agent.mean_value(s1, w), agent.mean_value(s1, w, prefix='explore_'))
+             - mix_values(agent.novelty(s), agent.mean_value(s, w), agent.mean_value(s, w, prefix='explore_')))
+    assert not np.allclose(exploit, mixed)
+    for step, expected in ((1, exploit), (5, exploit), (6, mixed), (100, mixed)):
+        at_step = agent.replace(network=agent.network.replace(step=jnp.asarray(step, jnp.int32)))
+        adv, info = at_step.low_actor_advantage(batch)
+        np.testing.assert_array_equal(adv, expected) if step <= 5 else np.testing.assert_allclose(adv, expected,
+                                                                                                  rtol=1e-6, atol=1e-7)
+        assert float(info['in_warmup']) == float(step <= 5)
+
+
+def test_warmup_zero_mixes_from_the_first_update(two_regions):
+    high, low = two_regions
+    agent = make_agent(high, tiny_config(warmup_steps=0))
+    assert int(agent.network.step) == 1 and not bool(agent.in_warmup())
+    _, info = agent.update(numpy_batch(high, low, tiny_config(warmup_steps=0)))
+    assert float(info['low_actor/in_warmup']) == 0.0
+
+
+def test_policy_losses_see_only_d_high(two_regions):
+    high, low = two_regions
+    config = tiny_config(warmup_steps=0)
+    agent = make_agent(high, config)
+    batch = numpy_batch(high, low, config)
+    other = dict(batch, suboptimal=numpy_batch(high, low, config, seed=1)['suboptimal'])
+    params = agent.network.params
+    for loss in (agent.low_actor_loss, agent.high_actor_loss):
+        np.testing.assert_array_equal(loss(batch, params)[0], loss(other, params)[0])
+    changed_high = dict(batch, actions=batch['actions'][::-1])
+    assert not np.allclose(agent.low_actor_loss(batch, params)[0], agent.low_actor_loss(changed_high, params)[0])
+
+
+def nonzero_modules(grads):
+    return {name for name, g in grads.items()
+            if any(float(jnp.abs(x).max()) > 0 for x in jax.tree_util.tree_leaves(g))}
+
+
+def test_value_gradients_stay_in_their_own_networks(two_regions):
+    high, low = two_regions
+    config = tiny_config()
+    agent = make_agent(high, config)
+    batch = numpy_batch(high, low, config)
+    exploit = jax.grad(lambda p: agent.value_loss(batch, p)[0])(agent.network.params)
+    explore = jax.grad(lambda p: agent.value_loss(batch['suboptimal'], p, prefix='explore_')[0])(agent.network.params)
+    novelty = jax.grad(lambda p: agent.novelty_loss(batch, p)[0])(agent.network.params)
+    assert nonzero_modules(exploit) == {'modules_goal_rep', 'modules_value'}
+    assert nonzero_modules(explore) == {'modules_explore_goal_rep', 'modules_explore_value'}
+    assert nonzero_modules(novelty) == {'modules_novelty'}
+    # And one full update moves V_explore's parameters only through its own loss: its targets follow it.
+    new_agent, info = agent.update(batch)
+    assert all(np.isfinite(float(v)) for v in info.values())
+    for name in ('modules_explore_value', 'modules_value', 'modules_novelty'):
+        assert not np.allclose(jax.tree_util.tree_leaves(params_of(agent, name))[0],
+                               jax.tree_util.tree_leaves(params_of(new_agent, name))[0])
+
+
+def params_of(agent, name):
+    return agent.network.params[name]
+
+
+def test_a_plus_must_exceed_a_minus(two_regions):
+    high, _ = two_regions
+    with pytest.raises(ValueError, match='a_plus'):
+        make_agent(high, tiny_config(a_plus=0.0, a_minus=0.0))
+
+
+def test_take_episodes_gives_whole_episodes_and_is_seeded():
+    rng = np.random.default_rng(0)
+    d = region_dataset(rng, 0, 1, num_episodes=30, length=11)  # 10 transitions per episode
+    subset, chosen = take_episodes(d, 70, seed=3)
+    assert subset.num_transitions() == 70 and len(chosen) == 7
+    again, chosen_again = take_episodes(d, 70, seed=3)
+    np.testing.assert_array_equal(chosen, chosen_again)
+    np.testing.assert_array_equal(subset['observations'], again['observations'])
+    other, chosen_other = take_episodes(d, 70, seed=4)
+    assert set(chosen) != set(chosen_other)
+    # Whole episodes: every chosen episode is a contiguous block of 11 stored rows ending on a final state.
+    assert subset['valids'].reshape(7, 11)[:, -1].sum() == 0 and subset['valids'].reshape(7, 11)[:, :-1].all()
+    assert take_episodes(d, 75, seed=3)[0].num_transitions() == 80  # rounds up to whole episodes
+    with pytest.raises(ValueError, match='holds only'):
+        take_episodes(d, 10_000, seed=0)
+
+
+def test_size_flags():
+    rng = np.random.default_rng(0)
+    high = region_dataset(rng, 0, 1, num_episodes=10, length=11)  # 100 transitions
+    flags = types.SimpleNamespace(suboptimal_transitions=None, suboptimal_ratio=0.5)
+    assert suboptimal_request(flags, high) == 50
+    flags = types.SimpleNamespace(suboptimal_transitions=30, suboptimal_ratio=None)
+    assert suboptimal_request(flags, high) == 30
+    for bad in (dict(suboptimal_transitions=-1, suboptimal_ratio=None),
+                dict(suboptimal_transitions=None, suboptimal_ratio=-0.5),
+                dict(suboptimal_transitions=10, suboptimal_ratio=1.0)):
+        with pytest.raises(ValueError):
+            suboptimal_request(types.SimpleNamespace(**bad), high)
