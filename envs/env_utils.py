@@ -8,6 +8,7 @@ and a missing file is an error that names the ``data_gen`` command that makes it
 import os
 import shlex
 import zipfile
+import zlib
 
 import numpy as np
 
@@ -81,7 +82,7 @@ def _read_npz(path, dataset_name):
                 raise DatasetError(f'Dataset file {path} lacks keys {missing}; regenerate it with: '
                                    f'{generate_command(dataset_name, path)}')
             return {k: f[k] for k in f.files}
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as e:
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, KeyError) as e:
         if isinstance(e, DatasetError):
             raise
         raise DatasetError(f'Dataset file {path} is corrupted or truncated ({type(e).__name__}: {e}); '
@@ -111,14 +112,34 @@ def to_layout(raw, compact_dataset=True, add_info=False, ob_dtype=np.float32):
     return regular
 
 
+def check_arrays(raw, path, dataset_name):
+    """Shapes, dtypes and values of the stored arrays; every problem is one DatasetError line."""
+    fix = f'regenerate it with: {generate_command(dataset_name, path)}'
+    obs, actions, terminals = raw['observations'], raw['actions'], raw['terminals']
+    if len(obs) == 0:
+        raise DatasetError(f'Dataset file {path} is empty; {fix}')
+    if obs.ndim < 2 or actions.ndim != 2 or terminals.ndim != 1:
+        raise DatasetError(f'Dataset file {path} has observations of shape {obs.shape}, actions {actions.shape} '
+                           f'and terminals {terminals.shape}; expected (N, obs_dim), (N, act_dim) and (N,). {fix}')
+    if not (len(obs) == len(actions) == len(terminals)):
+        raise DatasetError(f'Dataset file {path} has {len(obs)} observations, {len(actions)} actions and '
+                           f'{len(terminals)} terminals; they must have the same length. {fix}')
+    for key, array in (('observations', obs), ('actions', actions)):
+        if not (np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)):
+            raise DatasetError(f'Dataset file {path}: {key} has dtype {array.dtype}, expected a numeric type. {fix}')
+        if np.issubdtype(array.dtype, np.floating) and not np.all(np.isfinite(array)):
+            bad = int(np.argmax(~np.all(np.isfinite(array.reshape(len(array), -1)), axis=1)))
+            raise DatasetError(f'Dataset file {path}: {key} contains NaN or inf (first at row {bad}). {fix}')
+    if not (terminals.dtype == bool or np.issubdtype(terminals.dtype, np.number)):
+        raise DatasetError(f'Dataset file {path}: terminals has dtype {terminals.dtype}, expected bool. {fix}')
+    if not terminals[-1]:
+        raise DatasetError(f'Dataset file {path} does not end with a terminal (the last episode is cut); {fix}')
+
+
 def load_dataset(path, dataset_name='pointmaze-medium-navigate-v0', compact_dataset=True, add_info=False):
     """Read one ``.npz`` file into a :class:`utils.datasets.Dataset` (compact layout by default)."""
     raw = _read_npz(path, dataset_name)
-    if len(raw['observations']) == 0:
-        raise DatasetError(f'Dataset file {path} is empty; regenerate it with: {generate_command(dataset_name, path)}')
-    if not raw['terminals'][-1]:
-        raise DatasetError(f'Dataset file {path} does not end with a terminal (the last episode is cut); '
-                           f'regenerate it with: {generate_command(dataset_name, path)}')
+    check_arrays(raw, path, dataset_name)
     return Dataset(to_layout(raw, compact_dataset=compact_dataset, add_info=add_info))
 
 

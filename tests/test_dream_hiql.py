@@ -59,7 +59,7 @@ def test_novelty_ratio_converges_to_targets_and_density_ratio(two_regions):
     config = tiny_config(a_plus=0.5, a_minus=0.0)
     agent = make_agent(high, config)
     data = jax.device_put(dict(high=device_arrays(high), low=device_arrays(low)))
-    agent, info = fused_updates(agent, data, jax.random.PRNGKey(0), 0, 3000, JaxDualSampler(config), config.batch_size)
+    agent, info, _ = fused_updates(agent, data, jax.random.PRNGKey(0), 0, 3000, JaxDualSampler(config), config.batch_size)
     probe = lambda a, b: agent.novelty(jnp.stack([jnp.linspace(a, b, 50), jnp.zeros(50)], -1))  # noqa: E731
     only_high, both, only_low = probe(0.1, 0.9), probe(1.2, 1.8), probe(2.1, 2.9)
     assert abs(float(only_high.mean()) - 0.0) < 0.05, only_high.mean()

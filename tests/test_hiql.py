@@ -74,15 +74,15 @@ def test_checkpoint_round_trip_gives_identical_actions(tmp_path):
 def test_fused_loop_equals_single_steps_with_the_same_keys():
     dataset, config, agent = tiny_setup()
     sampler, data, key = JaxHGCSampler(config), jax.device_put(device_arrays(dataset)), jax.random.PRNGKey(7)
-    fused, _ = fused_updates(agent, data, key, 0, 6, sampler, config.batch_size)
+    fused, _, _ = fused_updates(agent, data, key, 0, 6, sampler, config.batch_size)
     single = agent
     for step in range(1, 7):
         single, _ = single.update(sampler.sample(step_key(key, step), data, config.batch_size))
     for a, b in zip(jax.tree_util.tree_leaves(fused.network.params), jax.tree_util.tree_leaves(single.network.params)):
         np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
     # Chunking does not change the result: 2 + 4 fused steps == 6 fused steps.
-    two, _ = fused_updates(agent, data, key, 0, 2, sampler, config.batch_size)
-    six, _ = fused_updates(two, data, key, 2, 4, sampler, config.batch_size)
+    two, _, _ = fused_updates(agent, data, key, 0, 2, sampler, config.batch_size)
+    six, _, _ = fused_updates(two, data, key, 2, 4, sampler, config.batch_size)
     for a, b in zip(jax.tree_util.tree_leaves(fused.network.params), jax.tree_util.tree_leaves(six.network.params)):
         np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-7)
 

@@ -27,15 +27,11 @@ def step_key(key, step):
     return jax.random.fold_in(key, step)
 
 
-@functools.partial(jax.jit, static_argnames=('sampler', 'batch_size'))
-def fused_updates(agent, data, key, start_step, num_steps, sampler, batch_size):
-    """Updates ``start_step + 1 .. start_step + num_steps`` in one dispatch; returns (agent, last info).
+def all_finite(info):
+    return jnp.all(jnp.stack([jnp.all(jnp.isfinite(v)) for v in jax.tree_util.tree_leaves(info)]))
 
-    ``num_steps`` is traced, so one compiled program serves every chunk length (log, eval and save
-    boundaries need not line up); the loop lowers to an XLA while loop around the fused
-    sample-and-update step.
-    """
 
+def _fused_updates(agent, data, key, start_step, num_steps, sampler, batch_size):
     def one_step(agent, step):
         batch = sampler.sample(step_key(key, step), data, batch_size)
         return agent.update(batch)
@@ -44,9 +40,36 @@ def fused_updates(agent, data, key, start_step, num_steps, sampler, batch_size):
     info0 = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), info_shape)
 
     def body(i, carry):
-        return one_step(carry[0], start_step + 1 + i)
+        agent, _, bad = carry
+        step = start_step + 1 + i
+        agent, info = one_step(agent, step)
+        bad = jnp.where((bad == 0) & ~all_finite(info), step, bad)
+        return agent, info, bad
 
-    return jax.lax.fori_loop(0, num_steps, body, (agent, info0))
+    return jax.lax.fori_loop(0, num_steps, body, (agent, info0, jnp.zeros((), jnp.int32)))
+
+
+@functools.partial(jax.jit, static_argnames=('sampler', 'batch_size'))
+def fused_updates(agent, data, key, start_step, num_steps, sampler, batch_size):
+    """Updates ``start_step + 1 .. start_step + num_steps`` in one dispatch.
+
+    Returns ``(agent, last info, first_bad_step)``; ``first_bad_step`` is the first update whose
+    metrics were NaN or inf (0 if none), so a diverging run is stopped at the right step name.
+    ``num_steps`` is traced, so one compiled program serves every chunk length (log, eval and save
+    boundaries need not line up); the loop lowers to an XLA while loop around the fused
+    sample-and-update step.
+    """
+    return _fused_updates(agent, data, key, start_step, num_steps, sampler, batch_size)
+
+
+@functools.partial(jax.jit, static_argnames=('sampler', 'batch_size'))
+def fused_updates_seeds(agents, data, keys, start_step, num_steps, sampler, batch_size):
+    """:func:`fused_updates` for several seeds at once: agents and keys carry a leading seed axis.
+
+    The dataset is shared (not copied per seed); each seed draws its own batches from its own key.
+    """
+    run = functools.partial(_fused_updates, sampler=sampler, batch_size=batch_size)
+    return jax.vmap(run, in_axes=(0, None, 0, None, None))(agents, data, keys, start_step, num_steps)
 
 
 @functools.partial(jax.jit, static_argnames=('sampler', 'batch_size'))
@@ -55,13 +78,15 @@ def sample_batch(key, data, sampler, batch_size):
     return sampler.sample(key, data, batch_size)
 
 
-def host_update_steps(agent, numpy_sampler, batch_size, rng, num_steps):
+def host_update_steps(agent, numpy_sampler, batch_size, rng, start_step, num_steps):
     """Reference loop: numpy batch on the host, one jitted update (one dispatch) per step."""
-    info = {}
-    for _ in range(num_steps):
+    info, bad = {}, 0
+    for i in range(num_steps):
         batch = numpy_sampler.sample(batch_size, rng)
         agent, info = agent.update(batch)
-    return agent, info
+        if bad == 0 and not bool(all_finite(info)):
+            bad = start_step + 1 + i
+    return agent, info, bad
 
 
 def to_host_metrics(info):
