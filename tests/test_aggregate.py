@@ -1,0 +1,438 @@
+"""tools.aggregate and tools.sweep on hand-made run directories and fake cells (no training).
+
+The run directories mimic what main.py writes (flags.json with 'flags', 'agent', 'agent_file',
+'preset_changes', 'data'; eval.csv with 'step' and 'evaluation/overall_success'), with success
+values chosen so that the means and standard deviations can be checked by hand.
+"""
+
+import csv
+import json
+import math
+import os
+import shlex
+import subprocess
+import sys
+import time
+
+import pytest
+
+from tools import aggregate, sweep
+from tools.runs import find_run_dirs, load_run, run_status, seed_score
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+TASK = 'antmaze-teleport-navigate-v0'
+HIQL_CONFIG = dict(agent_name='hiql', batch_size=32, discount=0.99, high_alpha=3.0, low_alpha=3.0,
+                   value_hidden_dims=[32, 32])
+DREAM_CONFIG = dict(HIQL_CONFIG, agent_name='dream_hiql', decoupled_datasets=True, a_minus=0.0, a_plus=0.5,
+                    warmup_steps=13)
+
+
+def make_run(root, name, seed, overall, steps, agent=HIQL_CONFIG, train_steps=400, mode='single', write_eval=True,
+             **flag_overrides):
+    """A run directory: flags.json and (unless ``write_eval`` is False) eval.csv with ``overall`` at ``steps``."""
+    path = os.path.join(root, name)
+    os.makedirs(path)
+    flags = dict(env_name=TASK, seed=seed, train_steps=train_steps, preset='tiny', eval_episodes=2, eval_tasks=None,
+                 eval_temperature=0.0, eval_gaussian=None, suboptimal_transitions=None, suboptimal_ratio=None,
+                 suboptimal_seed=0, run_group=os.path.basename(root), save_dir='exp')
+    flags.update(flag_overrides)
+    data = dict(mode=mode, train_transitions=1000)
+    if mode in ('merged', 'decoupled'):
+        data.update(suboptimal_path=f'/data/{TASK.replace("navigate", "navigate_noise2")}.npz',
+                    suboptimal_available_transitions=1000)
+    meta = dict(flags=flags, agent=dict(agent), agent_file=f"agents/{agent['agent_name']}.py", preset_changes={},
+                data=data)
+    with open(os.path.join(path, 'flags.json'), 'w') as f:
+        json.dump(meta, f)
+    if write_eval:
+        with open(os.path.join(path, 'eval.csv'), 'w', newline='') as f:
+            w = csv.writer(f)
+            w.writerow(['step', 'evaluation/overall_success', 'evaluation/task1_success'])
+            for s, v in zip(steps, overall):
+                w.writerow([s, v, v])
+    return path
+
+
+STEPS5 = [1, 100, 200, 300, 400]  # >= 3 evaluations after step 1: the last-three rule
+STEPS3 = [1, 200, 400]  # 2 evaluations after step 1: the final-evaluation rule
+HIQL_CURVES = {0: [0.0, 0.2, 0.4, 0.6, 0.8], 1: [0.0, 0.1, 0.3, 0.5, 0.7], 2: [0.0, 0.4, 0.5, 0.6, 0.7]}
+# last three: seed 0 -> 0.6, seed 1 -> 0.5, seed 2 -> 0.6; mean 56.667 %, std (ddof=0) sqrt(200/9) = 4.714 %
+DREAM_FINAL = {0: 0.9, 1: 0.8, 2: 0.7}  # mean 80 %, std sqrt(200/3) = 8.165 %
+
+
+@pytest.fixture(scope='module')
+def runs_root(tmp_path_factory):
+    root = tmp_path_factory.mktemp('runs') / 'exp'
+    group = str(root / 'table1_tiny')
+    for seed, values in HIQL_CURVES.items():
+        make_run(group, f'{TASK}__hiql__sd{seed}', seed, values, STEPS5)
+    for seed, final in DREAM_FINAL.items():
+        make_run(group, f'{TASK}__dream_hiql__sd{seed}', seed, [0.0, final / 2, final], STEPS3, agent=DREAM_CONFIG,
+                 mode='decoupled', suboptimal_dataset_name='x')
+    make_run(group, f'{TASK}__hiql__sd3', 3, [0.0, 0.9], [1, 200])  # unfinished: 200 < 400
+    make_run(group, f'{TASK}__gcbc__sd0', 0, [], [], agent=dict(agent_name='gcbc', batch_size=32),
+             write_eval=False)  # missing eval.csv
+    other = str(root / 'table3_tiny')
+    make_run(other, f'{TASK}__hiql_merged__sd0', 0, [0.0, 0.3, 0.4], STEPS3, mode='merged')
+    make_run(other, f'{TASK}__hiql_dup__sd0', 0, [0.0, 1.0, 1.0, 1.0, 1.0], STEPS5)  # same seed+setting as sd0
+    t2 = str(root / 'table2_tiny')
+    for warmup, final in (('warmup', 0.5), ('nowarmup', 0.25)):
+        config = dict(DREAM_CONFIG, warmup_steps=13 if warmup == 'warmup' else 0)
+        make_run(t2, f'{TASK}__{warmup}_n100000__sd0', 0, [0.0, final, final], STEPS3, agent=config,
+                 mode='decoupled', suboptimal_transitions=100000)
+    f3 = str(root / 'fig3_tiny')
+    make_run(f3, f'{TASK}__aplus0.3__sd0', 0, [0.0, 0.2, 0.3], STEPS3, agent=dict(DREAM_CONFIG, a_plus=0.3),
+             mode='decoupled')
+    return str(root)
+
+
+def read_md(out_dir, name):
+    with open(os.path.join(out_dir, f'{name}.md')) as f:
+        return f.read()
+
+
+def md_rows(text):
+    """The rows of the first Markdown table in ``text`` as lists of cells (header first, separator dropped)."""
+    table, started = [], False
+    for line in text.splitlines():
+        if not line.startswith('|'):
+            if started:
+                break
+            continue
+        started = True
+        if not line.startswith('| ---'):
+            table.append([c.strip() for c in line.strip('|').split(' | ')])
+    return table
+
+
+# --- the per-seed rule and the statistics -----------------------------------------------------------
+def test_seed_score_rules():
+    rows = lambda vals, steps: [{'step': s, 'evaluation/overall_success': v} for s, v in zip(steps, vals)]
+    assert seed_score(rows([0.0, 0.2, 0.4, 0.6, 0.8], STEPS5)) == (pytest.approx(0.6), 'last3')
+    # exactly three evaluations after step 1: all three are averaged
+    assert seed_score(rows([0.0, 0.3, 0.6, 0.9], [1, 10, 20, 30])) == (pytest.approx(0.6), 'last3')
+    # two after step 1 (the CPU preset's 1, 25k, 50k): the final evaluation
+    assert seed_score(rows([0.0, 0.3, 0.7], STEPS3)) == (0.7, 'final')
+    assert seed_score(rows([0.4], [1])) == (0.4, 'final')
+
+
+def test_run_status(runs_root):
+    g = os.path.join(runs_root, 'table1_tiny')
+    assert run_status(os.path.join(g, f'{TASK}__hiql__sd0')) == 'finished'
+    assert run_status(os.path.join(g, f'{TASK}__hiql__sd3')) == 'unfinished'
+    assert run_status(os.path.join(g, f'{TASK}__gcbc__sd0')) == 'missing'
+    assert run_status(os.path.join(g, 'nothing_here')) == 'absent'
+    assert len(find_run_dirs([runs_root])) == 13
+
+
+def test_groups_hand_computed(runs_root):
+    runs = [load_run(p) for p in find_run_dirs([runs_root])]
+    groups = aggregate.build_groups(runs)
+    by = {(g.agent, g.label): g for g in groups}
+    hiql = next(g for g in groups if g.agent == 'hiql')
+    assert hiql.n == 3 and hiql.rules == ['last3'] * 3
+    assert hiql.scores == pytest.approx([0.6, 0.5, 0.6])
+    assert hiql.mean == pytest.approx(17 / 30)
+    assert hiql.std == pytest.approx(math.sqrt(2 / 900))  # ddof=0: sqrt(((1/30)^2 * 2 + (2/30)^2) / 3)
+    assert [os.path.basename(r.path) for r in hiql.dropped] == [f'{TASK}__hiql_dup__sd0']
+    dream = by[('dream_hiql', 'a_plus=0.5, warmup_steps=13, n_low=None')]
+    assert dream.n == 3 and dream.rules == ['final'] * 3
+    assert dream.mean == pytest.approx(0.8)
+    assert dream.std == pytest.approx(math.sqrt(0.02 / 3))
+    assert {g.agent for g in groups} == {'hiql', 'dream_hiql', 'hiql_merged'}  # unfinished/missing excluded
+
+
+# --- the written tables -----------------------------------------------------------------------------
+@pytest.fixture(scope='module')
+def aggregated(runs_root, tmp_path_factory):
+    out = str(tmp_path_factory.mktemp('results'))
+    aggregate.main([runs_root, f'--out_dir={out}', '--table=all'])
+    return out
+
+
+def test_table1_markdown_and_csv(aggregated):
+    text = read_md(aggregated, 'table1')
+    rows = md_rows(text)
+    assert rows[0] == ['task', 'preset', 'GCBC', 'GCIVL', 'GCIQL', 'QRL', 'CRL', 'HIQL', 'DreamHIQL (Ours)']
+    assert len(rows) == 2 and rows[1][:2] == [TASK, 'tiny']
+    assert rows[1][7] == '56.7 ± 4.7 (n=3) · paper 47 · OGBench 42 ± 3'
+    assert rows[1][8] == '80.0 ± 8.2 (n=3) · paper 52'
+    assert rows[1][2] == '— · paper 26 · OGBench 26 ± 3'  # GCBC's only run has no eval.csv
+    assert 'last three evaluations' in text and '3 runs here), else the final evaluation (3 runs here)' in text
+    assert 'ddof=0' in text
+    assert 'Command: `python -m tools.aggregate ' in text and 'Commit: `' in text
+    table = aggregate.read_table_csv(os.path.join(aggregated, 'table1.csv'))
+    assert len(table) == 1
+    row = table[0]
+    assert (row['task'], row['preset'], row['hiql_n']) == (TASK, 'tiny', '3')
+    assert float(row['hiql_mean']) == pytest.approx(56.667, abs=1e-3)
+    assert float(row['hiql_std']) == pytest.approx(4.714, abs=1e-3)
+    assert float(row['dream_hiql_mean']) == pytest.approx(80.0)
+    assert float(row['dream_hiql_std']) == pytest.approx(8.165, abs=1e-3)
+    assert (row['hiql_paper'], row['hiql_ogbench_mean'], row['hiql_ogbench_std']) == ('47', '42', '3')
+    assert row['gcbc_n'] == '0' and row['gcbc_mean'] == ''
+    with open(os.path.join(aggregated, 'table1.csv')) as f:
+        head = [f.readline() for _ in range(2)]
+    assert head[0].startswith('# command: python -m tools.aggregate') and head[1].startswith('# commit: ')
+
+
+def test_unfinished_and_missing_are_listed(aggregated):
+    for name in ('table1', 'table2', 'table3', 'fig3', 'curves'):
+        text = read_md(aggregated, name)
+        section = text.split('## Unfinished or missing runs', 1)[1]
+        assert '2 run(s) not averaged' in section
+        assert f'{TASK}__hiql__sd3 | unfinished' in section
+        assert 'last evaluation at step 200 < train_steps 400' in section
+        assert f'{TASK}__gcbc__sd0 | missing' in section and 'no eval.csv' in section
+    assert f'{TASK}__hiql_dup__sd0: same seed and setting' in read_md(aggregated, 'table1')
+
+
+def test_table2_and_table3(aggregated):
+    rows = md_rows(read_md(aggregated, 'table2'))
+    assert rows[0][:4] == ['task', 'preset', 'warm-up', '1 x 100k'] and len(rows[0]) == 3 + 10  # paper's columns
+    on, off = rows[1], rows[2]
+    assert on[2:4] == ['on', '50.0 ± 0.0 (n=1) · paper 50.95']
+    assert off[2:4] == ['off', '25.0 ± 0.0 (n=1) · paper 41.1']
+    assert on[4] == '— · paper 46.5'
+    rows = md_rows(read_md(aggregated, 'table3'))
+    assert rows[0][2:] == ['Baseline: HIQL on D_high + D_low merged', 'Ablation: HIQL on D_high only',
+                           'Ours: DreamHIQL']
+    assert rows[1][2:] == ['40.0 ± 0.0 (n=1) · paper 48.8', '56.7 ± 4.7 (n=3) · paper 47.15',
+                           '80.0 ± 8.2 (n=3) · paper 51.65']
+    table = aggregate.read_table_csv(os.path.join(aggregated, 'table3.csv'))
+    assert list(table[0])[:6] == ['task', 'preset', 'hiql_merged_mean', 'hiql_merged_std', 'hiql_merged_n',
+                                  'hiql_merged_paper']
+
+
+def test_figures_written(aggregated):
+    fig3 = aggregate.read_table_csv(os.path.join(aggregated, 'fig3.csv'))
+    assert [(r['agent.a_plus'], r['mean'], r['n']) for r in fig3] == [('0.3', '30', '1'), ('0.5', '80', '3')]
+    figs45 = aggregate.read_table_csv(os.path.join(aggregated, 'figs45.csv'))
+    assert len(figs45) == 1 and figs45[0]['free_cells'] == '45'
+    assert float(figs45[0]['improvement_mean']) == pytest.approx(80 - 170 / 3, abs=1e-3)
+    assert float(figs45[0]['improvement_std']) == pytest.approx(math.hypot(8.165, 4.714), abs=1e-2)
+    for png in ('fig3.png', 'figs45_antmaze.png', f'curves_{TASK}_tiny.png'):
+        assert os.path.getsize(os.path.join(aggregated, png)) > 1000
+    assert os.path.exists(os.path.join(aggregated, 'fig6.md'))  # no ratio runs: an empty table, still written
+    curves = aggregate.read_table_csv(os.path.join(aggregated, 'curves.csv'))
+    hiql = [r for r in curves if r['agent'] == 'hiql']
+    assert [r['step'] for r in hiql] == [str(s) for s in STEPS5]
+    assert float(hiql[-1]['mean']) == pytest.approx(220 / 3, abs=1e-3)  # (0.8 + 0.7 + 0.7) / 3
+
+
+def test_paper_numbers_mapping():
+    from tools import reference_numbers as ref
+    # Benchmark columns of the paper's "ant-large" row are OGBench's antmaze-giant numbers (and vice versa).
+    assert ref.PAPER_TABLE1[('antmaze-giant-navigate-v0', 'qrl')] == 14
+    assert ref.PAPER_TABLE1[('antmaze-large-navigate-v0', 'qrl')] == 75
+    assert ref.PAPER_TABLE1[('antmaze-giant-navigate-v0', 'hiql')] == 69  # own runs: as labelled
+    assert ref.PAPER_TABLE3[('antmaze-giant-navigate-v0', 'hiql')] == 68.55
+    assert ref.PAPER_TABLE2[('antmaze-teleport-navigate-v0', 1_000_000, 'off')] == 33.35
+    assert len(ref.PAPER_TABLE1) == 8 * 7 and len(ref.PAPER_TABLE3) == 8 * 3
+
+
+# --- the sweep runner -------------------------------------------------------------------------------
+SWEEP_ENV = ('SEEDS', 'TASKS', 'SCALE', 'SHARD', 'DRY_RUN', 'WORKERS', 'RAY_ADDRESS', 'SAVE_DIR', 'EXTRA_ARGS',
+             'PYTHON', 'UNFINISHED', 'NOISY_DIR', 'RATIOS')
+
+
+@pytest.fixture(autouse=True)
+def clean_sweep_env(monkeypatch):
+    """The runner reads its defaults from the environment: start every test from none of them."""
+    for name in SWEEP_ENV:
+        monkeypatch.delenv(name, raising=False)
+
+
+VARIANTS = [sweep.parse_cell('hiql --agent=agents/hiql.py'),
+            sweep.parse_cell('group=table1 dream --agent=agents/dream_hiql.py --suboptimal_dataset_name={noisy}')]
+TASKS = ['pointmaze-medium-navigate-v0', 'antmaze-giant-navigate-v0']
+
+
+def test_cell_enumeration():
+    cells = sweep.enumerate_cells('table3', VARIANTS, TASKS, [0, 1], 'cpu', save_dir='out', python='py')
+    assert len(cells) == 8 and [c.index for c in cells] == list(range(8))
+    assert [(c.seed, c.task, c.variant) for c in cells[:4]] == [
+        (0, TASKS[0], 'hiql'), (0, TASKS[0], 'dream'), (0, TASKS[1], 'hiql'), (0, TASKS[1], 'dream')]
+    assert cells[4].seed == 1
+    c = cells[3]
+    assert c.run_group == 'table1_cpu' and cells[2].run_group == 'table3_cpu'
+    assert c.run_name == 'antmaze-giant-navigate-v0__dream__sd0'
+    assert c.run_dir == os.path.join('out', 'table1_cpu', c.run_name)
+    assert c.cmd == ['py', 'main.py', '--env_name=antmaze-giant-navigate-v0', '--agent=agents/dream_hiql.py',
+                     '--suboptimal_dataset_name=antmaze-giant-navigate_noise2-v0', '--agent.high_alpha=3.0',
+                     '--agent.low_alpha=3.0', '--agent.discount=0.995', '--preset=cpu', '--seed=0',
+                     '--save_dir=out', '--run_group=table1_cpu', f'--run_name={c.run_name}', '--progress=False']
+    paper = sweep.enumerate_cells('t', VARIANTS[:1], TASKS[:1], [0], 'paper')[0].cmd
+    assert '--eval_episodes=50' in paper and '--preset=cpu' not in paper
+    with pytest.raises(ValueError, match='same run directory'):
+        sweep.enumerate_cells('t', VARIANTS[:1] * 2, TASKS, [0], 'cpu')
+    with pytest.raises(ValueError, match='no "__"'):
+        sweep.parse_cell('a__b --agent=agents/hiql.py')
+
+
+def test_task_overrides_and_names():
+    assert sweep.task_overrides('gcbc', 'humanoidmaze-giant-navigate-v0') == []
+    assert sweep.task_overrides('gciql', 'pointmaze-medium-navigate-v0') == ['--agent.alpha=0.003']
+    assert sweep.task_overrides('hiql', 'humanoidmaze-medium-navigate-v0') == [
+        '--agent.high_alpha=3.0', '--agent.low_alpha=3.0', '--agent.discount=0.995', '--agent.subgoal_steps=100']
+    cmd = sweep.build_command('py', sweep.parse_cell('v --agent=agents/qrl.py --agent.alpha=1'),
+                              'antmaze-giant-navigate-v0', 0, 'cpu', 'exp', 'g', 'r', [])
+    assert [a for a in cmd if a.startswith('--agent.')] == ['--agent.alpha=1', '--agent.discount=0.995']
+    from envs.env_utils import dataset_name_for
+    for task, noise in (('pointmaze-teleport-navigate-v0', 30), ('humanoidmaze-large-navigate-v0', 2)):
+        env = sweep.parse_task(task)[3]
+        assert sweep.noisy_dataset(task) == dataset_name_for(env, 'navigate', noise)
+    assert sweep.normalize_task('antmaze-large') == 'antmaze-large-navigate-v0'
+
+
+def test_overrides_match_hyperparameters_sh():
+    """tools/sweep.py's override table says what scripts/hyperparameters.sh says (when that script exists)."""
+    script = os.path.join(REPO, 'scripts', 'hyperparameters.sh')
+    if not os.path.exists(script):
+        pytest.skip('scripts/hyperparameters.sh is not in this checkout')
+    out = subprocess.run(['bash', script, '0'], env=dict(os.environ, DRY_RUN='1'), capture_output=True, text=True,
+                         check=True, cwd=REPO).stdout
+    checked = 0
+    for line in out.splitlines():
+        args = shlex.split(line)
+        env = next(a.split('=', 1)[1] for a in args if a.startswith('--env_name='))
+        agent = sweep.agent_of(args)
+        theirs = {a.split('=')[0]: float(a.split('=')[1]) for a in args if a.startswith('--agent.')}
+        ours = {a.split('=')[0]: float(a.split('=')[1]) for a in sweep.task_overrides(agent, env)}
+        assert ours == theirs, line
+        checked += 1
+    assert checked > 0
+
+
+def test_shard():
+    cells = sweep.enumerate_cells('t', VARIANTS, TASKS, [0, 1, 2], 'cpu')
+    parts = [sweep.shard(cells, i, 4) for i in range(4)]
+    assert [c.index for c in parts[1]] == [1, 5, 9]
+    assert sorted(c.index for p in parts for c in p) == list(range(12))
+    assert sweep.parse_shard('2/5') == (2, 5)
+    for bad in ('5/5', '1', 'a/b', '0/0'):
+        with pytest.raises(ValueError):
+            sweep.parse_shard(bad)
+
+
+def write_finished(run_dir, last_step, train_steps=10, age_s=3600):
+    """A run directory whose eval.csv stops at ``last_step``; its files last changed ``age_s`` seconds ago."""
+    os.makedirs(run_dir, exist_ok=True)
+    with open(os.path.join(run_dir, 'flags.json'), 'w') as f:
+        json.dump(dict(flags=dict(train_steps=train_steps)), f)
+    with open(os.path.join(run_dir, 'eval.csv'), 'w') as f:
+        f.write(f'step,evaluation/overall_success\n1,0.0\n{last_step},0.5\n')
+    for name in ('flags.json', 'eval.csv'):
+        os.utime(os.path.join(run_dir, name), (time.time() - age_s,) * 2)
+
+
+def sweep_argv(save_dir, *extra):
+    return ['--experiment=t', '--cell=hiql --agent=agents/hiql.py', '--cell=gcbc --agent=agents/gcbc.py',
+            '--tasks=pointmaze-medium antmaze-medium', '--seeds=0', '--scale=cpu', f'--save_dir={save_dir}',
+            '--python=py', *extra]
+
+
+def test_dry_run_skips_finished_and_restarts_unfinished(tmp_path):
+    save = str(tmp_path / 'exp')
+    write_finished(os.path.join(save, 't_cpu', 'pointmaze-medium-navigate-v0__hiql__sd0'), 10)
+    write_finished(os.path.join(save, 't_cpu', 'pointmaze-medium-navigate-v0__gcbc__sd0'), 5)  # unfinished
+    lines = []
+    assert sweep.main(sweep_argv(save, '--dry_run'), echo=lines.append) == 0
+    assert lines[0] == '# t (cpu): 4 cells, shard 0/1: 4, 1 finished (skipped), 3 to run (1 unfinished: restarted)'
+    assert lines[1].startswith('# skip (finished): py main.py --env_name=pointmaze-medium-navigate-v0 '
+                               '--agent=agents/hiql.py')
+    assert lines[2].endswith('--run_name=pointmaze-medium-navigate-v0__gcbc__sd0 --progress=False --overwrite')
+    assert '--overwrite' not in lines[3] and 'antmaze-medium-navigate-v0__hiql__sd0' in lines[3]
+    assert len(lines) == 5
+    # --unfinished=resume continues where main.py left its rolling checkpoint, else restarts
+    lines = []
+    sweep.main(sweep_argv(save, '--dry_run', '--unfinished=resume'), echo=lines.append)
+    assert lines[2].endswith('--overwrite')
+    checkpoint = os.path.join(save, 't_cpu', 'pointmaze-medium-navigate-v0__gcbc__sd0', 'checkpoint.pkl')
+    open(checkpoint, 'w').close()
+    os.utime(checkpoint, (time.time() - 3600,) * 2)
+    lines = []
+    sweep.main(sweep_argv(save, '--dry_run', '--unfinished=resume'), echo=lines.append)
+    assert lines[2].endswith('--progress=False --resume')
+    lines = []
+    sweep.main(sweep_argv(save, '--dry_run', '--shard=1/2'), echo=lines.append)
+    assert [line.split('--run_name=')[1].split()[0] for line in lines[1:]] == [
+        'pointmaze-medium-navigate-v0__gcbc__sd0', 'antmaze-medium-navigate-v0__gcbc__sd0']
+    assert not os.path.exists(os.path.join(save, 't_cpu', 'antmaze-medium-navigate-v0__hiql__sd0'))
+
+
+def test_unfinished_but_active_run_is_left_alone(tmp_path):
+    save = str(tmp_path / 'exp')
+    write_finished(os.path.join(save, 't_cpu', 'pointmaze-medium-navigate-v0__hiql__sd0'), 5, age_s=10)
+    lines = []
+    sweep.main(sweep_argv(save, '--dry_run', '--tasks=pointmaze-medium'), echo=lines.append)
+    assert lines[0] == ('# t (cpu): 2 cells, shard 0/1: 2, 0 finished (skipped), 1 active elsewhere (skipped), '
+                        '1 to run (0 unfinished: restarted)')
+    assert lines[1].startswith('# skip (active: files changed in the last 600 s): ')
+    lines = []
+    sweep.main(sweep_argv(save, '--dry_run', '--tasks=pointmaze-medium', '--active_grace_s=0'), echo=lines.append)
+    assert lines[1].endswith('--overwrite')
+
+
+def fake_finish_cmd(tmp_path):
+    """A --dry_run_cmd that makes the cell's run directory look finished (flags.json + eval.csv)."""
+    write_finished(str(tmp_path / 'template'), 10)
+    src = shlex.quote(str(tmp_path / 'template'))
+    return f'mkdir -p {{run_dir}} && cp {src}/flags.json {src}/eval.csv {{run_dir}}/ && echo ran {{run_name}}'
+
+
+def test_worker_pool_runs_cells_then_skips_them(tmp_path):
+    save = str(tmp_path / 'exp')
+    lines = []
+    argv = sweep_argv(save, '--workers=2', f'--dry_run_cmd={fake_finish_cmd(tmp_path)}')
+    assert sweep.main(argv, echo=lines.append) == 0
+    assert lines[-1] == '# 4 of 4 cells succeeded'
+    names = sorted(os.listdir(os.path.join(save, 't_cpu')))
+    assert names == ['_logs', 'antmaze-medium-navigate-v0__gcbc__sd0', 'antmaze-medium-navigate-v0__hiql__sd0',
+                     'pointmaze-medium-navigate-v0__gcbc__sd0', 'pointmaze-medium-navigate-v0__hiql__sd0']
+    with open(os.path.join(save, 't_cpu', '_logs', 'antmaze-medium-navigate-v0__hiql__sd0.log')) as f:
+        log = f.read()
+    assert log.startswith('# commit: ') and 'ran antmaze-medium-navigate-v0__hiql__sd0' in log
+    lines = []
+    assert sweep.main(argv, echo=lines.append) == 0  # everything finished now: nothing runs
+    assert lines == ['# t (cpu): 4 cells, shard 0/1: 4, 4 finished (skipped), 0 to run (0 unfinished: restarted)']
+
+
+def test_failed_cell_fails_the_sweep(tmp_path):
+    lines = []
+    rc = sweep.main(sweep_argv(str(tmp_path), '--seeds=0', '--tasks=pointmaze-medium', '--dry_run_cmd=exit 3'),
+                    echo=lines.append)
+    assert rc == 1 and 'FAILED (exit 3)' in '\n'.join(lines)
+
+
+@pytest.mark.parametrize('script,cells', [('table1.sh', 7), ('table2.sh', 20), ('table3.sh', 3), ('fig3.sh', 10),
+                                          ('fig6.sh', 3), ('figs45.sh', 2)])
+def test_sweep_scripts_dry_run(script, cells, tmp_path):
+    env = dict(os.environ, DRY_RUN='1', SEEDS='0', TASKS='pointmaze-teleport', SCALE='cpu',
+               SAVE_DIR=str(tmp_path), PYTHON=sys.executable)
+    out = subprocess.run(['bash', os.path.join(REPO, 'scripts', 'sweeps', script)], env=env, capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    commands = [line for line in out.stdout.splitlines() if not line.startswith('#')]
+    assert len(commands) == cells
+    assert all(' main.py --env_name=pointmaze-teleport-navigate-v0 ' in c and '--preset=cpu' in c for c in commands)
+    assert os.listdir(tmp_path) == []  # a dry run creates nothing
+
+
+def test_ray_missing_gives_install_hint(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, 'ray', None)  # makes `import ray` raise ImportError
+    with pytest.raises(SystemExit, match='pip install ray'):
+        sweep.main(sweep_argv(str(tmp_path), '--ray_address=local', '--dry_run_cmd=true'), echo=lambda _: None)
+
+
+def test_ray_local_cluster_runs_two_cells(tmp_path):
+    pytest.importorskip('ray', reason='ray is optional (requirements-sweeps.txt); the Ray path is not tested here')
+    save = str(tmp_path / 'exp')
+    lines = []
+    argv = sweep_argv(save, '--tasks=pointmaze-medium', '--ray_address=local', '--ray_local_cpus=1',
+                      '--dry_run_cmd=mkdir -p {run_dir} && echo {variant} > {run_dir}/marker')
+    assert sweep.main(argv, echo=lines.append) == 0
+    for variant in ('hiql', 'gcbc'):
+        with open(os.path.join(save, 't_cpu', f'pointmaze-medium-navigate-v0__{variant}__sd0', 'marker')) as f:
+            assert f.read().strip() == variant
+    assert lines[-1] == '# 2 of 2 cells succeeded'

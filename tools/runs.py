@@ -1,0 +1,137 @@
+"""Run directories as data: find them, read them, decide whether they finished, score one seed.
+
+A run directory is any directory holding a ``flags.json`` written by ``main.py`` (keys ``flags``,
+``agent``, ``agent_file``, ``preset_changes``, ``data``) and, once it has evaluated, ``eval.csv``
+(``step``, ``evaluation/overall_success``, ``evaluation/taskN_success``, ...).
+
+Both ``tools.sweep`` (skip a finished cell) and ``tools.aggregate`` (average finished runs) use
+:func:`run_status`, so "finished" means the same thing everywhere:
+
+* ``finished``: ``eval.csv`` exists and its last step is >= ``flags.train_steps``;
+* ``unfinished``: ``eval.csv`` exists but stops before ``flags.train_steps`` (still running, or died);
+* ``missing``: no ``eval.csv`` (or an empty one);
+* ``broken``: ``flags.json`` cannot be read.
+
+Only the standard library is imported here (no JAX, no flax), so the sweep runner and the
+aggregator start fast and run on a machine without the training stack. ``read_eval_csv`` parses
+like ``utils.log_utils.read_csv`` (numbers become int/float), restricted to what is needed.
+"""
+
+import csv
+import dataclasses
+import json
+import os
+from typing import Any, Optional
+
+OVERALL = 'evaluation/overall_success'
+
+
+@dataclasses.dataclass
+class Run:
+    path: str
+    status: str  # finished / unfinished / missing / broken
+    reason: str  # one line for the "Unfinished or missing runs" list ('' when finished)
+    meta: dict  # the parsed flags.json ({} when broken)
+    evals: list  # rows of eval.csv (dicts), sorted by step; [] when missing
+
+    @property
+    def flags(self):
+        return self.meta.get('flags', {})
+
+    @property
+    def agent(self):
+        return self.meta.get('agent', {})
+
+    @property
+    def data(self):
+        return self.meta.get('data', {})
+
+    @property
+    def last_step(self) -> Optional[int]:
+        return int(self.evals[-1]['step']) if self.evals else None
+
+
+def _number(text):
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        return text
+    return int(value) if value.is_integer() and '.' not in text and 'e' not in text.lower() else value
+
+
+def read_eval_csv(path):
+    """Rows of an ``eval.csv`` as dicts of numbers, sorted by step."""
+    with open(path, newline='') as f:
+        rows = [{k: _number(v) for k, v in row.items()} for row in csv.DictReader(f)]
+    rows = [r for r in rows if isinstance(r.get('step'), (int, float))]
+    return sorted(rows, key=lambda r: r['step'])
+
+
+def load_run(path) -> Run:
+    """Read one run directory; never raises for a malformed run (it is reported instead)."""
+    try:
+        with open(os.path.join(path, 'flags.json')) as f:
+            meta = json.load(f)
+        train_steps = int(meta['flags']['train_steps'])
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        return Run(path, 'broken', f'flags.json unreadable ({type(e).__name__}: {e})', {}, [])
+    eval_path = os.path.join(path, 'eval.csv')
+    if not os.path.exists(eval_path):
+        return Run(path, 'missing', 'no eval.csv', meta, [])
+    try:
+        evals = read_eval_csv(eval_path)
+    except (OSError, csv.Error) as e:
+        return Run(path, 'missing', f'eval.csv unreadable ({e})', meta, [])
+    if not evals:
+        return Run(path, 'missing', 'eval.csv has no rows', meta, [])
+    if OVERALL not in evals[-1] or evals[-1][OVERALL] == '':
+        return Run(path, 'missing', f'eval.csv has no {OVERALL} column', meta, evals)
+    last = int(evals[-1]['step'])
+    if last < train_steps:
+        return Run(path, 'unfinished', f'last evaluation at step {last} < train_steps {train_steps}', meta, evals)
+    return Run(path, 'finished', '', meta, evals)
+
+
+def run_status(path):
+    """'finished', 'unfinished', 'missing' or 'broken' (see the module docstring); 'absent' if no flags.json."""
+    if not os.path.exists(os.path.join(path, 'flags.json')):
+        return 'absent'
+    return load_run(path).status
+
+
+def find_run_dirs(roots):
+    """Every directory under ``roots`` (recursively, roots included) that holds a ``flags.json``, sorted."""
+    found = set()
+    for root in roots:
+        if not os.path.isdir(root):
+            raise FileNotFoundError(f'{root} is not a directory')
+        for dirpath, dirnames, filenames in os.walk(root):
+            dirnames.sort()
+            if 'flags.json' in filenames:
+                found.add(os.path.normpath(dirpath))
+    return sorted(found)
+
+
+# --- the per-seed score (OGBench's protocol) ------------------------------------------------------
+LAST_K = 3
+
+
+def seed_score(evals: list) -> tuple[float, str]:
+    """(score in [0, 1], rule) of one finished run.
+
+    OGBench reports the mean overall success of the last three evaluations (800K, 900K and 1M
+    steps of a 1M-step run). The rule here: when the run has at least three evaluations after
+    step 1 (the untrained evaluation), the score is the mean of the last three ('last3'); otherwise
+    it is the final evaluation ('final'), e.g. the CPU preset's evaluations at 1, 25K and 50K.
+    """
+    trained = [r for r in evals if r['step'] > 1]
+    if len(trained) >= LAST_K:
+        return sum(float(r[OVERALL]) for r in trained[-LAST_K:]) / LAST_K, 'last3'
+    return float(evals[-1][OVERALL]), 'final'
+
+
+def describe(value: Any) -> str:
+    """Compact text of a config value for labels (tuples as 256x256)."""
+    if isinstance(value, (list, tuple)):
+        return 'x'.join(str(v) for v in value)
+    return str(value)

@@ -1,0 +1,453 @@
+"""Run the cells of one experiment (seeds x tasks x variants), sharded, skipping finished runs.
+
+The per-experiment scripts in ``scripts/sweeps/`` only list their variants and call this runner:
+
+    python -m tools.sweep --experiment=table1 \\
+        --paper_tasks="antmaze-medium-navigate-v0 ..." --cpu_tasks="pointmaze-medium-navigate-v0 ..." \\
+        --cell="hiql --agent=agents/hiql.py" \\
+        --cell="dream_hiql --agent=agents/dream_hiql.py --suboptimal_dataset_name={noisy}"
+
+A cell is (seed, task, variant). ``--cell`` is ``[group=NAME] VARIANT ARG...``: ``VARIANT`` names the
+run, ``ARG...`` are ``main.py`` flags in which ``{task}`` (the dataset name), ``{noisy}`` (the
+noisy dataset of that maze: ``<body>maze-<maze>-navigate_noise<sigma>-v0``, sigma 30 for point,
+2 for ant and humanoid), ``{env}``, ``{body}`` and ``{maze}`` are filled in. ``group=table1`` files
+the cell under another experiment's run group, so experiments that share a configuration (Table 3
+and Figs. 4-5 reuse Table 1's HIQL and DreamHIQL runs) train it once.
+
+What the runner adds to every command (the one place these rules live):
+
+* OGBench's per-task overrides (``/work/shared/reference/ogbench-facts.md`` section 5, the same as
+  ``scripts/hyperparameters.sh``), from the agent file and the task: alpha per agent and body,
+  ``discount=0.995`` on giant and humanoid mazes, ``subgoal_steps=100`` for HIQL/DreamHIQL on
+  humanoid mazes; GCBC gets none; DreamHIQL takes HIQL's. A key the variant sets itself wins;
+* the scale: ``paper`` adds ``--eval_episodes=50`` (OGBench's benchmark commands; 1M updates);
+  ``cpu`` adds ``--preset=cpu`` (utils/presets.py: batch 256, 2x256 MLPs, 50k updates, 50 episodes);
+* ``--seed``, ``--save_dir``, ``--run_group=<experiment>_<scale>``, the deterministic
+  ``--run_name=<task>__<variant>__sd<seed>``, ``--progress=False``, then ``--extra_args``.
+
+Order and selection: cells are enumerated seed-major (all tasks and variants of seed 0 first, so a
+partial sweep already fills every cell), numbered from 0; ``--shard=i/n`` keeps cells i, i+n, i+2n, ...
+(before skipping, so a shard's cells do not depend on what has finished). A cell whose run directory
+finished (``tools.runs.run_status``: eval.csv reaches ``flags.train_steps``) is skipped; one that
+started but did not finish is restarted from scratch with ``--overwrite`` (``--unfinished=resume``:
+continued with main.py's ``--resume`` where the run left its rolling ``checkpoint.pkl``), unless a
+file in it changed in the last ``--active_grace_s`` seconds (600): then it is taken to be running in
+another worker or on another machine and skipped. ``--dry_run``
+prints the commands (finished ones as ``# skip`` comments) and runs nothing.
+
+Execution: ``--workers=N`` runs N cells at a time, each as its own ``main.py`` process, output to
+``<save_dir>/<run_group>/_logs/<run_name>.log`` (with the git commit and the command at its top).
+With N > 1 and no ``XLA_PYTHON_CLIENT_MEM_FRACTION`` set, each process gets 0.9/N of a GPU's memory
+(JAX would otherwise pre-allocate 75 % in the first one). ``--ray_address=ADDR`` (``local`` starts a
+local cluster) submits one Ray task per cell instead (``pip install -r requirements-sweeps.txt``);
+the task runs the same command in this repository's directory, so every Ray node must have the
+checkout and ``--save_dir`` at the same paths (a shared file system). ``--dry_run_cmd=TEMPLATE``
+replaces ``main.py`` by a shell command (``{run_dir}``, ``{run_name}``, ``{task}``, ``{variant}``,
+``{seed}``, ``{log}``, shell-quoted) for testing the machinery without training.
+
+Every option also reads an environment variable (the scripts' interface): SEEDS, TASKS, SCALE,
+SHARD, DRY_RUN, WORKERS, RAY_ADDRESS, SAVE_DIR, EXTRA_ARGS, PYTHON, UNFINISHED; a command-line flag wins.
+"""
+
+import argparse
+import concurrent.futures
+import dataclasses
+import os
+import re
+import shlex
+import subprocess
+import sys
+import threading
+import time
+
+from tools.runs import run_status
+
+REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCALES = ('paper', 'cpu')
+DEFAULT_SEEDS = dict(paper='0 1 2 3 4 5 6 7', cpu='0 1 2')  # the paper: 8 seeds per cell
+SCALE_ARGS = dict(paper=['--eval_episodes=50'], cpu=['--preset=cpu'])
+NOISE = dict(point=30, ant=2, humanoid=2)  # D_low's action noise (the paper: 2.0, point-maze 30)
+
+# OGBench's per-task overrides for navigate datasets (ogbench-facts.md section 5).
+ALPHA = dict(
+    gcivl=dict(point=10.0, ant=10.0, humanoid=10.0),
+    gciql=dict(point=0.003, ant=0.3, humanoid=0.1),
+    qrl=dict(point=0.0003, ant=0.003, humanoid=0.001),
+    crl=dict(point=0.03, ant=0.1, humanoid=0.1),
+)
+HIERARCHICAL = ('hiql', 'dream_hiql')
+_VARIANT_RE = re.compile(r'^[A-Za-z0-9][A-Za-z0-9_.+-]*$')
+
+
+def parse_task(task):
+    """'antmaze-large-navigate-v0' -> (body 'ant', maze 'large', type 'navigate', env 'antmaze-large-v0')."""
+    parts = task.split('-')
+    if len(parts) != 4 or not parts[0].endswith('maze') or not parts[3].startswith('v'):
+        raise ValueError(f'task {task!r} is not <body>maze-<maze>-<type>-v<N> (e.g. antmaze-large-navigate-v0)')
+    body = parts[0][:-len('maze')]
+    return body, parts[1], parts[2], f'{parts[0]}-{parts[1]}-{parts[3]}'
+
+
+def normalize_task(task):
+    """Allow the shorthand 'antmaze-large' for 'antmaze-large-navigate-v0'."""
+    return f'{task}-navigate-v0' if task.count('-') == 1 else task
+
+
+def noisy_dataset(task):
+    """The noisy D_low of a task's maze: antmaze-large-navigate-v0 -> antmaze-large-navigate_noise2-v0."""
+    body, maze, dataset_type, _ = parse_task(task)
+    if body not in NOISE:
+        raise ValueError(f'no D_low noise level for body {body!r} (known: {sorted(NOISE)})')
+    return f'{body}maze-{maze}-{dataset_type}_noise{NOISE[body]}-v0'
+
+
+def agent_of(args):
+    """The agent file's stem in ``--agent=agents/X.py`` (main.py's default is HIQL)."""
+    for a in args:
+        if a.startswith('--agent='):
+            return os.path.splitext(os.path.basename(a.split('=', 1)[1]))[0]
+    return 'hiql'
+
+
+def task_overrides(agent, task):
+    """OGBench's per-task ``--agent.KEY=VALUE`` flags for ``agent`` on ``task`` (navigate datasets)."""
+    body, maze, dataset_type, _ = parse_task(task)
+    if agent == 'gcbc' or dataset_type != 'navigate':
+        return []  # GCBC never gets overrides; other dataset types are not part of these experiments
+    out = []
+    if agent in ALPHA:
+        out.append(f'--agent.alpha={ALPHA[agent][body]:g}')
+    elif agent in HIERARCHICAL:
+        out += ['--agent.high_alpha=3.0', '--agent.low_alpha=3.0']
+    if maze == 'giant' or body == 'humanoid':
+        out.append('--agent.discount=0.995')
+    if agent in HIERARCHICAL and body == 'humanoid':
+        out.append('--agent.subgoal_steps=100')
+    return out
+
+
+def _flag_key(arg):
+    return arg.split('=', 1)[0] if arg.startswith('--') else None
+
+
+@dataclasses.dataclass
+class Variant:
+    name: str
+    args: list
+    group: str = None  # another experiment whose run group holds this cell (None: this experiment)
+
+
+def parse_cell(spec):
+    tokens = shlex.split(spec)
+    group = None
+    while tokens and re.match(r'^group=\w+$', tokens[0]):
+        group = tokens.pop(0).split('=', 1)[1]
+    if not tokens:
+        raise ValueError(f'--cell {spec!r} has no variant name')
+    name, args = tokens[0], tokens[1:]
+    if not _VARIANT_RE.match(name) or '__' in name:
+        raise ValueError(f'variant name {name!r}: use letters, digits, _ . + - and no "__" (it separates '
+                         'the parts of a run name)')
+    return Variant(name, args, group)
+
+
+@dataclasses.dataclass
+class Cell:
+    index: int
+    seed: int
+    task: str
+    variant: str
+    run_group: str
+    run_name: str
+    run_dir: str
+    cmd: list  # the main.py command, without --overwrite
+
+    def log_path(self):
+        return os.path.join(os.path.dirname(self.run_dir), '_logs', f'{self.run_name}.log')
+
+
+def fill(arg, task):
+    body, maze, _, env = parse_task(task)
+    values = dict(task=task, body=body, maze=maze, env=env)
+    if '{noisy}' in arg:
+        values['noisy'] = noisy_dataset(task)
+    try:
+        return arg.format(**values)
+    except (KeyError, IndexError) as e:
+        raise ValueError(f'unknown placeholder {e} in {arg!r}; known: {{task}} {{noisy}} {{env}} {{body}} {{maze}}')
+
+
+def build_command(python, variant, task, seed, scale, save_dir, run_group, run_name, extra_args):
+    args = [fill(a, task) for a in variant.args]
+    given = {_flag_key(a) for a in args + list(extra_args)}
+    overrides = [a for a in task_overrides(agent_of(args), task) if _flag_key(a) not in given]
+    scale_args = [a for a in SCALE_ARGS[scale] if _flag_key(a) not in given]
+    return [python, 'main.py', f'--env_name={task}', *args, *overrides, *scale_args, f'--seed={seed}',
+            f'--save_dir={save_dir}', f'--run_group={run_group}', f'--run_name={run_name}', '--progress=False',
+            *extra_args]
+
+
+def enumerate_cells(experiment, variants, tasks, seeds, scale, save_dir='exp', python='python', extra_args=()):
+    """Every cell of the experiment in order: seed-major, then task, then variant."""
+    if scale not in SCALES:
+        raise ValueError(f'SCALE must be one of {SCALES} (got {scale!r})')
+    cells = []
+    for seed in seeds:
+        for task in tasks:
+            for variant in variants:
+                run_group = f'{variant.group or experiment}_{scale}'
+                run_name = f'{task}__{variant.name}__sd{seed}'
+                cmd = build_command(python, variant, task, seed, scale, save_dir, run_group, run_name, extra_args)
+                cells.append(Cell(len(cells), int(seed), task, variant.name, run_group, run_name,
+                                  os.path.join(save_dir, run_group, run_name), cmd))
+    names = [c.run_dir for c in cells]
+    if len(set(names)) != len(names):
+        raise ValueError('two cells map to the same run directory: variant names must be unique')
+    return cells
+
+
+def parse_shard(text):
+    match = re.fullmatch(r'\s*(\d+)\s*/\s*(\d+)\s*', text or '0/1')
+    if not match or int(match.group(2)) < 1 or int(match.group(1)) >= int(match.group(2)):
+        raise ValueError(f'SHARD must be i/n with 0 <= i < n (got {text!r})')
+    return int(match.group(1)), int(match.group(2))
+
+
+def shard(cells, index, count):
+    return [c for c in cells if c.index % count == index]
+
+
+def status_of(cell, active_grace_s=0.0, now=None):
+    """'finished' (skip), 'absent' (start), 'active' (skip) or anything else (restart, see ``final_command``).
+
+    An unfinished run directory with a file changed in the last ``active_grace_s`` seconds is taken
+    to be running elsewhere (another worker, shard or machine) and left alone: restarting it with
+    ``--overwrite`` would have two processes writing one run directory.
+    """
+    path = _abs(cell.run_dir)
+    status = run_status(path)
+    if status in ('absent', 'finished') or active_grace_s <= 0:
+        return status
+    newest = max((e.stat().st_mtime for e in os.scandir(path) if e.is_file()), default=0.0)
+    return 'active' if (now or time.time()) - newest < active_grace_s else status
+
+
+ROLLING_CHECKPOINT = 'checkpoint.pkl'  # what main.py's --resume continues from
+
+
+def _abs(path):
+    return path if os.path.isabs(path) else os.path.join(REPO_ROOT, path)
+
+
+def final_command(cell, status, dry_run_cmd=None, unfinished='overwrite'):
+    """The command that runs ``cell`` (a list; a shell command under ``bash -c`` for --dry_run_cmd).
+
+    A cell that started but did not finish restarts with ``--overwrite``; with ``unfinished='resume'``
+    it continues with ``--resume`` where its run directory holds main.py's rolling checkpoint.
+    """
+    if dry_run_cmd is not None:
+        values = dict(run_dir=cell.run_dir, run_name=cell.run_name, task=cell.task, variant=cell.variant,
+                      seed=str(cell.seed), log=cell.log_path())
+        return ['bash', '-c', dry_run_cmd.format(**{k: shlex.quote(v) for k, v in values.items()})]
+    if status in ('absent', 'finished', 'active'):
+        return list(cell.cmd)
+    if unfinished == 'resume' and os.path.exists(os.path.join(_abs(cell.run_dir), ROLLING_CHECKPOINT)):
+        return cell.cmd + ['--resume']
+    return cell.cmd + ['--overwrite']
+
+
+def git_commit():
+    try:
+        out = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=REPO_ROOT, capture_output=True, text=True,
+                             timeout=10)
+        return out.stdout.strip() or 'unknown'
+    except (OSError, subprocess.SubprocessError):
+        return 'unknown'
+
+
+def run_process(cmd, cwd, log_path, header, env=None):
+    """Run one cell's command, its output appended to ``log_path``; returns the exit code (also the Ray task)."""
+    os.makedirs(os.path.dirname(log_path) or '.', exist_ok=True)
+    with open(log_path, 'a') as log:  # appended: a restarted or resumed cell keeps its earlier attempts' output
+        log.write(header)
+        log.flush()
+        proc = subprocess.Popen(cmd, cwd=cwd, stdout=log, stderr=subprocess.STDOUT, env=env)
+        _PROCS.add(proc)
+        try:
+            return proc.wait()
+        finally:
+            _PROCS.discard(proc)
+
+
+_PROCS = set()  # running child processes, terminated on Ctrl-C
+
+
+def _header(cmd, commit):
+    return (f'# commit: {commit}\n# started: {time.strftime("%Y-%m-%d %H:%M:%S")}\n'
+            f'# command: {shlex.join(cmd)}\n')
+
+
+def _log_path(cell):
+    return _abs(cell.log_path())
+
+
+def run_local(todo, workers, commit, echo=print):
+    env = dict(os.environ)
+    if workers > 1 and 'XLA_PYTHON_CLIENT_MEM_FRACTION' not in env:
+        env['XLA_PYTHON_CLIENT_MEM_FRACTION'] = f'{0.9 / workers:.3f}'
+    lock, failed = threading.Lock(), []
+
+    def one(item):
+        cell, cmd = item
+        with lock:
+            echo(f'[cell {cell.index}] start {cell.run_group}/{cell.run_name} (log: {cell.log_path()})')
+        t0 = time.time()
+        rc = run_process(cmd, REPO_ROOT, _log_path(cell), _header(cmd, commit), env)
+        with lock:
+            echo(f'[cell {cell.index}] {"done" if rc == 0 else f"FAILED (exit {rc})"} {cell.run_name} '
+                 f'in {time.time() - t0:.0f} s')
+            if rc != 0:
+                failed.append(cell)
+        return rc
+
+    pool = concurrent.futures.ThreadPoolExecutor(max_workers=workers)
+    try:
+        list(pool.map(one, todo))
+    except KeyboardInterrupt:
+        for proc in list(_PROCS):
+            proc.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown()
+    return failed
+
+
+def run_ray(todo, address, cpus_per_cell, gpus_per_cell, commit, echo=print, local_num_cpus=None):
+    try:
+        import ray
+    except ImportError:
+        raise SystemExit('error: --ray_address needs Ray, which is not installed: pip install ray '
+                         '(or pip install -r requirements-sweeps.txt)')
+    # Workers import this module by name, so they need the repository on their path (same path on every node).
+    runtime_env = dict(env_vars=dict(PYTHONPATH=REPO_ROOT))
+    if address == 'local':
+        ray.init(address='local', num_cpus=local_num_cpus, include_dashboard=False, runtime_env=runtime_env,
+                 log_to_driver=False)
+    else:
+        ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
+    try:
+        task = ray.remote(num_cpus=cpus_per_cell, num_gpus=gpus_per_cell)(run_process)
+        pending = {}
+        for cell, cmd in todo:
+            ref = task.remote(cmd, REPO_ROOT, _log_path(cell), _header(cmd, commit))
+            pending[ref] = cell
+            echo(f'[cell {cell.index}] submitted {cell.run_group}/{cell.run_name} (log: {cell.log_path()})')
+        failed = []
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            cell = pending.pop(ready[0])
+            try:
+                rc = ray.get(ready[0])
+            except Exception as e:  # a task that died (node lost, ...) counts as a failed cell
+                echo(f'[cell {cell.index}] Ray task error: {type(e).__name__}: {e}')
+                rc = -1
+            echo(f'[cell {cell.index}] {"done" if rc == 0 else f"FAILED (exit {rc})"} {cell.run_name}')
+            if rc != 0:
+                failed.append(cell)
+        return failed
+    finally:
+        ray.shutdown()
+
+
+def _env(name, default=None):
+    value = os.environ.get(name)
+    return default if value is None or value == '' else value
+
+
+def make_parser():
+    p = argparse.ArgumentParser(prog='python -m tools.sweep', description=__doc__.split('\n\n')[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--experiment', required=True, help='experiment name; the run group is <experiment>_<scale>')
+    p.add_argument('--cell', action='append', default=[], help='[group=NAME] VARIANT ARG... (repeat)')
+    p.add_argument('--paper_tasks', default='', help='default tasks at SCALE=paper (space-separated)')
+    p.add_argument('--cpu_tasks', default='', help='default tasks at SCALE=cpu (space-separated)')
+    p.add_argument('--tasks', default=_env('TASKS'), help='tasks (env TASKS); default: the scale\'s list')
+    p.add_argument('--seeds', default=_env('SEEDS'), help=f'seeds (env SEEDS); default: {DEFAULT_SEEDS}')
+    p.add_argument('--scale', default=_env('SCALE', 'paper'), choices=SCALES, help='env SCALE (default paper)')
+    p.add_argument('--shard', default=_env('SHARD', '0/1'), help='i/n: run cells i, i+n, ... (env SHARD)')
+    p.add_argument('--dry_run', action='store_true', default=_env('DRY_RUN', '0') not in ('0', 'false', 'False'),
+                   help='print the commands, run nothing (env DRY_RUN=1)')
+    p.add_argument('--workers', type=int, default=int(_env('WORKERS', '1')), help='cells at a time (env WORKERS)')
+    p.add_argument('--ray_address', default=_env('RAY_ADDRESS'),
+                   help='submit one Ray task per cell to this cluster ("local": start one here; env RAY_ADDRESS)')
+    p.add_argument('--ray_cpus_per_cell', type=float, default=1.0)
+    p.add_argument('--ray_gpus_per_cell', type=float, default=0.0, help='e.g. 1 on a GPU cluster')
+    p.add_argument('--ray_local_cpus', type=int, default=None, help='CPUs of a --ray_address=local cluster')
+    p.add_argument('--save_dir', default=_env('SAVE_DIR', 'exp'), help='env SAVE_DIR (default exp)')
+    p.add_argument('--python', default=_env('PYTHON', sys.executable), help='interpreter for main.py (env PYTHON)')
+    p.add_argument('--extra_args', default=_env('EXTRA_ARGS', ''), help='appended to every command (env EXTRA_ARGS)')
+    p.add_argument('--unfinished', default=_env('UNFINISHED', 'overwrite'), choices=('overwrite', 'resume'),
+                   help='a started, unfinished cell: restart it (--overwrite) or continue it (--resume, where '
+                        'main.py left a rolling checkpoint); env UNFINISHED')
+    p.add_argument('--active_grace_s', type=float, default=600.0,
+                   help='skip an unfinished run whose files changed this recently (running elsewhere); 0: never')
+    p.add_argument('--dry_run_cmd', default=None, help='run this shell template instead of main.py (tests)')
+    return p
+
+
+def plan(args):
+    """(all cells, this shard's cells with their status)."""
+    variants = [parse_cell(c) for c in args.cell]
+    if not variants:
+        raise ValueError('no --cell given')
+    tasks_text = args.tasks if args.tasks else (args.paper_tasks if args.scale == 'paper' else args.cpu_tasks)
+    tasks = [normalize_task(t) for t in tasks_text.split()]
+    seeds = [int(s) for s in (args.seeds or DEFAULT_SEEDS[args.scale]).split()]
+    if not tasks or not seeds:
+        raise ValueError('no tasks or no seeds: set TASKS / SEEDS')
+    cells = enumerate_cells(args.experiment, variants, tasks, seeds, args.scale, args.save_dir, args.python,
+                            shlex.split(args.extra_args))
+    index, count = parse_shard(args.shard)
+    mine = shard(cells, index, count)
+    return cells, [(c, status_of(c, args.active_grace_s)) for c in mine]
+
+
+def main(argv=None, echo=print):
+    args = make_parser().parse_args(argv)
+    try:
+        cells, mine = plan(args)
+    except ValueError as e:
+        raise SystemExit(f'error: {e}')
+    skip = ('finished', 'active')
+    todo = [(c, final_command(c, s, args.dry_run_cmd, args.unfinished)) for c, s in mine if s not in skip]
+    count = lambda *states: sum(s in states for _, s in mine)
+    restart = len(todo) - count('absent')
+    active = f', {count("active")} active elsewhere (skipped)' if count('active') else ''
+    echo(f'# {args.experiment} ({args.scale}): {len(cells)} cells, shard {args.shard}: {len(mine)}, '
+         f'{count("finished")} finished (skipped){active}, {len(todo)} to run ({restart} unfinished: restarted)')
+    if args.dry_run:
+        for cell, status in mine:
+            cmd = final_command(cell, status, args.dry_run_cmd, args.unfinished)
+            prefix = {'finished': '# skip (finished): ', 'active': '# skip (active: files changed in the last '
+                      f'{args.active_grace_s:g} s): '}.get(status, '')
+            echo(prefix + shlex.join(cmd))
+        return 0
+    if not todo:
+        return 0
+    commit = git_commit()
+    if args.ray_address:
+        failed = run_ray(todo, args.ray_address, args.ray_cpus_per_cell, args.ray_gpus_per_cell, commit, echo,
+                         args.ray_local_cpus)
+    else:
+        failed = run_local(todo, max(1, args.workers), commit, echo)
+    echo(f'# {len(todo) - len(failed)} of {len(todo)} cells succeeded' +
+         (': failed ' + ' '.join(c.run_name for c in failed) if failed else ''))
+    return 1 if failed else 0
+
+
+if __name__ == '__main__':
+    try:
+        sys.exit(main())
+    except BrokenPipeError:  # e.g. DRY_RUN=1 ... | head
+        sys.stderr.close()
+        sys.exit(0)
