@@ -1,0 +1,171 @@
+"""Training and evaluation throughput, printed as a Markdown table.
+
+    python bench/bench.py                        # CPU preset and paper scale, HIQL and DreamHIQL
+    python bench/bench.py --scales=cpu --steps=200
+
+Every comparison is a ratio of two numbers measured in the same process:
+  (a) ``host``: the reference loop, a numpy batch on the host and one jitted update per step;
+  (b) ``fused``: data on the device and ``steps`` sample-and-update steps in one jitted loop;
+  (c) ``vmap8``: 8 seeds as one vmapped agent in the fused loop (seed-updates per second), against
+      8 sequential fused runs (= 8 x the fused time per update);
+  evaluation episodes per second, one environment at a time vs ``--eval_envs`` in lockstep;
+  the fused update's achieved GFLOP/s (XLA's flop count of one update x updates per second) next
+  to a float32 matmul's GFLOP/s measured in the same run (the practical limit); peak memory.
+Data is synthetic (random walks in the dataset layout), so no dataset file is needed.
+"""
+
+import os
+import resource
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+from absl import app, flags  # noqa: E402
+
+from agents import agents  # noqa: E402
+from agents.dream_hiql import get_config as dream_config  # noqa: E402
+from agents.hiql import get_config as hiql_config  # noqa: E402
+from envs.env_utils import make_env, to_layout  # noqa: E402
+from utils.datasets import (Dataset, DualDataset, HGCDataset, JaxDualSampler, JaxHGCSampler,  # noqa: E402
+                            device_arrays)
+from utils.evaluation import evaluate  # noqa: E402
+from utils.presets import PRESETS  # noqa: E402
+from utils.train_loop import fused_updates, fused_updates_seeds, host_update_steps  # noqa: E402
+
+FLAGS = flags.FLAGS
+flags.DEFINE_list('scales', ['cpu', 'paper'], 'cpu (the CPU preset) and/or paper (batch 1024, 3x512).')
+flags.DEFINE_list('agents', ['hiql', 'dream_hiql'], 'Agents to time.')
+flags.DEFINE_integer('steps', 100, 'Updates per timing at the CPU preset (paper scale uses steps // 10).')
+flags.DEFINE_integer('eval_episodes', 50, 'Episodes for the batched evaluation timing (sequential uses 1/10).')
+flags.DEFINE_integer('eval_envs', 50, 'Environment instances in lockstep.')
+flags.DEFINE_integer('num_seeds', 8, 'Seeds in the vmapped timing.')
+flags.DEFINE_integer('obs_dim', 2, 'Observation size of the synthetic data (2 = PointMaze, 29 = AntMaze).')
+
+
+def synthetic_dataset(num_episodes=200, length=501, obs_dim=2, seed=0):
+    rng = np.random.default_rng(seed)
+    steps = rng.uniform(-0.2, 0.2, (num_episodes, length, obs_dim)).astype(np.float32)
+    obs = np.cumsum(steps, axis=1).reshape(-1, obs_dim)
+    terminals = np.zeros(num_episodes * length, bool)
+    terminals[length - 1::length] = True
+    actions = rng.uniform(-1, 1, (num_episodes * length, 2)).astype(np.float32)
+    return Dataset(to_layout(dict(observations=obs, actions=actions, terminals=terminals)))
+
+
+def make_config(agent, scale):
+    config = dream_config() if agent == 'dream_hiql' else hiql_config()
+    if scale == 'cpu':
+        for k, v in PRESETS['cpu']['agent'].items():
+            if k in config:
+                config[k] = v
+    if agent == 'dream_hiql':
+        config.warmup_steps = 10
+    return config
+
+
+def timed(fn):
+    t0 = time.perf_counter()
+    out = jax.block_until_ready(fn())
+    return out, time.perf_counter() - t0
+
+
+def matmul_gflops(n=2048, reps=10):
+    a = jnp.ones((n, n), jnp.float32)
+    f = jax.jit(lambda x: x @ x)
+    jax.block_until_ready(f(a))
+    _, t = timed(lambda: [f(a) for _ in range(reps)][-1])
+    return 2 * n**3 * reps / t / 1e9
+
+
+def update_flops(agent, batch):
+    compiled = jax.jit(lambda a, b: a.update(b)).lower(agent, batch).compile()
+    cost = compiled.cost_analysis()
+    cost = cost[0] if isinstance(cost, (list, tuple)) else cost
+    return float(cost.get('flops', float('nan')))
+
+
+def bench_training(agent_name, scale, high, low):
+    config = make_config(agent_name, scale)
+    steps = FLAGS.steps if scale == 'cpu' else max(2, FLAGS.steps // 10)
+    bs = config.batch_size
+    if agent_name == 'dream_hiql':
+        sampler, host = JaxDualSampler(config), DualDataset(high, low, config)
+        data = jax.device_put(dict(high=device_arrays(high), low=device_arrays(low)))
+    else:
+        sampler, host = JaxHGCSampler(config), HGCDataset(high, config)
+        data = jax.device_put(device_arrays(high))
+    cls = agents[agent_name]
+    ex = high['observations'][:1], high['actions'][:1]
+    agent = cls.create(0, *ex, config)
+    rng = np.random.default_rng(0)
+    key = jax.random.PRNGKey(0)
+
+    host_update_steps(agent, host, bs, rng, 0, 2)  # compile
+    _, t_host = timed(lambda: host_update_steps(agent, host, bs, rng, 0, steps)[0])
+    fused_updates(agent, data, key, 0, 1, sampler, bs)  # compile (one program for every length)
+    _, t_fused = timed(lambda: fused_updates(agent, data, key, 0, steps, sampler, bs)[0])
+
+    seeds = [cls.create(s, *ex, config) for s in range(FLAGS.num_seeds)]
+    treedef = jax.tree_util.tree_structure(seeds[0])
+    stacked = jax.tree_util.tree_unflatten(treedef, [np.stack(x) for x in
+                                                     zip(*[jax.tree_util.tree_leaves(a) for a in seeds])])
+    keys = np.stack([jax.random.PRNGKey(100 + s) for s in range(FLAGS.num_seeds)])
+    fused_updates_seeds(stacked, data, keys, 0, 1, sampler, bs)  # compile
+    vsteps = max(2, steps // 4)
+    _, t_vmap = timed(lambda: fused_updates_seeds(stacked, data, keys, 0, vsteps, sampler, bs)[0])
+
+    batch = jax.tree_util.tree_map(jnp.asarray, host.sample(bs, rng))
+    flops = update_flops(agent, batch)
+    fused_rate = steps / t_fused
+    return dict(agent=agent_name, scale=scale, batch=bs, steps=steps, host=steps / t_host, fused=fused_rate,
+                vmap=FLAGS.num_seeds * vsteps / t_vmap, gflops=flops * fused_rate / 1e9), agent
+
+
+def bench_eval(agent):
+    envs = [make_env('pointmaze-medium-v0') for _ in range(FLAGS.eval_envs)]
+    n_seq = max(1, FLAGS.eval_episodes // 10)
+    evaluate(agent, envs[:1], 1, 1, seed=0)  # compile the single-observation policy call
+    evaluate(agent, envs, 1, min(FLAGS.eval_envs, FLAGS.eval_episodes), seed=0)  # and the batched one
+    _, t_seq = timed(lambda: evaluate(agent, envs[:1], 1, n_seq, seed=1))
+    _, t_bat = timed(lambda: evaluate(agent, envs, 1, FLAGS.eval_episodes, seed=1))
+    return n_seq / t_seq, FLAGS.eval_episodes / t_bat
+
+
+def main(_):
+    device = jax.devices()[0]
+    print(f'# Benchmark on {device.platform} ({device.device_kind}), {os.cpu_count()} CPU cores, jax {jax.__version__}')
+    high = synthetic_dataset(obs_dim=FLAGS.obs_dim)
+    low = synthetic_dataset(obs_dim=FLAGS.obs_dim, seed=1)
+    peak = matmul_gflops()
+    rows, eval_agent = [], None
+    for scale in FLAGS.scales:
+        for name in FLAGS.agents:
+            row, agent = bench_training(name, scale, high, low)
+            rows.append(row)
+            if eval_agent is None and name == 'hiql':
+                eval_agent = agent
+            print(f'measured {name} {scale}', file=sys.stderr, flush=True)
+    print(f'\nfloat32 matmul (2048 x 2048): **{peak:.1f} GFLOP/s** (the practical limit)\n')
+    print('| agent | scale | batch | (a) host loop upd/s | (b) fused upd/s | (b)/(a) | (c) 8 vmapped seed-upd/s | '
+          '(c)/(8 x sequential fused) | fused GFLOP/s | % of matmul |')
+    print('| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |')
+    for r in rows:
+        print(f"| {r['agent']} | {r['scale']} | {r['batch']} | {r['host']:.1f} | {r['fused']:.1f} | "
+              f"{r['fused'] / r['host']:.2f}x | {r['vmap']:.1f} | {r['vmap'] / r['fused']:.2f}x | {r['gflops']:.1f} | "
+              f"{100 * r['gflops'] / peak:.0f}% |")
+    if eval_agent is not None:
+        seq, bat = bench_eval(eval_agent)
+        print(f'\nEvaluation (pointmaze-medium, untrained HIQL, 1000-step episodes): sequential {seq:.2f} episodes/s, '
+              f'{FLAGS.eval_envs} in lockstep {bat:.2f} episodes/s: **{bat / seq:.1f}x**')
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    stats = device.memory_stats() if hasattr(device, 'memory_stats') else None
+    device_peak = f", device peak {stats['peak_bytes_in_use'] / 2**20:.0f} MiB" if stats and 'peak_bytes_in_use' in stats else ''
+    print(f'\nPeak memory: host RSS {peak_mb:.0f} MiB{device_peak}.')
+
+
+if __name__ == '__main__':
+    app.run(main)
