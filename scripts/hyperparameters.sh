@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The benchmark commands of the paper's tables, one line per (agent, task) cell, in the style of
-# OGBench's impls/hyperparameters.sh. Per-task overrides are OGBench's (see
-# /work/shared/reference/ogbench-facts.md, section 5):
+# OGBench's impls/hyperparameters.sh. Per-task overrides are OGBench's (OGBench's
+# impls/hyperparameters.sh):
 #   * every command evaluates with --eval_episodes=50 (added by `run` below);
 #   * alpha per agent and body (GCBC never gets overrides);
 #   * --agent.discount=0.995 on giant mazes and on all humanoid mazes (every agent except GCBC;

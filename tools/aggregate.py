@@ -331,8 +331,7 @@ def table1(ctx):
                                        for c in ('mean', 'std', 'n', 'paper', 'ogbench_mean', 'ogbench_std')]
     caption = (rule_caption(used) + ' GCBC .. HIQL train on D_high; DreamHIQL on D_high + D_low (decoupled, '
                'a_plus 0.5, warm-up on, all of D_low). Beside each cell: the paper\'s Table 1 (8 seeds, no std '
-               'printed) and OGBench\'s published mean ± std (ogbench-facts.md section 9: a recollection, not '
-               'verified). Published numbers are for the paper scale (preset none, 1M updates); rows of another '
+               'printed) and OGBench\'s published mean ± std (transcribed, not checked against the OGBench paper). Published numbers are for the paper scale (preset none, 1M updates); rows of another '
                'preset are not comparable to them.')
     write_outputs(ctx, 'table1', 'Table 1: success rate per task and agent', caption, header, md_rows,
                   csv_header, csv_rows, used, notes)

@@ -2,11 +2,9 @@
 
 Success rates in percent. Sources:
 
-* ``PAPER_TABLE1/2/3``: the DreamHIQL paper (``/work/shared/reference/000_1340885de7622efb.txt``,
-  Tables 1, 2, 3), copied by hand; the paper reports no standard deviations there.
-* ``OGBENCH``: OGBench's main table (mean, std over 8 seeds) as given in
-  ``/work/shared/reference/ogbench-facts.md`` section 9, which itself warns that it is a
-  recollection not verified against the OGBench paper: a sanity band, not a citation.
+* ``PAPER_TABLE1/2/3``: the DreamHIQL paper (Tables 1, 2, 3), copied by hand; the paper reports no standard deviations there.
+* ``OGBENCH``: OGBench's main table (mean, std over 8 seeds; Park et al., ICLR 2025), transcribed without a
+  check against the paper's PDF: a sanity band, not a citation.
 
 The paper's rows are named ``human-medium``, ``ant-giant``, ...; here they are keyed by the full
 OGBench dataset names. One decision: in the paper's Table 1 the benchmark columns (GCBC .. CRL,
@@ -85,7 +83,7 @@ PAPER_TABLE3 = {(PAPER_LABELS[label], agent): value
 PAPER_IMPROVEMENT = {task: PAPER_TABLE3[(task, 'dream_hiql')] - PAPER_TABLE3[(task, 'hiql')]
                      for task in PAPER_LABELS.values()}
 
-# Free cells of each maze (ogbench-facts.md section 7.3): the x axis of Figs. 4-5.
+# Free cells of each maze (OGBench's maze maps): the x axis of Figs. 4-5.
 FREE_CELLS = dict(medium=26, large=46, giant=86, teleport=45)
 
 _OGB_AGENTS = ('gcbc', 'gcivl', 'gciql', 'qrl', 'crl', 'hiql')

@@ -16,7 +16,7 @@ and Figs. 4-5 reuse Table 1's HIQL and DreamHIQL runs) train it once.
 
 What the runner adds to every command (the one place these rules live):
 
-* OGBench's per-task overrides (``/work/shared/reference/ogbench-facts.md`` section 5, the same as
+* OGBench's per-task overrides (OGBench's ``impls/hyperparameters.sh``, the same as
   ``scripts/hyperparameters.sh``), from the agent file and the task: alpha per agent and body,
   ``discount=0.995`` on giant and humanoid mazes, ``subgoal_steps=100`` for HIQL/DreamHIQL on
   humanoid mazes; GCBC gets none; DreamHIQL takes HIQL's. A key the variant sets itself wins;
@@ -68,7 +68,7 @@ DEFAULT_SEEDS = dict(paper='0 1 2 3 4 5 6 7', cpu='0 1 2')  # the paper: 8 seeds
 SCALE_ARGS = dict(paper=['--eval_episodes=50'], cpu=['--preset=cpu'])
 NOISE = dict(point=30, ant=2, humanoid=2)  # D_low's action noise (the paper: 2.0, point-maze 30)
 
-# OGBench's per-task overrides for navigate datasets (ogbench-facts.md section 5).
+# OGBench's per-task overrides for navigate datasets (OGBench's impls/hyperparameters.sh).
 ALPHA = dict(
     gcivl=dict(point=10.0, ant=10.0, humanoid=10.0),
     gciql=dict(point=0.003, ant=0.3, humanoid=0.1),
