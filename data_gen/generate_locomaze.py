@@ -8,8 +8,9 @@ Collection, per episode (OGBench ``data_gen_scripts/generate_locomaze.py``):
   * start in a uniformly random free cell; the goal is a uniformly random vertex cell (navigate,
     path, explore) or a cell at BFS distance exactly 4 (stitch; the start cell if there is none);
   * each step the oracle direction d is the unit vector towards the BFS subgoal cell's centre
-    (explore: a random unit vector redrawn every 10 steps); the point body acts with a = d, a body
-    with a locomotion expert with a = expert([obs without x-y; d]);
+    (explore: a random unit vector redrawn every 10 steps); the point body acts with a = d, ant and
+    humanoid with a = expert([state obs without x-y; d]), the deterministic (temperature 0) action
+    of a SAC expert trained by ``data_gen/train_expert.py`` (``--restore_path``, ``--restore_epoch``);
   * noise: a <- clip(a + N(0, noise^2), -1, 1), per dimension;
   * navigate: each time the goal is reached a new vertex goal is drawn;
   * exactly ``max_episode_steps`` rows per episode, ``terminals`` True on the last one.
@@ -54,12 +55,79 @@ def point_policy(ob, direction):
     return direction
 
 
-def make_body_policy(env_name, restore_path=None, restore_epoch=None):
-    """Map (observation, oracle direction) -> action before noise, for the env's body."""
+def latest_epoch(restore_path):
+    """The largest N of the ``params_<N>.pkl`` files in ``restore_path`` (None if there are none)."""
+    steps = [int(f[len('params_'):-len('.pkl')]) for f in os.listdir(restore_path)
+             if f.startswith('params_') and f.endswith('.pkl') and f[len('params_'):-len('.pkl')].isdigit()]
+    return max(steps) if steps else None
+
+
+class ExpertPolicy:
+    """A SAC locomotion expert steered by the oracle: a = tanh(mean(pi([state_ob[2:]; d]))) (temperature 0).
+
+    The input is the maze env's *state* observation without x-y (read from the env, as OGBench does,
+    so it is also right for pixel envs and after a teleport) followed by the unit direction d: the
+    layout ``data_gen/train_expert.py`` trains on.
+    """
+
+    def __init__(self, agent, env):
+        import jax
+
+        self.agent = agent
+        self.unwrapped = env.unwrapped
+        self.key = jax.random.PRNGKey(0)  # unused at temperature 0
+
+    def __call__(self, ob, direction):
+        from data_gen.expert_utils import expert_input
+
+        x = expert_input(self.unwrapped.get_ob(ob_type='states'), direction)
+        return np.asarray(self.agent.sample_actions(x, seed=self.key, temperature=0.0))
+
+
+def make_body_policy(env_name, restore_path=None, restore_epoch=None, env=None):
+    """Map (observation, oracle direction) -> action before noise, for the env's body.
+
+    Point: the direction itself. Ant / humanoid: the SAC expert in ``restore_path`` (its config from
+    ``flags.json``, parameters from ``params_<restore_epoch>.pkl``; the latest one if the epoch is None),
+    which must have been trained on the matching online task (``online-ant-xy-v0`` / ``online-humanoid-xy-v0``).
+    """
     if env_name.startswith('pointmaze'):
         return point_policy
-    raise SystemExit(f'Collecting {env_name} needs a trained locomotion expert checkpoint, which this version of '
-                     'data_gen does not load yet; only pointmaze-* datasets can be generated.')
+    from data_gen.expert_utils import EXPERT_TASKS, load_expert  # jax/flax only for bodies with an expert
+
+    parts = env_name.split('-')
+    body = parts[1] if parts[0] == 'visual' else parts[0]
+    if body not in EXPERT_TASKS:
+        raise SystemExit(f'No oracle policy for {env_name}: only pointmaze, antmaze and humanoidmaze are supported.')
+    task = EXPERT_TASKS[body]
+    short = task.split('-')[1]
+    train_cmd = f'bash data_gen/commands.sh expert_{short}'  # writes experts/<short> (data_gen/README.md)
+    if env is None:
+        raise ValueError('make_body_policy needs the maze env for ant and humanoid bodies.')
+    if restore_path is None:
+        raise SystemExit(f'Collecting {env_name} needs a locomotion expert: pass --restore_path (a directory written '
+                         f'by `{train_cmd}`) and --restore_epoch.')
+    restore_path = os.path.expanduser(restore_path)
+    if not os.path.isdir(restore_path):
+        raise SystemExit(f'--restore_path={restore_path} is not a directory; train an expert with `{train_cmd}`.')
+    if restore_epoch is None:
+        restore_epoch = latest_epoch(restore_path)
+        if restore_epoch is None:
+            raise SystemExit(f'No params_<step>.pkl in {restore_path}.')
+        print(f'Using the latest expert checkpoint: {restore_path}/params_{restore_epoch}.pkl')
+    try:
+        agent, expert_flags = load_expert(restore_path, restore_epoch)
+    except FileNotFoundError as e:
+        raise SystemExit(str(e)) from None
+    if expert_flags['flags']['env_name'] != task:
+        raise SystemExit(f"The expert in {restore_path} was trained on {expert_flags['flags']['env_name']}, but "
+                         f'{env_name} needs one trained on {task}.')
+    expected = len(env.unwrapped.get_ob(ob_type='states'))  # state obs: x-y + body; the expert sees body + d
+    got = expert_flags.get('dims', {}).get('obs_dim')
+    if got is not None and got != expected:
+        raise SystemExit(f'Expert input dimension {got} does not match {env_name}: its state observation has '
+                         f'{expected} entries, so the expert needs {expected} - 2 (x-y) + 2 (direction).')
+    return ExpertPolicy(agent, env)
 
 
 def collect_episode(env, oracle, policy, rng, dataset_type, noise, max_episode_steps, free, vertices):
@@ -128,7 +196,7 @@ def generate(env_name, dataset_type, noise, num_episodes, max_episode_steps, see
 
     env = make_env(env_name, terminate_at_goal=False, max_episode_steps=max_episode_steps)
     oracle = MazeOracle.from_env(env)
-    policy = make_body_policy(env_name, restore_path, restore_epoch)
+    policy = make_body_policy(env_name, restore_path, restore_epoch, env=env)
     maze_map = env.unwrapped.maze_map
     free, vertices = free_cells(maze_map), vertex_cells(maze_map)
 
@@ -164,8 +232,10 @@ def generate(env_name, dataset_type, noise, num_episodes, max_episode_steps, see
 FLAGS = flags.FLAGS
 flags.DEFINE_string('env_name', 'pointmaze-medium-v0', 'Environment id, e.g. pointmaze-large-v0.')
 flags.DEFINE_string('dataset_type', 'navigate', 'navigate, stitch, explore or path.')
-flags.DEFINE_string('restore_path', None, 'Locomotion expert checkpoint directory (ant, humanoid).')
-flags.DEFINE_integer('restore_epoch', None, 'Locomotion expert checkpoint step.')
+flags.DEFINE_string('restore_path', None, 'Expert directory written by data_gen/train_expert.py (ant: experts/ant, '
+                    'humanoid: experts/humanoid); unused for pointmaze.')
+flags.DEFINE_integer('restore_epoch', None, 'Expert checkpoint step (params_<step>.pkl; ant 400000, humanoid '
+                     '40000000); default: the latest in --restore_path.')
 flags.DEFINE_string('save_path', None, 'Output .npz path (the val file goes beside it as <name>-val.npz).')
 flags.DEFINE_float('noise', 0.2, 'Std of the Gaussian action noise (0.5 point / 0.2 ant for near-expert data).')
 flags.DEFINE_integer('num_episodes', 1000, 'Number of training episodes (10% more are collected for val).')

@@ -18,7 +18,15 @@ DEFAULT_DATASET_DIR = '~/.ogbench/data'
 REQUIRED_KEYS = ('observations', 'actions', 'terminals')
 # Noise of OGBench's near-expert `navigate` data, by body (paper: 0.5 point, 0.2 ant/humanoid).
 DEFAULT_NOISE = dict(pointmaze=0.5, antmaze=0.2, humanoidmaze=0.2)
-DEFAULT_EPISODES = {'giant': (500, 2001)}
+# Locomotion experts the collection needs (data_gen/train_expert.py makes them): (checkpoint dir, step).
+EXPERTS = dict(antmaze=('experts/ant', 400_000), humanoidmaze=('experts/humanoid', 40_000_000))
+
+
+def navigate_size(body, maze):
+    """OGBench's navigate dataset sizes: (train episodes, stored rows per episode)."""
+    if body == 'humanoidmaze':
+        return (1000, 4001) if maze == 'giant' else (1000, 2001)
+    return (500, 2001) if maze == 'giant' else (1000, 1001)
 
 
 class DatasetError(ValueError):
@@ -59,9 +67,12 @@ def generate_command(dataset_name, save_path):
     dataset_type, noise = parse_dataset_type(dataset_name)
     if noise is None:
         noise = DEFAULT_NOISE.get(body, 0.2)
-    episodes, length = DEFAULT_EPISODES.get(maze, (1000, 1001))
+    episodes, length = navigate_size(body, maze)
+    expert = ''
+    if body in EXPERTS:
+        expert = f' --restore_path={EXPERTS[body][0]} --restore_epoch={EXPERTS[body][1]}'
     return (f'python data_gen/generate_locomaze.py --env_name={env_name} --dataset_type={dataset_type} '
-            f'--noise={noise:g} --num_episodes={episodes} --max_episode_steps={length} '
+            f'--noise={noise:g} --num_episodes={episodes} --max_episode_steps={length}{expert} '
             f'--save_path={shlex.quote(save_path)}')
 
 

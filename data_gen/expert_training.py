@@ -1,0 +1,189 @@
+"""The SAC expert training loop behind ``data_gen/train_expert.py`` (no absl flags here, so tests call it in-process).
+
+:func:`train` takes the run settings (``train_expert.py``'s flags, as attributes of ``args``) and the
+SAC agent config, and writes ``flags.json``, ``train.csv``, ``eval.csv``, ``params_<step>.pkl`` and
+``resume.pkl`` into ``args.save_dir``. See ``train_expert.py`` for what each setting means.
+"""
+
+import os
+import pickle
+import time
+
+import flax
+import jax
+import numpy as np
+import tqdm
+
+from data_gen.expert_utils import ReplayBuffer, create_expert, evaluate_expert, read_flags_json
+from data_gen.online_envs import ONLINE_ENVS, get_env_state, make_online_env, set_env_state
+from utils.flax_utils import atomic_write_bytes, save_agent
+from utils.log_utils import CsvLogger, write_json
+
+RESUME_FILE = 'resume.pkl'
+RUN_SETTINGS = ('env_name', 'save_dir', 'seed', 'train_steps', 'max_episode_steps', 'train_interval',
+                'start_training', 'buffer_size', 'log_interval', 'eval_interval', 'eval_episodes', 'save_interval',
+                'checkpoint_interval', 'resume', 'overwrite', 'progress')
+
+
+class ExpertTrainingError(ValueError):
+    """A user error (bad settings, nothing to resume, ...); the CLI prints it as one line and exits with 2."""
+
+
+@jax.jit
+def explore_action(agent, observation, key, step):
+    """A stochastic (temperature 1) action whose noise key is a pure function of (seed, step): resumable."""
+    return agent.sample_actions(observation, seed=jax.random.fold_in(key, step), temperature=1.0)
+
+
+class RunState:
+    """Everything a resumed run needs besides the settings: agent, buffer, env, RNG, step, episode counters."""
+
+    def __init__(self, agent, buffer, env, ob, rng, step, episode, finished):
+        self.agent, self.buffer, self.env, self.ob, self.rng, self.step = agent, buffer, env, ob, rng, step
+        self.episode = episode  # running (return, length, displacement) of the current episode
+        self.finished = finished  # [(return, length, displacement)] of episodes since the last train.csv row
+
+    def save(self, path):
+        state = dict(step=self.step, agent=flax.serialization.to_state_dict(jax.device_get(self.agent)),
+                     buffer=self.buffer.state_dict(), env=get_env_state(self.env), ob=self.ob,
+                     rng=self.rng.bit_generator.state, episode=self.episode, finished=self.finished)
+        atomic_write_bytes(path, pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
+
+    @classmethod
+    def load(cls, path, agent, env):
+        with open(path, 'rb') as f:
+            state = pickle.load(f)
+        agent = flax.serialization.from_state_dict(agent, state['agent'])
+        set_env_state(env, state['env'])
+        rng = np.random.default_rng()
+        rng.bit_generator.state = state['rng']
+        return cls(agent, ReplayBuffer.from_state_dict(state['buffer']), env, state['ob'], rng, state['step'],
+                   tuple(state['episode']), list(state['finished']))
+
+
+def validate(args):
+    checks = [
+        (args.env_name in ONLINE_ENVS, f'--env_name must be one of {sorted(ONLINE_ENVS)}'),
+        (args.train_steps > 0, '--train_steps must be > 0'),
+        (args.max_episode_steps > 0, '--max_episode_steps must be > 0'),
+        (args.train_interval > 0, '--train_interval must be > 0'),
+        (args.start_training >= 1, '--start_training must be >= 1'),
+        (args.buffer_size >= args.start_training, '--buffer_size must be >= --start_training'),
+        (min(args.log_interval, args.eval_interval, args.save_interval, args.checkpoint_interval) > 0,
+         'the --*_interval flags must be > 0'),
+        (args.eval_episodes > 0, '--eval_episodes must be > 0'),
+    ]
+    for ok, message in checks:
+        if not ok:
+            raise ExpertTrainingError(message)
+
+
+def json_config(config):
+    """The agent config as flags.json stores it (tuples become lists)."""
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dict(config).items()}
+
+
+def train(args, agent_config):
+    """Train (or, with ``args.resume``, continue) one expert; returns the final :class:`RunState`."""
+    validate(args)
+    save_dir = os.path.expanduser(args.save_dir)
+    resume_path = os.path.join(save_dir, RESUME_FILE)
+    flags_path = os.path.join(save_dir, 'flags.json')
+    if args.resume and not os.path.exists(resume_path):
+        raise ExpertTrainingError(f'--resume: no {resume_path} (nothing to continue); drop --resume to start a '
+                                  'new run.')
+    if not args.resume and os.path.exists(flags_path) and not args.overwrite:
+        raise ExpertTrainingError(f'{save_dir} already holds a run: pass --resume to continue it or --overwrite '
+                                  'to start over.')
+    os.makedirs(save_dir, exist_ok=True)
+
+    # --- setup (do not change: seeding) ---
+    env = make_online_env(args.env_name, seed=args.seed, max_episode_steps=args.max_episode_steps)
+    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
+    agent_seed, host_seed, eval_seed = (int(s) for s in np.random.SeedSequence(args.seed).generate_state(3))
+    agent = create_expert(agent_config, obs_dim, act_dim, seed=agent_seed)
+    stored_config = json_config(agent.config)  # with target_entropy resolved
+    explore_key = jax.random.PRNGKey(host_seed)
+    if args.resume:
+        stored = read_flags_json(save_dir)
+        changed = {k: stored['flags'].get(k) for k in ('env_name', 'seed', 'max_episode_steps')
+                   if stored['flags'].get(k) != getattr(args, k)}
+        if stored['agent'] != stored_config:
+            changed['agent'] = stored['agent']
+        if changed:
+            raise ExpertTrainingError(f'--resume: settings differ from {flags_path} (stored values: {changed}); '
+                                      'resume with the same env, seed, episode length and agent config.')
+        run = RunState.load(resume_path, agent, env)
+        print(f'Resumed {save_dir} at env step {run.step}.')
+    else:
+        ob, _ = env.reset()
+        run = RunState(agent, ReplayBuffer(args.buffer_size, obs_dim, act_dim), env, ob,
+                       np.random.default_rng(host_seed), 0, (0.0, 0, 0.0), [])
+    write_json(flags_path, dict(flags={k: getattr(args, k) for k in RUN_SETTINGS}, agent=stored_config,
+                                dims=dict(obs_dim=int(obs_dim), act_dim=int(act_dim))))
+    train_logger = CsvLogger(os.path.join(save_dir, 'train.csv'))
+    eval_logger = CsvLogger(os.path.join(save_dir, 'eval.csv'))
+    train_logger.truncate_after(run.step)  # rows after the checkpoint belong to the lost part of a killed run
+    eval_logger.truncate_after(run.step)
+    batch_size = agent.config['batch_size']
+
+    # --- training loop (do not change: OGBench's step / update / eval / save cadence) ---
+    bar = tqdm.tqdm(total=args.train_steps, initial=run.step, disable=not args.progress, dynamic_ncols=True)
+    info, t_log, steps_since_log, updates_since_log = {}, time.time(), 0, 0
+    while run.step < args.train_steps:
+        run.step += 1
+        step = run.step
+        if step <= args.start_training:
+            action = run.rng.uniform(-1.0, 1.0, size=act_dim)
+        else:
+            action = np.asarray(explore_action(run.agent, run.ob, explore_key, step))
+        next_ob, reward, terminated, truncated, step_info = run.env.step(action)
+        run.buffer.add(run.ob, action, reward, 1.0 - float(terminated), next_ob)
+        ret, length, disp = run.episode
+        run.episode = (ret + float(reward), length + 1, disp + step_info['displacement'])
+        if terminated or truncated:
+            run.finished.append(run.episode)
+            run.episode = (0.0, 0, 0.0)
+            run.ob, _ = run.env.reset()
+        else:
+            run.ob = next_ob
+
+        if run.buffer.size >= args.start_training and step % args.train_interval == 0:
+            run.agent, info = run.agent.update(run.buffer.sample(run.rng, batch_size))
+            updates_since_log += 1
+        steps_since_log += 1
+        bar.update(1)
+
+        if step % args.log_interval == 0 or step == args.train_steps:
+            elapsed = time.time() - t_log
+            metrics = {f'training/{k}': float(v) for k, v in jax.device_get(info).items()}
+            if run.finished:
+                episodes = np.asarray(run.finished, dtype=np.float64)
+                metrics['training/episode_return'] = float(episodes[:, 0].mean())
+                metrics['training/episode_length'] = float(episodes[:, 1].mean())
+                metrics['training/displacement_per_step'] = float((episodes[:, 2] / episodes[:, 1]).mean())
+            metrics['training/buffer_size'] = run.buffer.size
+            metrics['time/env_steps_per_sec'] = steps_since_log / max(elapsed, 1e-9)
+            metrics['time/updates_per_sec'] = updates_since_log / max(elapsed, 1e-9)
+            train_logger.log(metrics, step)
+            run.finished = []
+            t_log, steps_since_log, updates_since_log = time.time(), 0, 0
+        if step % args.eval_interval == 0 or step == args.train_steps:
+            t0 = time.time()
+            seed = int(np.random.SeedSequence([eval_seed, step]).generate_state(1)[0])
+            eval_metrics = evaluate_expert(run.agent, args.env_name, args.eval_episodes, seed,
+                                           max_episode_steps=args.max_episode_steps)
+            eval_metrics['time/eval_time'] = time.time() - t0
+            eval_logger.log(eval_metrics, step)
+            bar.set_postfix(ret=f"{eval_metrics['evaluation/episode_return']:.1f}",
+                            disp=f"{eval_metrics['evaluation/displacement_per_step']:.3f}")
+            t_log += time.time() - t0  # evaluation time does not count against the training throughput
+        saved = step % args.save_interval == 0 or step == args.train_steps
+        if saved:
+            save_agent(run.agent, save_dir, step)
+        if saved or step % args.checkpoint_interval == 0:
+            t0 = time.time()
+            run.save(resume_path)
+            t_log += time.time() - t0
+    bar.close()
+    return run

@@ -1,0 +1,173 @@
+"""Pieces shared by ``train_expert.py`` and ``generate_locomaze.py`` (no absl flags here, so both import it).
+
+* :class:`ReplayBuffer`: a numpy ring buffer of transitions, sampled with an explicit Generator.
+* :func:`create_expert` / :func:`load_expert`: a SAC agent from a config, or from a checkpoint
+  directory (its ``flags.json`` gives the agent config, ``params_<step>.pkl`` the parameters).
+* :func:`expert_input`: the expert's input ``[state_ob[2:]; d]`` (body state without x-y, then the
+  commanded or oracle unit direction), identical in training and in maze collection.
+* :func:`evaluate_expert`: deterministic (temperature 0) episodes on the online task, run in lockstep.
+"""
+
+import json
+import os
+
+import jax
+import jax.numpy as jnp
+import ml_collections
+import numpy as np
+
+from agents.sac import SACAgent, get_config as sac_default_config
+from data_gen.online_envs import make_online_env
+from utils.flax_utils import restore_agent
+
+# Maze env prefix -> the online task its expert is trained on.
+EXPERT_TASKS = {'antmaze': 'online-ant-xy-v0', 'humanoidmaze': 'online-humanoid-xy-v0'}
+BODY_DIMS = {'online-ant-xy-v0': (29, 8), 'online-humanoid-xy-v0': (69, 21)}  # (expert input dim, action dim)
+
+
+class ReplayBuffer:
+    """Fixed-capacity ring buffer with OGBench's batch keys; float32 storage.
+
+    Keys: ``observations`` (C, obs_dim), ``actions`` (C, act_dim), ``rewards`` (C,), ``masks`` (C,)
+    (1 - terminated: time-limit truncation keeps 1), ``next_observations`` (C, obs_dim). The oldest
+    transition is overwritten once ``size == capacity``.
+    """
+
+    def __init__(self, capacity, obs_dim, act_dim):
+        self.capacity = int(capacity)
+        self.data = dict(
+            observations=np.zeros((self.capacity, obs_dim), np.float32),
+            actions=np.zeros((self.capacity, act_dim), np.float32),
+            rewards=np.zeros((self.capacity,), np.float32),
+            masks=np.zeros((self.capacity,), np.float32),
+            next_observations=np.zeros((self.capacity, obs_dim), np.float32),
+        )
+        self.size = 0
+        self.pointer = 0
+
+    def add(self, observation, action, reward, mask, next_observation):
+        i = self.pointer
+        self.data['observations'][i] = observation
+        self.data['actions'][i] = action
+        self.data['rewards'][i] = reward
+        self.data['masks'][i] = mask
+        self.data['next_observations'][i] = next_observation
+        self.pointer = (i + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def sample(self, rng, batch_size):
+        """Uniform indices (with replacement) from ``rng``, a ``np.random.Generator``."""
+        idx = rng.integers(0, self.size, size=batch_size)
+        return {k: v[idx] for k, v in self.data.items()}
+
+    def state_dict(self):
+        """The filled part only (a 400k-step ant buffer is ~110 MB, not the 270 MB of a full one)."""
+        return dict(capacity=self.capacity, size=self.size, pointer=self.pointer,
+                    data={k: v[:self.size].copy() for k, v in self.data.items()})
+
+    @classmethod
+    def from_state_dict(cls, state):
+        obs_dim = state['data']['observations'].shape[1]
+        act_dim = state['data']['actions'].shape[1]
+        buf = cls(state['capacity'], obs_dim, act_dim)
+        for k, v in state['data'].items():
+            buf.data[k][:len(v)] = v
+        buf.size, buf.pointer = int(state['size']), int(state['pointer'])
+        return buf
+
+
+# --- expert agents ----------------------------------------------------------------------------------
+
+
+def _tuples(value):
+    """JSON turns tuples into lists; the agent config must stay hashable (it is static under jit)."""
+    if isinstance(value, list):
+        return tuple(_tuples(v) for v in value)
+    if isinstance(value, dict):
+        return {k: _tuples(v) for k, v in value.items()}
+    return value
+
+
+def sac_config(overrides=None):
+    """SAC's ``get_config()`` with ``overrides`` (e.g. a checkpoint's stored agent config) applied."""
+    config = sac_default_config()
+    for k, v in (overrides or {}).items():
+        if k not in config:
+            raise ValueError(f'Unknown SAC config key {k!r} in the expert config.')
+        config[k] = _tuples(v)
+    return config
+
+
+def create_expert(config, obs_dim, act_dim, seed=0):
+    """A fresh SAC agent for inputs of ``obs_dim`` and actions of ``act_dim``."""
+    config = ml_collections.ConfigDict(dict(config)) if not isinstance(config, ml_collections.ConfigDict) else config
+    return SACAgent.create(seed, jnp.zeros((1, obs_dim)), jnp.zeros((1, act_dim)), config)
+
+
+def read_flags_json(restore_path):
+    path = os.path.join(os.path.expanduser(restore_path), 'flags.json')
+    if not os.path.exists(path):
+        raise FileNotFoundError(f'No flags.json in {restore_path}: an expert directory is written by '
+                                'data_gen/train_expert.py (--save_dir).')
+    with open(path) as f:
+        return json.load(f)
+
+
+def load_expert(restore_path, restore_epoch):
+    """(agent, flags dict) from ``<restore_path>/flags.json`` and ``<restore_path>/params_<restore_epoch>.pkl``."""
+    flags = read_flags_json(restore_path)
+    config = sac_config(flags['agent'])
+    env_name = flags['flags']['env_name']
+    obs_dim, act_dim = flags.get('dims', {}).get('obs_dim'), flags.get('dims', {}).get('act_dim')
+    if obs_dim is None:
+        obs_dim, act_dim = BODY_DIMS[env_name]
+    agent = create_expert(config, obs_dim, act_dim, seed=0)
+    agent = restore_agent(agent, os.path.expanduser(restore_path), restore_epoch)
+    return agent, flags
+
+
+def expert_input(state_ob, direction):
+    """``[state_ob[2:]; direction]``: the maze state observation without x-y, then the unit direction."""
+    return np.concatenate([np.asarray(state_ob)[2:], np.asarray(direction)])
+
+
+# --- evaluation -------------------------------------------------------------------------------------
+
+
+def evaluate_expert(agent, env_name, num_episodes, seed, max_episode_steps=1000, envs=None):
+    """Deterministic episodes (temperature 0) on the online task, all ``num_episodes`` envs in lockstep.
+
+    Returns ``evaluation/episode_return``, ``evaluation/episode_length``,
+    ``evaluation/displacement_per_step`` (mean over episodes of the per-step displacement along the
+    commanded direction, metres per control step; the ant's reward is exactly this),
+    ``evaluation/speed`` (the same divided by the control step, m/s) and
+    ``evaluation/terminated`` (share of episodes that ended early: the ant fell over).
+    """
+    if envs is None:
+        envs = [make_online_env(env_name, seed=seed * 100_003 + i, max_episode_steps=max_episode_steps)
+                for i in range(num_episodes)]
+    obs = np.stack([env.reset()[0] for env in envs])
+    active = np.ones(len(envs), bool)
+    returns, lengths, displacement = (np.zeros(len(envs)) for _ in range(3))
+    terminated_any = np.zeros(len(envs), bool)
+    key = jax.random.PRNGKey(0)  # unused at temperature 0
+    while active.any():
+        actions = np.asarray(agent.sample_actions(obs, seed=key, temperature=0.0))
+        for i in np.nonzero(active)[0]:
+            ob, reward, terminated, truncated, info = envs[i].step(actions[i])
+            obs[i] = ob
+            returns[i] += reward
+            lengths[i] += 1
+            displacement[i] += info['displacement']
+            if terminated or truncated:
+                active[i] = False
+                terminated_any[i] = terminated
+    dt = envs[0].unwrapped.dt
+    per_step = displacement / np.maximum(lengths, 1)
+    return {
+        'evaluation/episode_return': float(returns.mean()),
+        'evaluation/episode_length': float(lengths.mean()),
+        'evaluation/displacement_per_step': float(per_step.mean()),
+        'evaluation/speed': float(per_step.mean() / dt),
+        'evaluation/terminated': float(terminated_any.mean()),
+    }

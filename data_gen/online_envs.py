@@ -1,0 +1,159 @@
+"""Direction-conditioned online locomotion tasks on which the maze experts are trained (OGBench's ``-xy`` envs).
+
+    env = make_online_env('online-ant-xy-v0', seed=0)   # or 'online-humanoid-xy-v0'
+
+The installed ``ogbench`` package registers the *base* bodies ``online-ant-v0`` (ant without x-y
+in the observation, 27 dims, time limit 1000, terminates when the torso height leaves [0.2, 1.0])
+and ``online-humanoid-v0`` (DMC humanoid without x-y, 67 dims, time limit 1000, never terminates)
+when ``ogbench.online_locomotion`` is imported (plain ``import ogbench`` does not import it), but it
+registers no ``-xy`` ids. This module builds them (OGBench facts 8.3):
+
+  * a unit direction z ~ N(0, I_2) / |.| is drawn at reset and redrawn every ``resample_interval``
+    steps (100 ant, 200 humanoid) and appended to the observation (29 / 69 dims);
+  * ant reward: (xy_{t+1} - xy_t) . z, the torso's displacement along z per 0.1 s step;
+  * humanoid reward: stand * (1 + 100 (xy_{t+1} - xy_t) . z), stand = standing * upright, with
+    standing = tolerance(head height, >= 1.4, margin 0.35, gaussian, 0.1 at the margin) and
+    upright = tolerance(torso z-axis z-component, >= 0.9, margin 1.9, linear, 0 at the margin).
+
+The first ``obs_dim - 2`` entries of the observation are the maze env's observation without its
+first two entries (x, y) for the same body state (``tests/test_experts.py`` checks it), so an expert
+trained here acts in a maze on ``[maze_obs[2:]; d]`` with d the oracle direction.
+
+Difference from OGBench: the direction comes from an explicit ``np.random.Generator`` seeded by
+``make_online_env`` (OGBench draws it from numpy's global RNG), and :func:`get_env_state` /
+:func:`set_env_state` capture the complete simulator, time-limit and RNG state so that a
+training run can be checkpointed and resumed bit-for-bit.
+"""
+
+import gymnasium
+import mujoco
+import numpy as np
+
+ONLINE_ENVS = {
+    # name: (registered base id, resample interval, reward)
+    'online-ant-xy-v0': ('online-ant-v0', 100, 'displacement'),
+    'online-humanoid-xy-v0': ('online-humanoid-v0', 200, 'humanoid'),
+}
+MJ_STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # time, qpos, qvel, act, ctrl, applied forces, warm start
+
+
+def _tolerance_gaussian(x, lower, margin, value_at_margin=0.1):
+    """1 for x >= lower, else a Gaussian in the distance below ``lower``, ``value_at_margin`` at ``margin``."""
+    if x >= lower:
+        return 1.0
+    d = (lower - x) / margin
+    return float(value_at_margin ** (d**2))  # = exp(-0.5 (d * sqrt(-2 ln v))^2), DMC's gaussian sigmoid
+
+
+def _tolerance_linear(x, lower, margin):
+    """1 for x >= lower, else 1 - (lower - x) / margin, floored at 0 (reaches 0 at ``margin`` below)."""
+    if x >= lower:
+        return 1.0
+    return float(max(0.0, 1.0 - (lower - x) / margin))
+
+
+def humanoid_stand_reward(env):
+    """standing * upright of the DMC humanoid (head height ``xpos[head, z]``, torso ``xmat[torso, zz]``)."""
+    data = env.unwrapped.data
+    head_height = data.xpos[2, 2]
+    torso_upright = data.xmat[1, 8]
+    standing = _tolerance_gaussian(head_height, 1.4, 1.4 / 4)
+    upright = _tolerance_linear(torso_upright, 0.9, 1.9)
+    return standing * upright
+
+
+class DirectionWrapper(gymnasium.Wrapper):
+    """Append a commanded unit direction z to the observation and reward displacement along it."""
+
+    def __init__(self, env, resample_interval, reward_type, seed=0):
+        super().__init__(env)
+        self.resample_interval = resample_interval
+        self.reward_type = reward_type
+        self.direction_rng = np.random.default_rng(seed)
+        self.z = self._draw()
+        self.num_steps = 0
+        base = env.observation_space.shape[0]
+        self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (base + 2,), np.float64)
+
+    def _draw(self):
+        z = self.direction_rng.standard_normal(2)
+        return z / np.linalg.norm(z)
+
+    def reset(self, **kwargs):
+        ob, info = self.env.reset(**kwargs)
+        self.z = self._draw()
+        self.num_steps = 0
+        return np.concatenate([ob, self.z]), info
+
+    def step(self, action):
+        xy = self.unwrapped.data.qpos[:2].copy()
+        ob, _, terminated, truncated, info = self.env.step(action)
+        next_xy = self.unwrapped.data.qpos[:2].copy()
+        displacement = float((next_xy - xy) @ self.z)
+        if self.reward_type == 'displacement':
+            reward = displacement
+        else:
+            reward = humanoid_stand_reward(self.env) * (1.0 + 100.0 * displacement)
+        info = dict(info, xy=next_xy, direction=self.z.copy(), displacement=displacement)
+        self.num_steps += 1
+        if self.num_steps % self.resample_interval == 0:
+            self.z = self._draw()
+        return np.concatenate([ob, self.z]), reward, terminated, truncated, info
+
+
+def make_online_env(env_name, seed=0, max_episode_steps=1000):
+    """``online-ant-xy-v0`` or ``online-humanoid-xy-v0`` with every random source seeded from ``seed``.
+
+    ``max_episode_steps`` is the time limit (OGBench's registrations: 1000; tests use shorter episodes).
+    """
+    if env_name not in ONLINE_ENVS:
+        raise ValueError(f'Unknown online env {env_name!r}; choose one of {sorted(ONLINE_ENVS)}.')
+    import ogbench.online_locomotion  # noqa: F401  (registers online-ant-v0 and online-humanoid-v0)
+
+    base_id, interval, reward_type = ONLINE_ENVS[env_name]
+    seeds = np.random.SeedSequence(seed).generate_state(3)
+    env = DirectionWrapper(gymnasium.make(base_id, max_episode_steps=max_episode_steps), interval, reward_type,
+                           seed=int(seeds[0]))
+    env.reset(seed=int(seeds[1]))  # seeds the body's own np_random (reset noise)
+    env.action_space.seed(int(seeds[2]))
+    return env
+
+
+# --- checkpointing (do not change: the resume format of data_gen/train_expert.py) -------------------
+
+
+def _time_limit(env):
+    while env is not None:
+        if isinstance(env, gymnasium.wrappers.TimeLimit):
+            return env
+        env = getattr(env, 'env', None)
+    return None
+
+
+def get_env_state(env):
+    """Everything that determines the env's future given the actions: physics, step counters, RNG states."""
+    u = env.unwrapped
+    physics = np.empty(mujoco.mj_stateSize(u.model, MJ_STATE))
+    mujoco.mj_getState(u.model, u.data, physics, MJ_STATE)
+    limit = _time_limit(env)
+    return dict(
+        physics=physics,
+        elapsed_steps=None if limit is None else limit._elapsed_steps,
+        z=env.z.copy(), num_steps=env.num_steps,
+        direction_rng=env.direction_rng.bit_generator.state,
+        body_rng=u.np_random.bit_generator.state,
+    )
+
+
+def set_env_state(env, state):
+    """Inverse of :func:`get_env_state` (call it on an env made by :func:`make_online_env` and reset once)."""
+    u = env.unwrapped
+    mujoco.mj_setState(u.model, u.data, state['physics'], MJ_STATE)
+    mujoco.mj_forward(u.model, u.data)
+    limit = _time_limit(env)
+    if limit is not None:
+        limit._elapsed_steps = state['elapsed_steps']
+    env.z = state['z'].copy()
+    env.num_steps = state['num_steps']
+    env.direction_rng.bit_generator.state = state['direction_rng']
+    u.np_random.bit_generator.state = state['body_rng']

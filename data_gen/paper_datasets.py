@@ -1,0 +1,113 @@
+"""The datasets of the paper (one near-expert and one suboptimal file per maze) and the commands that make them.
+
+``data_gen/commands.sh`` is rendered from this table (``python data_gen/paper_datasets.py > data_gen/commands.sh``;
+``tests/test_experts.py`` checks that the two agree), so the file names always follow
+``envs.env_utils.dataset_name_for`` and the episode counts follow OGBench's ``commands.sh``:
+
+| maze datasets | episodes x stored rows | near-expert noise | suboptimal noise |
+| --- | --- | --- | --- |
+| pointmaze-{medium,large,teleport} | 1000 x 1001 | 0.5 | 30 |
+| pointmaze-giant | 500 x 2001 | 0.5 | 30 |
+| antmaze-{medium,large,teleport} | 1000 x 1001 | 0.2 | 2 |
+| antmaze-giant | 500 x 2001 | 0.2 | 2 |
+| humanoidmaze-{medium,large} | 1000 x 2001 | 0.2 | 2 |
+| humanoidmaze-giant | 1000 x 4001 | 0.2 | 2 |
+
+Near-expert files get OGBench's plain name (``<env>-<maze>-navigate-v0.npz``), suboptimal ones the
+noise tag (``<env>-<maze>-navigate_noise<sigma>-v0.npz``). Each command has its own ``--seed`` (its
+position in the table), so the near-expert and the suboptimal file of a maze do not share their
+cell choices and noise draws.
+"""
+
+import os
+import sys
+
+if __package__ in (None, ''):  # allow `python data_gen/paper_datasets.py` from the repo root
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from envs.env_utils import DEFAULT_DATASET_DIR, EXPERTS, dataset_name_for, navigate_size
+
+MAZES = dict(pointmaze=('medium', 'large', 'giant', 'teleport'), antmaze=('medium', 'large', 'giant', 'teleport'),
+             humanoidmaze=('medium', 'large', 'giant'))
+NOISE = dict(pointmaze=(0.5, 30.0), antmaze=(0.2, 2.0), humanoidmaze=(0.2, 2.0))  # (near-expert, suboptimal)
+
+EXPERT_COMMANDS = dict(
+    ant=('python data_gen/train_expert.py --env_name=online-ant-xy-v0 --train_steps=400000 --train_interval=1 '
+         '--eval_interval=100000 --eval_episodes=50 --save_interval=400000 --save_dir=experts/ant'),
+    humanoid=('python data_gen/train_expert.py --env_name=online-humanoid-xy-v0 --train_steps=40000000 '
+              '--train_interval=4 --eval_interval=500000 --eval_episodes=50 --save_interval=40000000 '
+              '--checkpoint_interval=500000 --agent.value_hidden_dims="(1024, 1024, 1024)" --agent.layer_norm=True '
+              '--agent.min_q=False --save_dir=experts/humanoid'),
+)
+
+
+def episodes_and_length(body, maze):
+    """OGBench's navigate sizes: (train episodes, stored rows per episode)."""
+    return navigate_size(body, maze)
+
+
+def paper_datasets():
+    """[(dataset name, generate_locomaze keyword dict)] in table order, near-expert before suboptimal."""
+    out = []
+    for body, mazes in MAZES.items():
+        for maze in mazes:
+            env_name = f'{body}-{maze}-v0'
+            episodes, length = episodes_and_length(body, maze)
+            for kind, noise in zip(('near_expert', 'suboptimal'), NOISE[body]):
+                name = dataset_name_for(env_name, 'navigate', None if kind == 'near_expert' else noise)
+                spec = dict(env_name=env_name, dataset_type='navigate', noise=noise, num_episodes=episodes,
+                            max_episode_steps=length, seed=len(out),
+                            save_path=f'{DEFAULT_DATASET_DIR}/{name}.npz')
+                if body in EXPERTS:
+                    spec['restore_path'], spec['restore_epoch'] = EXPERTS[body]
+                out.append((name, spec))
+    return out
+
+
+def command(spec):
+    keys = ('env_name', 'dataset_type', 'noise', 'num_episodes', 'max_episode_steps', 'restore_path', 'restore_epoch',
+            'seed', 'save_path')
+    parts = [f'--{k}={spec[k]:g}' if isinstance(spec[k], float) else f'--{k}={spec[k]}' for k in keys if k in spec]
+    return 'python data_gen/generate_locomaze.py ' + ' '.join(parts)
+
+
+def render_commands_sh():
+    lines = [
+        '#!/usr/bin/env bash',
+        '# Every dataset of the paper, one command each (rendered by `python data_gen/paper_datasets.py`; edit that',
+        '# file, not this one). Run groups by name from the repo root, e.g.',
+        '#   bash data_gen/commands.sh point            # PointMaze: no expert needed, ~1.5 min per file on one core',
+        '#   bash data_gen/commands.sh expert_ant ant   # train the ant expert (~1-2 h on 2 cores), then AntMaze',
+        '# Groups: expert_ant, expert_humanoid, point, ant, humanoid. The humanoid expert needs 40M env steps',
+        '# (10M updates of a 1024-wide critic): GPU work, about two weeks of CPU time (see data_gen/README.md).',
+        '# PY overrides the interpreter (default .venv/bin/python).',
+        'set -euo pipefail',
+        'cd "$(dirname "$0")/.."',
+        'PY=${PY:-.venv/bin/python}',
+        '',
+    ]
+    groups = dict(expert_ant=[EXPERT_COMMANDS['ant']], expert_humanoid=[EXPERT_COMMANDS['humanoid']],
+                  point=[], ant=[], humanoid=[])
+    for name, spec in paper_datasets():
+        groups[spec['env_name'].split('maze')[0]].append(command(spec))
+    for group, commands in groups.items():
+        lines.append(f'{group}() {{')
+        lines += [f'  $PY {c.removeprefix("python ")}' for c in commands]
+        lines += ['}', '']
+    lines += [
+        'if [ $# -eq 0 ]; then',
+        '  echo "usage: bash data_gen/commands.sh GROUP... (groups: ' + ' '.join(groups) + ')" >&2',
+        '  exit 2',
+        'fi',
+        'for group in "$@"; do',
+        '  case "$group" in',
+        '    ' + '|'.join(groups) + ') "$group" ;;',
+        '    *) echo "unknown group: $group (groups: ' + ' '.join(groups) + ')" >&2; exit 2 ;;',
+        '  esac',
+        'done',
+    ]
+    return '\n'.join(lines) + '\n'
+
+
+if __name__ == '__main__':
+    sys.stdout.write(render_commands_sh())

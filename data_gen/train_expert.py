@@ -1,0 +1,78 @@
+"""Train a direction-conditioned locomotion expert with SAC (OGBench ``data_gen_scripts/main_sac.py``, our code).
+
+    python data_gen/train_expert.py --env_name=online-ant-xy-v0 --train_steps=400000 \
+        --eval_interval=100000 --save_interval=400000 --save_dir=experts/ant
+
+The expert walks in the commanded direction z appended to its observation (``data_gen/online_envs.py``);
+``generate_locomaze.py`` then steers it through a maze with the oracle direction. See
+``data_gen/README.md`` for the humanoid command and the run times.
+
+Loop (OGBench's): one env step per iteration; uniformly random actions for the first
+``--start_training`` steps; once the replay buffer (``--buffer_size``, a numpy ring buffer) holds
+``--start_training`` transitions, one SAC update on a batch of ``agent.batch_size`` every
+``--train_interval`` env steps; masks = 1 - terminated (time-limit truncation bootstraps);
+deterministic (temperature 0) evaluation on ``--eval_episodes`` fresh episodes every
+``--eval_interval`` steps and at the end.
+
+Outputs in ``--save_dir``: ``flags.json`` (all flags, the resolved agent config, the input and
+action dimensions), ``train.csv``, ``eval.csv``, ``params_<step>.pkl`` (the agent alone, every
+``--save_interval`` steps and at the end; what ``generate_locomaze.py --restore_epoch`` loads) and
+``resume.pkl`` (agent + replay buffer + env and RNG state + step, rewritten atomically every
+``--checkpoint_interval`` steps and at every ``params`` save). ``--resume`` continues from
+``resume.pkl``; the continuation is bit-identical to an uninterrupted run (``tests/test_experts.py``).
+
+The loop itself is ``data_gen/expert_training.py`` (flag-free, so tests run it in-process); the
+metrics it logs are listed in ``data_gen/README.md``.
+
+Differences from OGBench: every random draw comes from ``--seed`` (explicit generators; OGBench uses
+numpy's global RNG for directions and random actions), evaluation runs its episodes in lockstep
+with batched action queries, and runs can be resumed.
+"""
+
+import os
+import sys
+import types
+
+if __package__ in (None, ''):  # allow `python data_gen/train_expert.py` from the repo root
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from absl import app, flags
+from ml_collections import config_flags
+
+from data_gen.expert_training import RUN_SETTINGS, ExpertTrainingError, train
+from data_gen.online_envs import ONLINE_ENVS
+
+FLAGS = flags.FLAGS
+flags.DEFINE_string('env_name', 'online-ant-xy-v0', f'Online task: one of {sorted(ONLINE_ENVS)}.')
+flags.DEFINE_string('save_dir', 'experts/ant', 'Output directory (flags.json, csv logs, checkpoints).')
+flags.DEFINE_integer('seed', 0, 'Seed of everything (agent init, env, directions, random actions, batches).')
+flags.DEFINE_integer('train_steps', 400_000, 'Environment steps (400000 ant, 40000000 humanoid).')
+flags.DEFINE_integer('max_episode_steps', 1000, 'Time limit of training and evaluation episodes (OGBench: 1000).')
+flags.DEFINE_integer('train_interval', 1, 'One gradient update every N env steps (1 ant, 4 humanoid).')
+flags.DEFINE_integer('start_training', 10_000,
+                     'Random actions for the first N env steps; updates start once the buffer holds N transitions.')
+flags.DEFINE_integer('buffer_size', 1_000_000, 'Replay buffer capacity.')
+flags.DEFINE_integer('log_interval', 5_000, 'Write a train.csv row every N env steps.')
+flags.DEFINE_integer('eval_interval', 100_000, 'Evaluate every N env steps (and at the end).')
+flags.DEFINE_integer('eval_episodes', 50, 'Evaluation episodes (deterministic actions).')
+flags.DEFINE_integer('save_interval', 400_000, 'Write params_<step>.pkl every N env steps (and at the end).')
+flags.DEFINE_integer('checkpoint_interval', 50_000, 'Rewrite the resumable resume.pkl every N env steps.')
+flags.DEFINE_bool('resume', False, 'Continue from <save_dir>/resume.pkl (same env, seed and agent config).')
+flags.DEFINE_bool('overwrite', False, 'Allow starting a new run in a save_dir that already holds one.')
+flags.DEFINE_bool('progress', True, 'Show a progress bar.')
+config_flags.DEFINE_config_file('agent', os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                                                      'agents', 'sac.py'), lock_config=False)
+
+
+def main(_):
+    args = types.SimpleNamespace(**{k: FLAGS[k].value for k in RUN_SETTINGS})
+    try:
+        run = train(args, FLAGS.agent)
+    except ExpertTrainingError as e:
+        print(f'error: {e}', file=sys.stderr)
+        sys.exit(2)
+    print(f'Done: {run.step} env steps in {args.save_dir} (params_{run.step}.pkl, resume.pkl).')
+
+
+if __name__ == '__main__':
+    app.run(main)

@@ -1,0 +1,324 @@
+"""Locomotion experts: SAC (shapes, hand checks), online envs, expert training and resume, ant collection, report."""
+
+import os
+import pickle
+import subprocess
+import sys
+import types
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import ogbench
+import pytest
+
+from agents.sac import _network_and_optimizer, get_config, resolve_target_entropy
+from data_gen.expert_training import ExpertTrainingError, train
+from data_gen.expert_utils import ReplayBuffer, create_expert, expert_input, load_expert
+from data_gen.generate_locomaze import generate
+from data_gen.online_envs import make_online_env
+from data_gen.paper_datasets import paper_datasets, render_commands_sh
+from data_gen.report import report
+from envs.env_utils import env_name_from_dataset, make_env, parse_dataset_type
+from utils.log_utils import read_csv
+from utils.networks import DiagGaussian
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+TINY = dict(batch_size=8, actor_hidden_dims=(16, 16), value_hidden_dims=(16, 16))
+
+
+def tiny_config(**overrides):
+    config = get_config()
+    config.update({**TINY, **overrides})
+    return config
+
+
+def random_batch(rng, n, obs_dim, act_dim):
+    return dict(observations=rng.normal(size=(n, obs_dim)).astype(np.float32),
+                actions=rng.uniform(-1, 1, (n, act_dim)).astype(np.float32),
+                rewards=rng.normal(size=n).astype(np.float32), masks=np.ones(n, np.float32),
+                next_observations=rng.normal(size=(n, obs_dim)).astype(np.float32))
+
+
+# --- SAC ---------------------------------------------------------------------------------------------
+
+
+def test_sac_shapes_and_finite_losses():
+    rng = np.random.default_rng(0)
+    agent = create_expert(tiny_config(), 29, 8, seed=0)
+    for _ in range(3):
+        agent, info = agent.update(random_batch(rng, 8, 29, 8))
+    assert all(np.isfinite(float(v)) for v in info.values())
+    assert {'critic/critic_loss', 'actor/actor_loss', 'alpha/alpha_loss', 'alpha/alpha', 'actor/entropy'} <= set(info)
+    obs = rng.normal(size=(5, 29)).astype(np.float32)
+    actions = agent.sample_actions(obs, seed=jax.random.PRNGKey(1))
+    assert actions.shape == (5, 8) and np.all(np.abs(actions) <= 1)
+    assert agent.sample_actions(obs[0], seed=jax.random.PRNGKey(1)).shape == (8,)
+    # Temperature 0: tanh of the mean, whatever the seed.
+    a0 = agent.sample_actions(obs, seed=jax.random.PRNGKey(1), temperature=0.0)
+    a1 = agent.sample_actions(obs, seed=jax.random.PRNGKey(2), temperature=0.0)
+    mean = agent.network.select('actor')(obs).loc
+    np.testing.assert_allclose(a0, a1)
+    np.testing.assert_allclose(a0, np.tanh(mean), atol=1e-6)
+
+
+def test_target_entropy_and_layer_norm_only_in_critic():
+    assert create_expert(tiny_config(), 29, 8).config['target_entropy'] == -4.0
+    assert resolve_target_entropy(tiny_config(), 21) == -10.5  # humanoid
+    assert resolve_target_entropy(tiny_config(target_entropy=-1.0), 8) == -1.0
+    config = dict(tiny_config(layer_norm=True), target_entropy=-4.0)
+    network_def, _ = _network_and_optimizer(tuple(sorted(config.items())), 8)
+    ex_sa = (jnp.zeros((1, 29)), None, jnp.zeros((1, 8)))
+    shapes = jax.eval_shape(lambda k: network_def.init(k, critic=ex_sa, target_critic=ex_sa,
+                                                       actor=(jnp.zeros((1, 29)),), alpha=()), jax.random.PRNGKey(0))
+
+    def flat(tree):
+        return ' '.join(jax.tree_util.keystr(k) for k, _ in jax.tree_util.tree_leaves_with_path(tree))
+
+    assert 'LayerNorm' in flat(shapes['params']['modules_critic'])
+    assert 'LayerNorm' not in flat(shapes['params']['modules_actor'])
+    agent = create_expert(tiny_config(), 29, 8)
+    assert float(agent.network.select('alpha')()) == 1.0  # log alpha starts at 0
+
+
+def test_tanh_log_prob_by_hand():
+    loc, scale = jnp.array([0.5, -0.3]), jnp.array([2.0, 0.5])
+    key = jax.random.PRNGKey(3)
+    action, log_prob = DiagGaussian(loc, scale, tanh_squash=True).sample_and_log_prob(key)
+    eps = np.asarray(jax.random.normal(key, (2,)))
+    u = np.array([0.5, -0.3]) + np.array([2.0, 0.5]) * eps  # pre-tanh sample: loc + scale * eps
+    gauss = np.sum(-0.5 * eps**2 - np.log([2.0, 0.5]) - 0.5 * np.log(2 * np.pi))
+    expected = gauss - np.sum(np.log(1 - np.tanh(u) ** 2))
+    np.testing.assert_allclose(action, np.tanh(u), rtol=1e-5)
+    np.testing.assert_allclose(log_prob, expected, rtol=1e-4)
+
+
+def test_critic_loss_is_a_mean_over_members_with_min_and_entropy_backup():
+    rng = np.random.default_rng(1)
+    agent = create_expert(tiny_config(), 29, 8, seed=0)
+    agent, _ = agent.update(random_batch(rng, 8, 29, 8))  # online and target critics now differ
+    batch = random_batch(rng, 8, 29, 8)
+    batch['masks'][:3] = 0.0
+    key = jax.random.PRNGKey(7)
+    _, info = agent.total_loss(batch, None, rng=key)
+
+    @jax.jit
+    def by_hand(agent, batch):
+        critic_key = jax.random.split(key)[0]  # total_loss gives the critic the first half of its key
+        actor = agent.network.select('actor')(batch['next_observations'])
+        next_a, next_lp = actor.sample_and_log_prob(seed=critic_key)
+        tq = agent.network.select('target_critic')(batch['next_observations'], None, next_a)
+        alpha = agent.network.select('alpha')()
+        y = batch['rewards'] + 0.99 * batch['masks'] * (tq.min(axis=0) - alpha * next_lp)
+        q = agent.network.select('critic')(batch['observations'], None, batch['actions'])
+        return [jnp.mean((q[k] - y) ** 2) for k in range(2)]
+
+    per_member = by_hand(agent, batch)
+    np.testing.assert_allclose(info['critic/critic_loss'], np.mean(per_member), rtol=1e-4)
+    # L_alpha = alpha * (H - H_target) with H = -mean log pi and H_target = -0.5 * 8 = -4.
+    np.testing.assert_allclose(info['alpha/alpha_loss'], info['alpha/alpha'] * (info['actor/entropy'] + 4.0), rtol=1e-5)
+
+
+def test_polyak_update_uses_the_pre_step_online_critic():
+    rng = np.random.default_rng(2)
+    agent1, _ = create_expert(tiny_config(), 29, 8, seed=0).update(random_batch(rng, 8, 29, 8))
+    agent2, _ = agent1.update(random_batch(rng, 8, 29, 8))
+    online1, target1 = agent1.network.params['modules_critic'], agent1.network.params['modules_target_critic']
+    expected = jax.tree_util.tree_map(lambda o, t: 0.005 * o + 0.995 * t, online1, target1)
+    for e, got in zip(jax.tree_util.tree_leaves(expected),
+                      jax.tree_util.tree_leaves(agent2.network.params['modules_target_critic'])):
+        np.testing.assert_allclose(got, e, rtol=1e-6, atol=1e-7)
+
+
+def test_replay_buffer_ring_and_state_round_trip():
+    buf = ReplayBuffer(3, 2, 1)
+    for i in range(5):
+        buf.add([i, i], [i], i, 1.0, [i + 1, i + 1])
+    assert buf.size == 3 and buf.pointer == 2
+    np.testing.assert_array_equal(buf.data['rewards'], [3, 4, 2])
+    again = ReplayBuffer.from_state_dict(pickle.loads(pickle.dumps(buf.state_dict())))
+    a, b = buf.sample(np.random.default_rng(0), 16), again.sample(np.random.default_rng(0), 16)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k])
+
+
+# --- online envs -----------------------------------------------------------------------------------
+
+
+def test_online_ant_direction_reward_and_seeding():
+    runs = []
+    for _ in range(2):
+        env = make_online_env('online-ant-xy-v0', seed=5)
+        ob, _ = env.reset()
+        assert ob.shape == (29,) and np.isclose(np.linalg.norm(ob[-2:]), 1.0)
+        rng = np.random.default_rng(0)
+        zs, rewards = [], []
+        for t in range(101):
+            xy = env.unwrapped.data.qpos[:2].copy()
+            z = env.z.copy()
+            ob, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, 8) * 0.3)
+            np.testing.assert_allclose(reward, (env.unwrapped.data.qpos[:2] - xy) @ z)
+            zs.append(ob[-2:])
+            rewards.append(reward)
+        runs.append((np.array(zs), np.array(rewards)))
+        assert np.allclose(zs[98], zs[0]) and not np.allclose(zs[99], zs[0])  # redrawn after step 100
+    for a, b in zip(*runs):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize('maze_name,online_name', [('antmaze-medium-v0', 'online-ant-xy-v0'),
+                                                    ('humanoidmaze-medium-v0', 'online-humanoid-xy-v0')])
+def test_online_observation_is_maze_observation_without_xy(maze_name, online_name):
+    """The expert's training input (online obs without z) equals the maze obs without x-y for one body state."""
+    online = make_online_env(online_name, seed=0)
+    online.reset()
+    rng = np.random.default_rng(0)
+    act_dim = online.action_space.shape[0]
+    for _ in range(5):
+        ob, *_ = online.step(rng.uniform(-1, 1, act_dim))
+    maze = make_env(maze_name)
+    maze.reset(seed=0)
+    u_on, u_mz = online.unwrapped, maze.unwrapped
+    qpos = u_on.data.qpos.copy()
+    qpos[:2] += np.array([0.3, -0.2]) - qpos[:2]  # the middle of cell (1, 1), far from walls
+    u_mz.set_state(qpos, u_on.data.qvel.copy())
+    maze_ob = u_mz.get_ob()
+    assert maze_ob.shape == (ob.shape[0],)  # 29 / 69: (obs without x-y) + 2 direction entries
+    np.testing.assert_allclose(maze_ob[2:], ob[:-2], atol=1e-9)
+    np.testing.assert_allclose(expert_input(maze_ob, ob[-2:]), ob, atol=1e-9)
+    for _ in range(3):  # and the bodies move alike
+        action = rng.uniform(-1, 1, act_dim)
+        ob, *_ = online.step(action)
+        maze_ob, *_ = maze.step(action)
+        np.testing.assert_allclose(maze_ob[2:], ob[:-2], atol=1e-4)
+
+
+# --- training, resume, checkpoints, collection ---------------------------------------------------
+
+
+def run_args(save_dir, **overrides):
+    args = dict(env_name='online-ant-xy-v0', save_dir=str(save_dir), seed=3, train_steps=100, max_episode_steps=30,
+                train_interval=1, start_training=40, buffer_size=1000, log_interval=25, eval_interval=1000,
+                eval_episodes=2,
+                save_interval=50, checkpoint_interval=50, resume=False, overwrite=False, progress=False)
+    args.update(overrides)
+    return types.SimpleNamespace(**args)
+
+
+def without_time(rows):
+    return [{k: v for k, v in r.items() if not k.startswith('time/')} for r in rows]
+
+
+@pytest.fixture(scope='module')
+def expert_runs(tmp_path_factory):
+    """A: 100 steps in one go. B: 50 steps, then ``--resume`` to 100 (in-process: the CLI calls the same ``train``)."""
+    root = tmp_path_factory.mktemp('experts')
+    run_a = train(run_args(root / 'a'), tiny_config())
+    train(run_args(root / 'b', train_steps=50), tiny_config())
+    train(run_args(root / 'b', resume=True), tiny_config())
+    return root, run_a
+
+
+def test_cli_maps_every_flag_and_fails_in_one_line(tmp_path):
+    """The CLI path up to ``train`` (flags -> settings, agent overrides), on an error that stops before any work."""
+    cmd = [sys.executable, os.path.join(ROOT, 'data_gen', 'train_expert.py'), f'--save_dir={tmp_path}', '--resume',
+           '--agent.batch_size=8', '--agent.value_hidden_dims=(16, 16)']
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2 and proc.stderr.strip().splitlines()[-1].startswith('error: --resume: no ')
+
+
+def test_training_writes_run_directory(expert_runs):
+    root, _ = expert_runs
+    files = set(os.listdir(root / 'a'))
+    assert {'flags.json', 'train.csv', 'eval.csv', 'params_50.pkl', 'params_100.pkl', 'resume.pkl'} <= files
+    assert [r['step'] for r in read_csv(str(root / 'a' / 'train.csv'))] == [25, 50, 75, 100]
+    evals = read_csv(str(root / 'a' / 'eval.csv'))
+    assert [r['step'] for r in evals] == [100]
+    assert {'evaluation/episode_return', 'evaluation/displacement_per_step'} <= set(evals[0])
+
+
+def test_resume_continues_bit_for_bit(expert_runs):
+    root, _ = expert_runs
+    params = [pickle.load(open(root / d / 'params_100.pkl', 'rb'))['agent'] for d in ('a', 'b')]
+    leaves = [jax.tree_util.tree_leaves(p) for p in params]
+    assert len(leaves[0]) == len(leaves[1]) > 0
+    for x, y in zip(*leaves):
+        np.testing.assert_array_equal(x, y)
+    logs = [without_time(read_csv(str(root / d / 'train.csv'))) for d in ('a', 'b')]
+    assert logs[0] == logs[1]
+    evals = [without_time(read_csv(str(root / d / 'eval.csv')))[-1] for d in ('a', 'b')]
+    assert evals[0] == evals[1]
+    with pytest.raises(ExpertTrainingError, match='nothing to continue'):
+        train(run_args(root / 'empty', resume=True), tiny_config())
+    with pytest.raises(ExpertTrainingError, match='already holds a run'):
+        train(run_args(root / 'a'), tiny_config())
+
+
+def test_checkpoint_round_trip_gives_identical_actions(expert_runs):
+    root, run_a = expert_runs
+    loaded, flags = load_expert(str(root / 'a'), 100)
+    assert flags['dims'] == {'obs_dim': 29, 'act_dim': 8} and loaded.config == run_a.agent.config
+    obs = np.random.default_rng(0).normal(size=(4, 29)).astype(np.float32)
+    for temperature in (0.0, 1.0):
+        np.testing.assert_array_equal(loaded.sample_actions(obs, seed=jax.random.PRNGKey(0), temperature=temperature),
+                                      run_a.agent.sample_actions(obs, seed=jax.random.PRNGKey(0),
+                                                                 temperature=temperature))
+
+
+def test_ant_collection_with_a_tiny_expert(expert_runs, tmp_path):
+    root, _ = expert_runs
+    path = str(tmp_path / 'antmaze-medium-navigate-v0.npz')
+    summary = generate('antmaze-medium-v0', 'navigate', 0.2, 2, 21, seed=0, save_path=path,
+                       restore_path=str(root / 'a'), restore_epoch=100, progress=False)
+    train_set = ogbench.load_dataset(path)
+    assert train_set['observations'].shape == (40, 29) and train_set['actions'].shape == (40, 8)
+    assert np.all(np.abs(train_set['actions']) <= 1) and summary['transitions'] == 40
+    compact = ogbench.load_dataset(path, compact_dataset=True, add_info=True)
+    assert compact['qpos'].shape == (42, 15) and compact['qvel'].shape == (42, 14)
+    np.testing.assert_allclose(compact['observations'][:, :15], compact['qpos'], atol=1e-6)
+    with pytest.raises(SystemExit, match='trained on online-ant-xy-v0'):
+        generate('humanoidmaze-medium-v0', 'navigate', 0.2, 1, 5, seed=0, save_path=path,
+                 restore_path=str(root / 'a'), restore_epoch=100, progress=False)
+
+
+# --- commands and report ------------------------------------------------------------------------------
+
+
+def test_commands_sh_is_the_rendered_table():
+    with open(os.path.join(ROOT, 'data_gen', 'commands.sh')) as f:
+        assert f.read() == render_commands_sh(), 'regenerate: python data_gen/paper_datasets.py > data_gen/commands.sh'
+    specs = paper_datasets()
+    assert len(specs) == 22 and len({s['seed'] for _, s in specs}) == 22
+    for name, spec in specs:
+        assert env_name_from_dataset(name) == spec['env_name'] and spec['save_path'].endswith(f'/{name}.npz')
+        _, noise = parse_dataset_type(name)
+        assert noise in (None, 2.0, 30.0) and (noise is None) == (spec['noise'] in (0.2, 0.5))
+    sizes = {name: spec['num_episodes'] * (spec['max_episode_steps'] - 1) for name, spec in specs}
+    assert sizes['humanoidmaze-giant-navigate-v0'] == 4_000_000
+    assert sizes['antmaze-giant-navigate_noise2-v0'] == sizes['pointmaze-medium-navigate-v0'] == 1_000_000
+
+
+def hand_file(path, episodes):
+    """Episodes given as lists of cells (i, j); each row sits at its cell's centre (x = 4j - 4, y = 4i - 4)."""
+    xy = np.array([[4 * j - 4, 4 * i - 4] for cells in episodes for i, j in cells], np.float32)
+    terminals = np.zeros(len(xy), bool)
+    terminals[np.cumsum([len(c) for c in episodes]) - 1] = True
+    np.savez(path, observations=xy, actions=np.zeros_like(xy), terminals=terminals, qpos=xy, qvel=np.zeros_like(xy))
+    return str(path)
+
+
+def test_report_numbers_on_a_hand_made_file(tmp_path):
+    a = hand_file(tmp_path / 'pointmaze-medium-navigate-v0.npz', [[(1, 1), (1, 2), (2, 2)], [(6, 6)] * 3])
+    b = hand_file(tmp_path / 'pointmaze-medium-navigate_noise30-v0.npz', [[(1, 1)] * 4])
+    figure = str(tmp_path / 'cells.png')
+    s, t = report([a, b], figure_path=figure)
+    assert (s['rows'], s['episodes'], s['transitions']) == (6, 2, 4)
+    assert (s['cells_per_episode_mean'], s['cells_per_episode_min'], s['cells_per_episode_max']) == (2.0, 1, 3)
+    assert s['free_cells'] == 26 and s['visited_free_cells'] == 4 and s['coverage'] == 4 / 26
+    assert s['counts'][6, 6] == 3 and s['counts'][1, 2] == 1 and s['counts'].sum() == 6 and s['rows_in_walls'] == 0
+    assert s['top10pct_cell_share'] == 5 / 6  # the 3 most visited of 26 cells: 3 + 1 + 1 rows
+    assert t['coverage'] == 1 / 26 and t['cells_per_episode_mean'] == 1.0
+    assert os.path.getsize(figure) > 10_000
+    c = hand_file(tmp_path / 'pointmaze-large-navigate-v0.npz', [[(1, 1)]])
+    with pytest.raises(ValueError, match='another maze'):
+        report([a, c])
