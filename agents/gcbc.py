@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import ml_collections
 import optax
 
-from utils.flax_utils import ModuleDict, TrainState, nonpytree_field
+from utils.flax_utils import ModuleDict, TrainState, gradient_step, nonpytree_field, sample_clipped, sum_losses
 from utils.networks import GCActor
 
 
@@ -57,23 +57,19 @@ class GCBCAgent(flax.struct.PyTreeNode):
     def total_loss(self, batch, grad_params, rng=None):
         """The actor loss alone; ``info`` is namespaced as actor/."""
         rng = self.rng if rng is None else rng
-        loss, actor_info = self.actor_loss(batch, grad_params, rng)
-        return loss, {f'actor/{k}': v for k, v in actor_info.items()}
+        return sum_losses([('actor', self.actor_loss)], batch, grad_params, rng)
 
     @jax.jit
     def update(self, batch):
         """One gradient step on ``total_loss``; a pure function of (agent, batch) -> (agent, info)."""
-        new_rng, rng = jax.random.split(self.rng)
-        new_network, info = self.network.apply_loss_fn(lambda p: self.total_loss(batch, p, rng=rng))
-        return self.replace(network=new_network, rng=new_rng), info
+        return gradient_step(self, batch, target_modules=())
 
     # --- acting --------------------------------------------------------------------------------
 
     @jax.jit
     def sample_actions(self, observations, goals=None, seed=None, temperature=1.0):
         """Sample pi(. | s, g) with its std scaled by ``temperature`` (0: the mean), clipped to [-1, 1]."""
-        dist = self.network.select('actor')(observations, goals, temperature=temperature)
-        return jnp.clip(dist.sample(seed=seed), -1, 1)
+        return sample_clipped(self.network, observations, goals, seed, temperature)
 
     # --- construction --------------------------------------------------------------------------
 

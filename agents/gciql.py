@@ -40,7 +40,7 @@ import jax.numpy as jnp
 import ml_collections
 import optax
 
-from utils.flax_utils import ModuleDict, TrainState, nonpytree_field, target_update
+from utils.flax_utils import ModuleDict, TrainState, gradient_step, nonpytree_field, sample_clipped, sum_losses
 from utils.losses import awr_weights, ddpgbc_actor_loss, expectile_loss
 from utils.networks import GCActor, GCValue
 
@@ -105,31 +105,20 @@ class GCIQLAgent(flax.struct.PyTreeNode):
     def total_loss(self, batch, grad_params, rng=None):
         """Value + critic + actor losses; ``info`` is namespaced as value/, critic/, actor/."""
         rng = self.rng if rng is None else rng
-        value_rng, critic_rng, actor_rng = jax.random.split(rng, 3)
-        info, total = {}, 0.0
-        for name, loss_fn, part_rng in (('value', self.value_loss, value_rng), ('critic', self.critic_loss, critic_rng),
-                                        ('actor', self.actor_loss, actor_rng)):
-            loss, part_info = loss_fn(batch, grad_params, part_rng)
-            total = total + loss
-            info.update({f'{name}/{k}': v for k, v in part_info.items()})
-        return total, info
+        parts = [('value', self.value_loss), ('critic', self.critic_loss), ('actor', self.actor_loss)]
+        return sum_losses(parts, batch, grad_params, rng)
 
     @jax.jit
     def update(self, batch):
         """One gradient step on ``total_loss``, then the Polyak update of the target critic (pre-step online)."""
-        new_rng, rng = jax.random.split(self.rng)
-        new_network, info = self.network.apply_loss_fn(lambda p: self.total_loss(batch, p, rng=rng))
-        params = dict(new_network.params)
-        params.update(target_update(self.network, 'critic', self.config['tau']))
-        return self.replace(network=new_network.replace(params=params), rng=new_rng), info
+        return gradient_step(self, batch, target_modules=('critic',))
 
     # --- acting --------------------------------------------------------------------------------
 
     @jax.jit
     def sample_actions(self, observations, goals=None, seed=None, temperature=1.0):
         """Sample pi(. | s, g) with its std scaled by ``temperature`` (0: the mean), clipped to [-1, 1]."""
-        dist = self.network.select('actor')(observations, goals, temperature=temperature)
-        return jnp.clip(dist.sample(seed=seed), -1, 1)
+        return sample_clipped(self.network, observations, goals, seed, temperature)
 
     # --- construction --------------------------------------------------------------------------
 

@@ -37,7 +37,7 @@ import jax.numpy as jnp
 import ml_collections
 import optax
 
-from utils.flax_utils import ModuleDict, TrainState, nonpytree_field, target_update
+from utils.flax_utils import ModuleDict, TrainState, gradient_step, nonpytree_field, sample_clipped, sum_losses
 from utils.losses import awr_weights, iql_value_loss
 from utils.networks import GCActor, GCValue
 
@@ -87,29 +87,19 @@ class GCIVLAgent(flax.struct.PyTreeNode):
     def total_loss(self, batch, grad_params, rng=None):
         """Value loss + actor loss; ``info`` is namespaced as value/, actor/."""
         rng = self.rng if rng is None else rng
-        value_rng, actor_rng = jax.random.split(rng)
-        value_loss, value_info = self.value_loss(batch, grad_params, value_rng)
-        actor_loss, actor_info = self.actor_loss(batch, grad_params, actor_rng)
-        info = {f'value/{k}': v for k, v in value_info.items()}
-        info.update({f'actor/{k}': v for k, v in actor_info.items()})
-        return value_loss + actor_loss, info
+        return sum_losses([('value', self.value_loss), ('actor', self.actor_loss)], batch, grad_params, rng)
 
     @jax.jit
     def update(self, batch):
         """One gradient step on ``total_loss``, then the Polyak update of the target value (pre-step online)."""
-        new_rng, rng = jax.random.split(self.rng)
-        new_network, info = self.network.apply_loss_fn(lambda p: self.total_loss(batch, p, rng=rng))
-        params = dict(new_network.params)
-        params.update(target_update(self.network, 'value', self.config['tau']))
-        return self.replace(network=new_network.replace(params=params), rng=new_rng), info
+        return gradient_step(self, batch, target_modules=('value',))
 
     # --- acting --------------------------------------------------------------------------------
 
     @jax.jit
     def sample_actions(self, observations, goals=None, seed=None, temperature=1.0):
         """Sample pi(. | s, g) with its std scaled by ``temperature`` (0: the mean), clipped to [-1, 1]."""
-        dist = self.network.select('actor')(observations, goals, temperature=temperature)
-        return jnp.clip(dist.sample(seed=seed), -1, 1)
+        return sample_clipped(self.network, observations, goals, seed, temperature)
 
     # --- construction --------------------------------------------------------------------------
 

@@ -37,7 +37,7 @@ import jax.numpy as jnp
 import ml_collections
 import optax
 
-from utils.flax_utils import ModuleDict, TrainState, nonpytree_field, target_update
+from utils.flax_utils import ModuleDict, TrainState, gradient_step, nonpytree_field
 from utils.losses import awr_weights, iql_value_loss
 from utils.networks import GCActor, GCValue, LengthNormalize, MLP, length_normalize
 
@@ -164,16 +164,7 @@ class HIQLAgent(flax.struct.PyTreeNode):
     @jax.jit
     def update(self, batch):
         """One gradient step on ``total_loss``; a pure function of (agent, batch) -> (agent, info)."""
-        new_rng, rng = jax.random.split(self.rng)
-
-        def loss_fn(grad_params):
-            return self.total_loss(batch, grad_params, rng=rng)
-
-        new_network, info = self.network.apply_loss_fn(loss_fn)
-        params = dict(new_network.params)
-        for name in self.target_updates():
-            params.update(target_update(self.network, name, self.config['tau']))
-        return self.replace(network=new_network.replace(params=params), rng=new_rng), info
+        return gradient_step(self, batch, target_modules=self.target_updates())
 
     # --- acting ------------------------------------------------------------------------------
 

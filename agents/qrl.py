@@ -47,7 +47,7 @@ import jax.numpy as jnp
 import ml_collections
 import optax
 
-from utils.flax_utils import ModuleDict, TrainState, nonpytree_field
+from utils.flax_utils import ModuleDict, TrainState, gradient_step, nonpytree_field, sample_clipped, sum_losses
 from utils.losses import awr_weights, ddpgbc_actor_loss, qrl_value_and_dual_losses
 from utils.networks import GCActor, GCIQEValue, GCMRNValue, LatentDynamics, LogParam
 
@@ -121,32 +121,23 @@ class QRLAgent(flax.struct.PyTreeNode):
     def total_loss(self, batch, grad_params, rng=None):
         """Value (+ dual) + dynamics (ddpgbc only) + actor; ``info`` namespaced as value/, dynamics/, actor/."""
         rng = self.rng if rng is None else rng
-        value_rng, dynamics_rng, actor_rng = jax.random.split(rng, 3)
-        parts = [('value', self.value_loss, value_rng)]
+        parts = [('value', self.value_loss)]
         if self.config['actor_loss'] == 'ddpgbc':
-            parts.append(('dynamics', self.dynamics_loss, dynamics_rng))
-        parts.append(('actor', self.actor_loss, actor_rng))
-        info, total = {}, 0.0
-        for name, loss_fn, part_rng in parts:
-            loss, part_info = loss_fn(batch, grad_params, part_rng)
-            total = total + loss
-            info.update({f'{name}/{k}': v for k, v in part_info.items()})
-        return total, info
+            parts.append(('dynamics', self.dynamics_loss))
+        parts.append(('actor', self.actor_loss))
+        return sum_losses(parts, batch, grad_params, rng)
 
     @jax.jit
     def update(self, batch):
         """One gradient step on ``total_loss`` (no target networks)."""
-        new_rng, rng = jax.random.split(self.rng)
-        new_network, info = self.network.apply_loss_fn(lambda p: self.total_loss(batch, p, rng=rng))
-        return self.replace(network=new_network, rng=new_rng), info
+        return gradient_step(self, batch, target_modules=())
 
     # --- acting --------------------------------------------------------------------------------
 
     @jax.jit
     def sample_actions(self, observations, goals=None, seed=None, temperature=1.0):
         """Sample pi(. | s, g) with its std scaled by ``temperature`` (0: the mean), clipped to [-1, 1]."""
-        dist = self.network.select('actor')(observations, goals, temperature=temperature)
-        return jnp.clip(dist.sample(seed=seed), -1, 1)
+        return sample_clipped(self.network, observations, goals, seed, temperature)
 
     # --- construction --------------------------------------------------------------------------
 

@@ -51,7 +51,7 @@ import jax.numpy as jnp
 import ml_collections
 import optax
 
-from utils.flax_utils import ModuleDict, TrainState, nonpytree_field, target_update
+from utils.flax_utils import ModuleDict, TrainState, gradient_step, nonpytree_field
 from utils.networks import GCActor, GCValue, LogParam
 
 
@@ -127,11 +127,7 @@ class SACAgent(flax.struct.PyTreeNode):
     @jax.jit
     def update(self, batch):
         """One gradient step on ``total_loss``, then the Polyak update of the target critic (pre-step online)."""
-        new_rng, rng = jax.random.split(self.rng)
-        new_network, info = self.network.apply_loss_fn(lambda p: self.total_loss(batch, p, rng=rng))
-        params = dict(new_network.params)
-        params.update(target_update(self.network, 'critic', self.config['tau']))
-        return self.replace(network=new_network.replace(params=params), rng=new_rng), info
+        return gradient_step(self, batch, target_modules=('critic',))
 
     # --- acting ------------------------------------------------------------------------------
 

@@ -136,3 +136,36 @@ def restore_agent(agent, restore_path, restore_epoch):
     with open(path, 'rb') as f:
         state = pickle.load(f)['agent']
     return flax.serialization.from_state_dict(agent, state)
+
+
+# --- the update plumbing every agent shares ------------------------------------------------------
+
+
+def gradient_step(agent, batch, target_modules=()):
+    """One Adam step on ``agent.total_loss``, then Polyak updates of ``target_modules``; (new agent, info).
+
+    The agent's rng is split once per step (the loss part is passed to ``total_loss``). Targets
+    move towards the *pre-step* online parameters (:func:`target_update`).
+    """
+    new_rng, rng = jax.random.split(agent.rng)
+    new_network, info = agent.network.apply_loss_fn(lambda p: agent.total_loss(batch, p, rng=rng))
+    params = dict(new_network.params)
+    for name in target_modules:
+        params.update(target_update(agent.network, name, agent.config['tau']))
+    return agent.replace(network=new_network.replace(params=params), rng=new_rng), info
+
+
+def sum_losses(parts, batch, grad_params, rng):
+    """Sum ``[(name, loss_fn)]`` with ``loss_fn(batch, grad_params, rng) -> (loss, info)``; info as ``name/key``."""
+    total, info = 0.0, {}
+    for (name, loss_fn), part_rng in zip(parts, jax.random.split(rng, len(parts))):
+        loss, part_info = loss_fn(batch, grad_params, part_rng)
+        total = total + loss
+        info.update({f'{name}/{k}': v for k, v in part_info.items()})
+    return total, info
+
+
+def sample_clipped(network, observations, goals, seed, temperature, module='actor'):
+    """Sample ``module``'s policy with its std scaled by ``temperature`` (0: the mean), clipped to [-1, 1]."""
+    dist = network.select(module)(observations, goals, temperature=temperature)
+    return jnp.clip(dist.sample(seed=seed), -1, 1)
