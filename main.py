@@ -106,6 +106,8 @@ flags.DEFINE_bool('resume', False, 'Continue a stopped run from its rolling chec
 flags.DEFINE_integer('eval_num_envs', 50, 'Environment instances run in lockstep at evaluation (1 = sequential).')
 flags.DEFINE_bool('enable_wandb', False, 'Also log to Weights & Biases (needs `pip install wandb` and a login).')
 flags.DEFINE_bool('progress', True, 'Show a progress bar.')
+flags.DEFINE_bool('plot_maps', False, 'After each evaluation, draw task 1 maps (value, novelty/density, paths) as '
+                  'PNGs into the run directory (tools/plot_maps.py).')
 
 config_flags.DEFINE_config_file('agent', 'agents/hiql.py', lock_config=False)
 RUN_FLAG_NAMES = sorted(set(FLAGS) - _ABSL_FLAGS - {'agent'})
@@ -378,6 +380,9 @@ def main(_):
                                                   eval_gaussian=FLAGS.eval_gaussian)
                 eval_metrics['time/eval_time'] = time.time() - t0
                 eval_loggers[i].log(eval_metrics, step)
+                if FLAGS.plot_maps:  # opt-in pictures; imported here so runs without it never load matplotlib
+                    from tools.plot_maps import plot_maps_at_eval
+                    plot_maps_at_eval(seed_agent, eval_envs, run_dir, step)
                 wandb_loggers[i].log(eval_metrics, step)
                 last_eval[i] = (step, eval_metrics)
                 bar.set_postfix(success=f"{eval_metrics['evaluation/overall_success']:.3f}")

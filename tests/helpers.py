@@ -20,3 +20,15 @@ def toy_rows(episode_lengths, obs_dim=2, act_dim=2, seed=0):
 def write_npz(path, rows):
     np.savez_compressed(path, **rows)
     return str(path)
+
+
+def fast_subprocess_env(cache_dir):
+    """Environment for test subprocesses of main.py: a shared JAX compilation cache and XLA's cheapest CPU
+    optimisation level. Each subprocess starts JAX afresh and compiles the same small networks, which is
+    most of its time; these runs check behaviour (files, messages, equal results between two runs under
+    the same settings), not speed."""
+    import os
+    return dict(os.environ, JAX_COMPILATION_CACHE_DIR=str(cache_dir), JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS='0',
+                JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES='0',
+                XLA_FLAGS=' '.join([os.environ.get('XLA_FLAGS', ''), '--xla_backend_optimization_level=0',
+                                    '--xla_llvm_disable_expensive_passes=true']).strip())

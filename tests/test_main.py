@@ -8,9 +8,11 @@ import sys
 import pytest
 
 from data_gen.generate_locomaze import generate
+from tests.helpers import fast_subprocess_env
 from utils.log_utils import read_csv
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ENV = fast_subprocess_env(os.path.join(os.environ.get('TMPDIR', '/tmp'), 'dreamhiql-test-jax-cache'))
 DATASET = 'pointmaze-medium-navigate-v0'
 
 
@@ -25,7 +27,7 @@ def dataset_dir(tmp_path_factory):
 def run_main(*args, check=True):
     cmd = [sys.executable, os.path.join(ROOT, 'main.py'), '--preset=tiny', '--progress=false', '--eval_tasks=2',
            '--eval_episodes=2', *args]
-    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600, env=ENV)
     if check and proc.returncode != 0:
         raise AssertionError(f'main.py failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}')
     return proc

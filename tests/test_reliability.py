@@ -11,11 +11,12 @@ import numpy as np
 import pytest
 
 from data_gen.generate_locomaze import generate
-from tests.helpers import toy_rows
+from tests.helpers import fast_subprocess_env, toy_rows
 from utils.log_utils import read_csv
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 NAME = 'pointmaze-medium-navigate-v0'
+ENV = fast_subprocess_env(os.path.join(os.environ.get('TMPDIR', '/tmp'), 'dreamhiql-test-jax-cache'))
 
 
 @pytest.fixture(scope='module')
@@ -31,7 +32,7 @@ def main_cmd(*args):
 
 
 def run(*args, timeout=600):
-    return subprocess.run(main_cmd(*args), cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(main_cmd(*args), cwd=ROOT, capture_output=True, text=True, timeout=timeout, env=ENV)
 
 
 def assert_user_error(proc, *fragments):
@@ -144,7 +145,7 @@ def test_killed_run_resumes_to_identical_parameters(data_dir, tmp_path):
     assert reference.returncode == 0, reference.stderr[-3000:]
     run_dir = tmp_path / 'Debug' / 'killed'
     proc = subprocess.Popen(main_cmd(*common, '--run_name=killed'), cwd=ROOT, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+                            stderr=subprocess.DEVNULL, env=ENV)
     deadline = time.time() + 300
     while time.time() < deadline:  # wait until a few checkpoints exist, then kill between two of them
         if (run_dir / 'train.csv').exists() and len(read_csv(str(run_dir / 'train.csv'))) >= 3:
@@ -171,7 +172,7 @@ def test_killed_run_resumes_to_identical_parameters(data_dir, tmp_path):
 def test_sigterm_saves_and_exits_cleanly(data_dir, tmp_path):
     run_dir = tmp_path / 'Debug' / 'term'
     proc = subprocess.Popen(main_cmd(f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', *LONG, '--run_name=term'),
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
     deadline = time.time() + 300
     while time.time() < deadline and not ((run_dir / 'train.csv').exists()
                                           and len(read_csv(str(run_dir / 'train.csv'))) >= 2):

@@ -15,6 +15,7 @@ datasets then gets an error. ``--suboptimal_transitions`` (a count) or ``--subop
 """
 
 import dataclasses
+import os
 from typing import Any, Callable
 
 import jax
@@ -76,7 +77,7 @@ def load_suboptimal(flags, env, high):
         if flags.suboptimal_transitions is not None or flags.suboptimal_ratio is not None:
             raise ValueError('--suboptimal_transitions / --suboptimal_ratio need --suboptimal_dataset_name or '
                              '--suboptimal_dataset_path.')
-        return None, {}
+        return None, None, {}
     if name is None:
         name = flags.env_name  # only used to name the generate command in errors
     low_path, _ = dataset_paths(name, flags.dataset_dir, path)
@@ -93,10 +94,12 @@ def load_suboptimal(flags, env, high):
     episodes = None
     if requested is not None:
         low, episodes = take_episodes(low, requested, flags.suboptimal_seed)
+    low_val_path = low_path.replace('.npz', '-val.npz')
+    low_val = load_dataset(low_val_path, name) if os.path.exists(low_val_path) else None
     summary = dict(suboptimal_path=low_path, suboptimal_available_transitions=int(available),
                    suboptimal_requested_transitions=requested, suboptimal_transitions=int(low.num_transitions()),
                    suboptimal_episodes=int(len(episodes)) if episodes is not None else None)
-    return low, summary
+    return low, low_val, summary
 
 
 def complete_config(config, high):
@@ -117,7 +120,7 @@ def build_training_data(flags, config):
         val = load_dataset(val_path, dataset_name)
     except DatasetError:
         val = None  # validation losses are optional, as in OGBench's use of the val split
-    low, low_summary = load_suboptimal(flags, env, high)
+    low, low_val, low_summary = load_suboptimal(flags, env, high)
     decoupled = bool(config.get('decoupled_datasets', False))
     summary = dict(train_path=train_path, val_path=val_path if val is not None else None,
                    train_transitions=int(high.num_transitions()), **low_summary)
@@ -131,7 +134,9 @@ def build_training_data(flags, config):
         sampler = JaxDualSampler(config)
         data = dict(high=device_arrays(high), low=device_arrays(low))
         host_sampler = DualDataset(high, low, config)
-        val_data = None if val is None else dict(high=device_arrays(val), low=device_arrays(low))
+        # V_explore's validation loss uses D_low's own -val file when there is one.
+        val_data = None if val is None else dict(high=device_arrays(val),
+                                                 low=device_arrays(low if low_val is None else low_val))
     else:
         if low is not None:
             high = concatenate_datasets(high, low)

@@ -11,6 +11,11 @@ batched policy call per step (``num_envs=1`` is the sequential reference). Each 
 reset seed and its numpy-global RNG state (see ``envs.maze_utils.ScopedNumpyRNG``), so an episode
 sees the same environment randomness whether it runs alone or beside others: with a deterministic
 policy, batched and sequential evaluation give identical results.
+
+Recording (optional, for plots): pass a list as ``trajectories`` to :func:`run_episodes` or
+:func:`evaluate` and one dict per episode is appended to it, in episode order: ``episode`` (its
+id), ``observations`` (float32, (length + 1, obs_dim): the reset observation, then one per step),
+``goal`` (the goal observation), ``success`` and ``length``. Without it nothing is kept.
 """
 
 import collections
@@ -33,8 +38,11 @@ def _reset(env, seed, task_id):
     return rng, ob, info['goal']
 
 
-def run_episodes(agent, envs, task_id, episode_ids, seed, temperature, eval_gaussian=None):
-    """Run one wave of episodes (one per env instance) in lockstep; returns per-episode results."""
+def run_episodes(agent, envs, task_id, episode_ids, seed, temperature, eval_gaussian=None, trajectories=None):
+    """Run one wave of episodes (one per env instance) in lockstep; returns per-episode results.
+
+    ``trajectories``: None, or a list to which each episode's record is appended (module docstring).
+    """
     n = len(episode_ids)
     rngs, obs, goals = [], [], []
     for env, ep in zip(envs[:n], episode_ids):
@@ -47,6 +55,7 @@ def run_episodes(agent, envs, task_id, episode_ids, seed, temperature, eval_gaus
     noise_rng = np.random.default_rng([seed, task_id, int(episode_ids[0])])
     key = jax.random.PRNGKey(episode_seed(seed, task_id, int(episode_ids[0])))
     teleports = getattr(envs[0].unwrapped, '_teleport_info', None) is not None
+    paths = None if trajectories is None else [[ob.copy()] for ob in obs]
     t = 0
     while active.any():
         actions = np.asarray(agent.sample_actions(obs, goals, seed=jax.random.fold_in(key, t), temperature=temperature))
@@ -60,21 +69,30 @@ def run_episodes(agent, envs, task_id, episode_ids, seed, temperature, eval_gaus
                 ob, _, terminated, truncated, info = envs[i].step(actions[i])
             obs[i] = ob
             length[i] += 1
+            if paths is not None:
+                paths[i].append(obs[i].copy())
             if terminated or truncated:
                 active[i] = False
                 success[i] = info['success']
         t += 1
+    if paths is not None:
+        for i, ep in enumerate(episode_ids):
+            trajectories.append(dict(episode=int(ep), observations=np.stack(paths[i]), goal=goals[i].copy(),
+                                     success=float(success[i]), length=int(length[i])))
     return success, length
 
 
-def evaluate(agent, envs, task_id, num_episodes, seed=0, temperature=0.0, eval_gaussian=None):
-    """Success rate and mean episode length over ``num_episodes`` episodes of ``task_id``."""
+def evaluate(agent, envs, task_id, num_episodes, seed=0, temperature=0.0, eval_gaussian=None, trajectories=None):
+    """Success rate and mean episode length over ``num_episodes`` episodes of ``task_id``.
+
+    ``trajectories``: None, or a list that receives every episode's record (module docstring).
+    """
     if num_episodes <= 0:
         raise ValueError('--eval_episodes must be > 0.')
     results = collections.defaultdict(list)
     for start in range(0, num_episodes, len(envs)):
         ids = np.arange(start, min(start + len(envs), num_episodes))
-        success, length = run_episodes(agent, envs, task_id, ids, seed, temperature, eval_gaussian)
+        success, length = run_episodes(agent, envs, task_id, ids, seed, temperature, eval_gaussian, trajectories)
         results['success'].extend(success)
         results['episode_length'].extend(length)
     return {k: float(np.mean(v)) for k, v in results.items()}
