@@ -24,6 +24,7 @@ Files are written atomically (temporary file, then rename).
 
 import io
 import os
+import pickle
 import sys
 
 if __package__ in (None, ''):  # allow `python data_gen/generate_locomaze.py` from the repo root
@@ -182,9 +183,44 @@ def to_file_arrays(episodes):
     )
 
 
+def rng_states(rng, env_rng, env):
+    u = env.unwrapped
+    return dict(rng=rng.bit_generator.state, env_global=env_rng.state, env_np_random=u.np_random.bit_generator.state,
+                action_space=u.action_space.np_random.bit_generator.state)
+
+
+def save_partial(path, settings, episodes, reached, rng, env_rng, env):
+    """Episodes so far and every RNG state, atomically: a killed collection continues exactly."""
+    state = dict(settings=settings, episodes=episodes, reached=reached, rngs=rng_states(rng, env_rng, env))
+    atomic_write_bytes(path, pickle.dumps(state))
+
+
+def resume_partial(path, settings, rng, env_rng, env):
+    """Continue from ``path`` if it holds a collection with the same settings; else start empty."""
+    if not os.path.exists(path):
+        return [], []
+    with open(path, 'rb') as f:
+        state = pickle.load(f)
+    if state['settings'] != settings:
+        raise SystemExit(f'{path} holds a partial collection with other settings ({state["settings"]}); delete it to '
+                         'start over.')
+    u = env.unwrapped
+    rng.bit_generator.state = state['rngs']['rng']
+    env_rng.state = state['rngs']['env_global']
+    u.np_random.bit_generator.state = state['rngs']['env_np_random']
+    u.action_space.np_random.bit_generator.state = state['rngs']['action_space']
+    print(f"Resuming the collection from {path}: {len(state['episodes'])} episodes done.")
+    return state['episodes'], state['reached']
+
+
 def generate(env_name, dataset_type, noise, num_episodes, max_episode_steps, seed, save_path,
-             restore_path=None, restore_epoch=None, progress=True):
-    """Collect and save train and val files; returns a summary dict."""
+             restore_path=None, restore_epoch=None, progress=True, checkpoint_every=100):
+    """Collect and save train and val files; returns a summary dict.
+
+    Every ``checkpoint_every`` episodes the collection so far and all RNG states are saved to
+    ``<save_path>.partial.pkl``; running the same command again continues from there and writes the
+    same files as an uninterrupted run.
+    """
     if dataset_type not in DATASET_TYPES:
         raise SystemExit(f'--dataset_type must be one of {DATASET_TYPES}, got {dataset_type!r}.')
     if num_episodes <= 0 or max_episode_steps < 2 or noise < 0:
@@ -206,13 +242,23 @@ def generate(env_name, dataset_type, noise, num_episodes, max_episode_steps, see
     env.action_space.seed(int(rng.integers(2**31)))
 
     total = num_episodes + num_episodes // 10
-    episodes, reached = [], []
-    for _ in tqdm.trange(total, desc=f'{env_name} {dataset_type} noise={noise:g}', disable=not progress):
+    settings = dict(env_name=env_name, dataset_type=dataset_type, noise=noise, num_episodes=num_episodes,
+                    max_episode_steps=max_episode_steps, seed=seed, restore_path=restore_path,
+                    restore_epoch=restore_epoch)
+    partial_path = save_path + '.partial.pkl'
+    episodes, reached = resume_partial(partial_path, settings, rng, env_rng, env)
+    bar = tqdm.trange(total, desc=f'{env_name} {dataset_type} noise={noise:g}', disable=not progress,
+                      initial=len(episodes))
+    for i in range(len(episodes), total):
         with env_rng.active():
             arrays, n = collect_episode(env, oracle, policy, rng, dataset_type, noise, max_episode_steps, free,
                                         vertices)
         episodes.append(arrays)
         reached.append(n)
+        bar.update(1)
+        if checkpoint_every and (i + 1) % checkpoint_every == 0 and i + 1 < total:
+            save_partial(partial_path, settings, episodes, reached, rng, env_rng, env)
+    bar.close()
 
     train, val = to_file_arrays(episodes[:num_episodes]), None
     save_npz(save_path, train)
@@ -221,6 +267,8 @@ def generate(env_name, dataset_type, noise, num_episodes, max_episode_steps, see
         val = to_file_arrays(episodes[num_episodes:])
         save_npz(val_path, val)
     reached = np.asarray(reached[:num_episodes])
+    if os.path.exists(partial_path):
+        os.remove(partial_path)  # the finished files replace the partial collection
     summary = dict(
         save_path=save_path, val_path=val_path if val is not None else None,
         transitions=int(len(train['observations']) - num_episodes), rows=int(len(train['observations'])),
@@ -241,13 +289,16 @@ flags.DEFINE_float('noise', 0.2, 'Std of the Gaussian action noise (0.5 point / 
 flags.DEFINE_integer('num_episodes', 1000, 'Number of training episodes (10% more are collected for val).')
 flags.DEFINE_integer('max_episode_steps', 1001, 'Stored rows per episode.')
 flags.DEFINE_integer('seed', 0, 'Seed of every random choice of the collection.')
+flags.DEFINE_integer('checkpoint_every', 100, 'Save the partial collection every N episodes (0: never); a rerun '
+                     'of the same command continues from it.')
 
 
 def main(_):
     if FLAGS.save_path is None:
         raise SystemExit('--save_path is required, e.g. --save_path=~/.ogbench/data/pointmaze-medium-navigate-v0.npz')
     s = generate(FLAGS.env_name, FLAGS.dataset_type, FLAGS.noise, FLAGS.num_episodes, FLAGS.max_episode_steps,
-                 FLAGS.seed, FLAGS.save_path, FLAGS.restore_path, FLAGS.restore_epoch)
+                 FLAGS.seed, FLAGS.save_path, FLAGS.restore_path, FLAGS.restore_epoch,
+                 checkpoint_every=FLAGS.checkpoint_every)
     print(f"Wrote {s['save_path']}: {s['episodes']} episodes, {s['rows']} rows, {s['transitions']} transitions; "
           f"episodes reaching a goal: {100 * s['success_share']:.1f}%, goals reached per episode: "
           f"{s['goals_per_episode']:.2f}")

@@ -1,5 +1,7 @@
 """PointMaze collection: OGBench's loader reads our files, seeding, oracle parity, maze cell counts."""
 
+import os
+
 import numpy as np
 import ogbench
 import pytest
@@ -79,3 +81,37 @@ def test_noisy_collection_is_close_to_a_random_walk(tmp_path):
     generate('pointmaze-medium-v0', 'navigate', 30.0, 4, 101, seed=0, save_path=path, progress=False)
     act = np.load(path)['actions']
     assert np.mean(np.abs(act) > 0.99) > 0.95  # noise 30: almost every component clipped to +-1
+
+
+def test_killed_collection_resumes_to_the_same_file(tmp_path, monkeypatch):
+    import data_gen.generate_locomaze as gl
+    args = ('pointmaze-teleport-v0', 'navigate', 0.5, 12, 41)
+    reference = str(tmp_path / 'ref.npz')
+    generate(*args, seed=2, save_path=reference, progress=False, checkpoint_every=5)
+    path = str(tmp_path / 'killed.npz')
+    real = gl.collect_episode
+    calls = {'n': 0}
+
+    def dies_at_episode_8(*a, **k):
+        calls['n'] += 1
+        if calls['n'] == 8:
+            raise KeyboardInterrupt  # a kill in the middle of episode 8
+        return real(*a, **k)
+
+    monkeypatch.setattr(gl, 'collect_episode', dies_at_episode_8)
+    with pytest.raises(KeyboardInterrupt):
+        generate(*args, seed=2, save_path=path, progress=False, checkpoint_every=5)
+    assert os.path.exists(path + '.partial.pkl') and not os.path.exists(path)
+    monkeypatch.setattr(gl, 'collect_episode', real)
+    generate(*args, seed=2, save_path=path, progress=False, checkpoint_every=5)
+    assert not os.path.exists(path + '.partial.pkl')
+    for suffix in ('.npz', '-val.npz'):
+        a, b = np.load(reference.replace('.npz', suffix)), np.load(path.replace('.npz', suffix))
+        for k in a.files:
+            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    with pytest.raises(SystemExit, match='other settings'):
+        monkeypatch.setattr(gl, 'collect_episode', dies_at_episode_8)
+        calls['n'] = 0
+        with pytest.raises(KeyboardInterrupt):
+            generate(*args, seed=2, save_path=path, progress=False, checkpoint_every=5)
+        generate(*args, seed=3, save_path=path, progress=False, checkpoint_every=5)
