@@ -147,6 +147,24 @@ def test_interval_union_length_by_hand(wrap):
     assert float(f(jnp.array([1.0, 0.0, 2.5]), jnp.array([2.0, 4.0, 3.0]))) == pytest.approx(4.0)
 
 
+def _union_length_reference(starts, ends):
+    total, reach = 0.0, -np.inf
+    for s, e in sorted(zip(starts, ends)):
+        e = max(e, s)
+        total += max(0.0, e - max(s, reach))
+        reach = max(reach, e)
+    return total
+
+
+def test_interval_union_length_matches_a_merge_on_random_intervals_with_ties():
+    rng = np.random.default_rng(0)
+    starts = rng.integers(0, 5, (200, 8)).astype(np.float32) / 2  # coarse grid: many tied starts
+    ends = starts + rng.integers(-2, 5, (200, 8)).astype(np.float32) / 2
+    got = np.asarray(jax.jit(interval_union_length)(jnp.asarray(starts), jnp.asarray(ends)))
+    want = [_union_length_reference(s, e) for s, e in zip(starts, ends)]
+    np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-6)
+
+
 def test_interval_union_length_gradient_by_hand():
     # [0, 2] u [1, 3] = [0, 3]: only the leftmost start (-1) and the rightmost end (+1) matter.
     g_s, g_e = jax.grad(interval_union_length, argnums=(0, 1))(jnp.array([0.0, 1.0]), jnp.array([2.0, 3.0]))
