@@ -88,19 +88,33 @@ def update_flops(agent, batch):
     return float(cost.get('flops', float('nan')))
 
 
-def bench_training(agent_name, scale, high, low):
+def training_setup(agent_name, scale, high, low):
+    """(config, JAX sampler, numpy sampler, device data, agent) for one agent at one scale."""
     config = make_config(agent_name, scale)
-    steps = FLAGS.steps if scale == 'cpu' else max(2, FLAGS.steps // 10)
-    bs = config.batch_size
     if agent_name == 'dream_hiql':
         sampler, host = JaxDualSampler(config), DualDataset(high, low, config)
         data = jax.device_put(dict(high=device_arrays(high), low=device_arrays(low)))
     else:
         sampler, host = JaxHGCSampler(config), HGCDataset(high, config)
         data = jax.device_put(device_arrays(high))
-    cls = agents[agent_name]
-    ex = high['observations'][:1], high['actions'][:1]
-    agent = cls.create(0, *ex, config)
+    agent = agents[agent_name].create(0, high['observations'][:1], high['actions'][:1], config)
+    return config, sampler, host, data, agent
+
+
+def stack_seeds(agent_name, high, config, num_seeds):
+    """``num_seeds`` freshly created agents stacked on a leading axis, and one batch key per seed."""
+    seeds = [agents[agent_name].create(s, high['observations'][:1], high['actions'][:1], config)
+             for s in range(num_seeds)]
+    treedef = jax.tree_util.tree_structure(seeds[0])
+    leaves = [np.stack(x) for x in zip(*[jax.tree_util.tree_leaves(a) for a in seeds])]
+    keys = np.stack([jax.random.PRNGKey(100 + s) for s in range(num_seeds)])
+    return jax.tree_util.tree_unflatten(treedef, leaves), keys
+
+
+def bench_training(agent_name, scale, high, low):
+    config, sampler, host, data, agent = training_setup(agent_name, scale, high, low)
+    steps = FLAGS.steps if scale == 'cpu' else max(2, FLAGS.steps // 10)
+    bs = config.batch_size
     rng = np.random.default_rng(0)
     key = jax.random.PRNGKey(0)
 
@@ -109,11 +123,7 @@ def bench_training(agent_name, scale, high, low):
     fused_updates(agent, data, key, 0, 1, sampler, bs)  # compile (one program for every length)
     _, t_fused = timed(lambda: fused_updates(agent, data, key, 0, steps, sampler, bs)[0])
 
-    seeds = [cls.create(s, *ex, config) for s in range(FLAGS.num_seeds)]
-    treedef = jax.tree_util.tree_structure(seeds[0])
-    stacked = jax.tree_util.tree_unflatten(treedef, [np.stack(x) for x in
-                                                     zip(*[jax.tree_util.tree_leaves(a) for a in seeds])])
-    keys = np.stack([jax.random.PRNGKey(100 + s) for s in range(FLAGS.num_seeds)])
+    stacked, keys = stack_seeds(agent_name, high, config, FLAGS.num_seeds)
     fused_updates_seeds(stacked, data, keys, 0, 1, sampler, bs)  # compile
     vsteps = max(2, steps // 4)
     _, t_vmap = timed(lambda: fused_updates_seeds(stacked, data, keys, 0, vsteps, sampler, bs)[0])

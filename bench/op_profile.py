@@ -33,9 +33,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from absl import app, flags  # noqa: E402
 
-from agents import agents  # noqa: E402
-from bench.bench import make_config, matmul_gflops, synthetic_dataset, timed, update_flops  # noqa: E402
-from utils.datasets import DualDataset, HGCDataset, JaxDualSampler, JaxHGCSampler, device_arrays  # noqa: E402
+from bench.bench import matmul_gflops, stack_seeds, synthetic_dataset, timed, training_setup, update_flops  # noqa: E402
 from utils.train_loop import all_finite, fused_updates, fused_updates_seeds  # noqa: E402
 
 FLAGS = flags.FLAGS
@@ -132,18 +130,6 @@ def layer_matmul_gflops(batch, width=256, seeds=1, reps=200):
     return 2 * seeds * batch * width * width / t / 1e9
 
 
-def setup(agent_name, high, low):
-    config = make_config(agent_name, 'cpu')
-    if agent_name == 'dream_hiql':
-        sampler, host = JaxDualSampler(config), DualDataset(high, low, config)
-        data = jax.device_put(dict(high=device_arrays(high), low=device_arrays(low)))
-    else:
-        sampler, host = JaxHGCSampler(config), HGCDataset(high, config)
-        data = jax.device_put(device_arrays(high))
-    agent = agents[agent_name].create(0, high['observations'][:1], high['actions'][:1], config)
-    return config, sampler, host, data, agent
-
-
 @jax.jit
 def _noop(x):
     return x
@@ -189,15 +175,8 @@ def fused_parts(agent, data, sampler, bs, steps):
     return dict(step=t / steps, sample=t_s / steps)
 
 
-def stacked_seeds(agent_name, high, config, n):
-    seeds = [agents[agent_name].create(s, high['observations'][:1], high['actions'][:1], config) for s in range(n)]
-    treedef = jax.tree_util.tree_structure(seeds[0])
-    leaves = [np.stack(x) for x in zip(*[jax.tree_util.tree_leaves(a) for a in seeds])]
-    return jax.tree_util.tree_unflatten(treedef, leaves), np.stack([jax.random.PRNGKey(100 + s) for s in range(n)])
-
-
 def profile_agent(name, high, low):
-    config, sampler, host, data, agent = setup(name, high, low)
+    config, sampler, host, data, agent = training_setup(name, 'cpu', high, low)
     bs, steps = config.batch_size, FLAGS.steps
     hp = host_loop_parts(agent, host, bs, steps)
     fp = fused_parts(agent, data, sampler, bs, steps)
@@ -207,7 +186,7 @@ def profile_agent(name, high, low):
     n1 = FLAGS.trace_steps
     labels1 = hlo_op_labels(fused_updates.lower(agent, data, key, 0, n1, sampler, bs).compile().as_text())
     single, wall1, ops1 = trace_ops(lambda: fused_updates(agent, data, key, 0, n1, sampler, bs)[0])
-    stacked, keys = stacked_seeds(name, high, config, FLAGS.num_seeds)
+    stacked, keys = stack_seeds(name, high, config, FLAGS.num_seeds)
     nv = max(2, n1 // 3)
     fused_updates_seeds(stacked, data, keys, 0, 1, sampler, bs)  # compile
     labelsv = hlo_op_labels(fused_updates_seeds.lower(stacked, data, keys, 0, nv, sampler, bs).compile().as_text())
