@@ -260,6 +260,9 @@ def setup(config):
     """Validate, build data and agents, restore or resume; everything before the first update."""
     validate_run_flags()
     validate_agent_config(config)
+    if FLAGS.num_seeds > 1 and jax.default_backend() == 'cpu':
+        print(f'Note: on CPU, {FLAGS.num_seeds} vmapped seeds are slower than running them one after another '
+              '(0.5-0.7x measured on 2 cores; results/profile_cpu.md); --num_seeds pays on a GPU.', file=sys.stderr)
     agent_class = agents[config.agent_name]
     seeds = [FLAGS.seed + i for i in range(FLAGS.num_seeds)]
     run_dirs = [run_dir_for(config, s) for s in seeds]
