@@ -281,6 +281,24 @@ def test_ant_collection_with_a_tiny_expert(expert_runs, tmp_path):
                  restore_path=str(root / 'a'), restore_epoch=100, progress=False)
 
 
+def test_ant_collection_with_the_committed_expert(tmp_path):
+    """The committed ant expert (experts/ant) collects a valid file and walks towards its goals.
+
+    Without noise, the oracle-steered expert must move the ant's torso more than 5 m in 100 steps
+    (10 s of simulated time): it moved 13.8 and 14.8 m in the two episodes when it was committed.
+    """
+    expert = os.path.join(ROOT, 'experts', 'ant')
+    path = str(tmp_path / 'antmaze-medium-navigate-v0.npz')
+    summary = generate('antmaze-medium-v0', 'navigate', 0.0, 2, 101, seed=0, save_path=path,
+                       restore_path=expert, restore_epoch=400000, progress=False)
+    data = ogbench.load_dataset(path, compact_dataset=True, add_info=True)
+    assert data['observations'].shape == (202, 29) and summary['transitions'] == 200
+    assert np.all(np.abs(data['actions']) <= 1) and np.all(np.isfinite(data['observations']))
+    for episode in (data['qpos'][:101], data['qpos'][101:]):
+        path_length = np.sum(np.linalg.norm(np.diff(episode[:, :2], axis=0), axis=1))
+        assert path_length > 5.0, path_length
+
+
 # --- commands and report ------------------------------------------------------------------------------
 
 
