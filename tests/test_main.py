@@ -5,6 +5,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from data_gen.generate_locomaze import generate
@@ -66,6 +67,24 @@ def test_same_seed_gives_identical_logs(two_runs):
     assert without_time_columns(logs[0]) == without_time_columns(logs[1])
     evals = [read_csv(os.path.join(save_dir, 'Debug', f'run{i}', 'eval.csv')) for i in range(2)]
     assert without_time_columns(evals[0]) == without_time_columns(evals[1])
+
+
+def test_num_seeds_writes_one_run_dir_per_seed_matching_single_runs(two_runs, dataset_dir, tmp_path):
+    proc = run_main(f'--dataset_dir={dataset_dir}', f'--save_dir={tmp_path}', '--run_name=multi', '--seed=1',
+                    '--num_seeds=2')
+    assert 'vmapped seeds are slower' in proc.stderr  # the CPU note
+    dirs = sorted(os.listdir(os.path.join(str(tmp_path), 'Debug')))
+    assert dirs == ['multi_sd001', 'multi_sd002']
+    for d, seed in zip(dirs, (1, 2)):
+        flags = json.load(open(os.path.join(str(tmp_path), 'Debug', d, 'flags.json')))
+        assert flags['flags']['seed'] == seed
+    save_dir, _ = two_runs  # seed 1 trained alone
+    single = without_time_columns(read_csv(os.path.join(save_dir, 'Debug', 'run0', 'train.csv')))
+    vmapped = without_time_columns(read_csv(os.path.join(str(tmp_path), 'Debug', 'multi_sd001', 'train.csv')))
+    assert [r['step'] for r in vmapped] == [r['step'] for r in single]
+    for a, b in zip(single, vmapped):
+        for key in a:
+            np.testing.assert_allclose(b[key], a[key], rtol=1e-3, atol=1e-4, err_msg=key)
 
 
 def test_explicit_override_beats_preset_and_host_sampler_runs(dataset_dir, tmp_path):
