@@ -381,6 +381,24 @@ def fake_finish_cmd(tmp_path):
     return f'mkdir -p {{run_dir}} && cp {src}/flags.json {src}/eval.csv {{run_dir}}/ && echo ran {{run_name}}'
 
 
+def test_a_cell_finished_by_another_sweep_after_planning_is_skipped_at_launch(tmp_path):
+    """Two sweeps share cells: the first cell's command finishes the second cell's run (as another
+    machine would), so the second cell is skipped when its turn comes instead of failing on an
+    existing run directory."""
+    save = str(tmp_path / 'exp')
+    write_finished(str(tmp_path / 'template'), 10)
+    src = shlex.quote(str(tmp_path / 'template'))
+    other = shlex.quote(os.path.join(save, 't_cpu', 'pointmaze-medium-navigate-v0__gcbc__sd0'))
+    cmd = (f'mkdir -p {{run_dir}} {other} && cp {src}/flags.json {src}/eval.csv {{run_dir}}/ && '
+           f'cp {src}/flags.json {src}/eval.csv {other}/ && touch {{run_dir}}.ran')
+    lines = []
+    argv = sweep_argv(save, '--tasks=pointmaze-medium', f'--dry_run_cmd={cmd}')
+    assert sweep.main(argv, echo=lines.append) == 0
+    ran = sorted(f for f in os.listdir(os.path.join(save, 't_cpu')) if f.endswith('.ran'))
+    assert ran == ['pointmaze-medium-navigate-v0__hiql__sd0.ran']
+    assert any('skip t_cpu/pointmaze-medium-navigate-v0__gcbc__sd0' in line for line in lines), lines
+
+
 def test_worker_pool_runs_cells_then_skips_them(tmp_path):
     save = str(tmp_path / 'exp')
     lines = []

@@ -291,7 +291,13 @@ def _log_path(cell):
     return _abs(cell.log_path())
 
 
-def run_local(todo, workers, commit, echo=print):
+def run_local(todo, workers, commit, echo=print, relaunch=None):
+    """Run the cells on ``workers`` local processes; returns the cells that failed.
+
+    ``relaunch(cell)`` (if given) is asked again right before a cell starts: another sweep (another
+    worker pool, another machine) may have finished or started it since this one was planned. It
+    returns the command to run now, or None to skip the cell.
+    """
     env = dict(os.environ)
     if workers > 1 and 'XLA_PYTHON_CLIENT_MEM_FRACTION' not in env:
         env['XLA_PYTHON_CLIENT_MEM_FRACTION'] = f'{0.9 / workers:.3f}'
@@ -299,6 +305,13 @@ def run_local(todo, workers, commit, echo=print):
 
     def one(item):
         cell, cmd = item
+        if relaunch is not None:
+            cmd = relaunch(cell)
+            if cmd is None:
+                with lock:
+                    echo(f'[cell {cell.index}] skip {cell.run_group}/{cell.run_name}: finished or running elsewhere '
+                         'since this sweep started')
+                return 0
         with lock:
             echo(f'[cell {cell.index}] start {cell.run_group}/{cell.run_name} (log: {cell.log_path()})')
         t0 = time.time()
@@ -439,7 +452,11 @@ def main(argv=None, echo=print):
         failed = run_ray(todo, args.ray_address, args.ray_cpus_per_cell, args.ray_gpus_per_cell, commit, echo,
                          args.ray_local_cpus)
     else:
-        failed = run_local(todo, max(1, args.workers), commit, echo)
+        def relaunch(cell):
+            status = status_of(cell, args.active_grace_s)
+            return None if status in skip else final_command(cell, status, args.dry_run_cmd, args.unfinished)
+
+        failed = run_local(todo, max(1, args.workers), commit, echo, relaunch)
     echo(f'# {len(todo) - len(failed)} of {len(todo)} cells succeeded' +
          (': failed ' + ' '.join(c.run_name for c in failed) if failed else ''))
     return 1 if failed else 0
