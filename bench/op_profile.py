@@ -193,9 +193,9 @@ def profile_agent(name, high, low):
     vm, wallv, opsv = trace_ops(lambda: fused_updates_seeds(stacked, data, keys, 0, nv, sampler, bs)[0])
     per_update = {k: v / n1 for k, v in single.items()}
     per_seed_update = {k: v / (nv * FLAGS.num_seeds) for k, v in vm.items()}
-    return dict(name=name, bs=bs, host=hp, fused=fp, flops=flops, single=per_update, wall1=wall1 / n1,
-                vmap=per_seed_update, wallv=wallv / (nv * FLAGS.num_seeds), ops1=ops1, opsv=opsv, n1=n1, labels1=labels1, labelsv=labelsv,
-                nv=nv * FLAGS.num_seeds)
+    return dict(name=name, host=hp, fused=fp, flops=flops, single=per_update, wall1=wall1 / n1,
+                vmap=per_seed_update, wallv=wallv / (nv * FLAGS.num_seeds), ops1=ops1, opsv=opsv,
+                n1=n1, nv=nv * FLAGS.num_seeds, labels1=labels1, labelsv=labelsv)
 
 
 def ms(seconds):

@@ -425,14 +425,21 @@ def plan(args):
     return cells, [(c, status_of(c, args.active_grace_s)) for c in mine]
 
 
+SKIPPED = ('finished', 'active')  # statuses whose cell is not run
+
+
+def launch_command(cell, status, args):
+    """The command to run ``cell`` in ``status`` (None to skip it): at planning and again at launch."""
+    return None if status in SKIPPED else final_command(cell, status, args.dry_run_cmd, args.unfinished)
+
+
 def main(argv=None, echo=print):
     args = make_parser().parse_args(argv)
     try:
         cells, mine = plan(args)
     except ValueError as e:
         raise SystemExit(f'error: {e}')
-    skip = ('finished', 'active')
-    todo = [(c, final_command(c, s, args.dry_run_cmd, args.unfinished)) for c, s in mine if s not in skip]
+    todo = [(c, cmd) for c, s in mine if (cmd := launch_command(c, s, args)) is not None]
     count = lambda *states: sum(s in states for _, s in mine)
     restart = len(todo) - count('absent')
     active = f', {count("active")} active elsewhere (skipped)' if count('active') else ''
@@ -452,11 +459,8 @@ def main(argv=None, echo=print):
         failed = run_ray(todo, args.ray_address, args.ray_cpus_per_cell, args.ray_gpus_per_cell, commit, echo,
                          args.ray_local_cpus)
     else:
-        def relaunch(cell):
-            status = status_of(cell, args.active_grace_s)
-            return None if status in skip else final_command(cell, status, args.dry_run_cmd, args.unfinished)
-
-        failed = run_local(todo, max(1, args.workers), commit, echo, relaunch)
+        failed = run_local(todo, max(1, args.workers), commit, echo,
+                           relaunch=lambda c: launch_command(c, status_of(c, args.active_grace_s), args))
     echo(f'# {len(todo) - len(failed)} of {len(todo)} cells succeeded' +
          (': failed ' + ' '.join(c.run_name for c in failed) if failed else ''))
     return 1 if failed else 0
