@@ -16,7 +16,7 @@ import time
 
 import pytest
 
-from tools import aggregate, sweep
+from tools import aggregate, export_runs, sweep
 from tools.runs import find_run_dirs, load_run, run_status, seed_score
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -123,6 +123,28 @@ def test_run_status(runs_root):
     assert run_status(os.path.join(g, f'{TASK}__gcbc__sd0')) == 'missing'
     assert run_status(os.path.join(g, 'nothing_here')) == 'absent'
     assert len(find_run_dirs([runs_root])) == 13
+
+
+def test_export_runs_copies_logs_only(runs_root, tmp_path):
+    group = os.path.join(runs_root, 'table1_tiny')
+    checkpoint = os.path.join(group, f'{TASK}__hiql__sd0', 'checkpoint.pkl')
+    with open(checkpoint, 'wb') as f:
+        f.write(b'not copied')
+    dest = str(tmp_path / 'runs')
+    try:
+        written = export_runs.export_runs([group], dest, match='__hiql__')
+    finally:
+        os.remove(checkpoint)  # the fixture is shared with the other tests
+    names = [os.path.relpath(p, dest) for p in written]
+    assert names == [f'table1_tiny/{TASK}__hiql__sd{s}' for s in (0, 1, 2, 3)]
+    assert sorted(os.listdir(written[0])) == ['eval.csv', 'flags.json']  # the hand-made runs have no train.csv
+    # the copies are the same runs: same status (sd3 stays unfinished) and the same scores
+    assert [load_run(p).status for p in written] == [load_run(os.path.join(group, os.path.basename(p))).status
+                                                     for p in written]
+    assert load_run(written[3]).status == 'unfinished'
+    assert load_run(written[1]).evals == load_run(os.path.join(group, f'{TASK}__hiql__sd1')).evals
+    with pytest.raises(SystemExit, match='is not a directory'):
+        export_runs.main([str(tmp_path / 'absent'), f'--to={dest}'])
 
 
 def test_groups_hand_computed(runs_root):
@@ -454,3 +476,31 @@ def test_ray_local_cluster_runs_two_cells(tmp_path):
         with open(os.path.join(save, 't_cpu', f'pointmaze-medium-navigate-v0__{variant}__sd0', 'marker')) as f:
             assert f.read().strip() == variant
     assert lines[-1] == '# 2 of 2 cells succeeded'
+
+
+# --- tools.mechanism: DreamHIQL's logged metrics over seeds ------------------------------------------
+def write_train_csv(run_dir, rows):
+    os.makedirs(run_dir)
+    with open(os.path.join(run_dir, 'train.csv'), 'w', newline='') as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def test_mechanism_table_hand_computed(tmp_path):
+    from tools import mechanism
+    columns = [c for c, _ in mechanism.METRICS]
+    runs = []
+    for i, r_high in enumerate((0.1, 0.3)):  # mean 0.2, std 0.1 at step 2000
+        rows = [dict({c: 0.5 for c in columns}, step=s) for s in (1000, 2000)]
+        rows[1]['training/novelty/r_high'] = r_high
+        runs.append(str(tmp_path / f'sd{i}'))
+        write_train_csv(runs[-1], rows)
+    table = mechanism.mechanism_table(runs, steps=[1900, 5000])  # both resolve to the logged step 2000
+    rows = md_rows(table)
+    assert rows[0][:2] == ['step', 'R on D_high states'] and len(rows[0]) == 1 + len(columns)
+    assert len(rows) == 2 and rows[1][0] == '2000'
+    assert rows[1][1] == '0.2 ± 0.1' and rows[1][2] == '0.5 ± 0'
+    write_train_csv(str(tmp_path / 'hiql'), [{'step': 1, 'training/value/value_loss': 1.0}])
+    with pytest.raises(SystemExit, match='only DreamHIQL runs'):
+        mechanism.main([str(tmp_path / 'hiql')])

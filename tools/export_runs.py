@@ -1,0 +1,65 @@
+"""Copy the small files of run directories (flags.json, train.csv, eval.csv) into a results folder.
+
+A sweep's run directories live outside the repository (``SAVE_DIR``) and hold checkpoints of
+several MB each. What a committed table needs is only the logs, so this copies, for every run
+directory under each root, those three files to ``DEST/<path of the run relative to its root's
+parent>/``; e.g. ``~/runs/table1_cpu/TASK__hiql__sd0`` goes to ``DEST/table1_cpu/TASK__hiql__sd0``.
+Then ``python -m tools.aggregate DEST/...`` builds the tables from the committed copies.
+
+    python -m tools.export_runs ~/dreamhiql_runs/sweeps/table1_cpu ~/dreamhiql_runs/sweeps/table3_cpu \
+        --to=results/table3_cpu --match=pointmaze-large
+
+Each file is written atomically (temporary file, then rename). A run that is unfinished is
+copied too, so the aggregator lists it instead of silently leaving it out.
+"""
+
+import argparse
+import os
+import shutil
+import sys
+
+from tools.runs import find_run_dirs
+
+RUN_FILES = ('flags.json', 'train.csv', 'eval.csv')
+
+
+def export_runs(roots, dest, match=None):
+    """Copy RUN_FILES of every run dir under ``roots`` (whose path contains ``match``) into ``dest``.
+
+    Returns the destination run directories, sorted.
+    """
+    written = []
+    for root in roots:
+        base = os.path.dirname(os.path.normpath(os.path.abspath(root)))
+        for run_dir in find_run_dirs([root]):
+            rel = os.path.relpath(os.path.abspath(run_dir), base)
+            if match and match not in rel:
+                continue
+            target = os.path.join(dest, rel)
+            os.makedirs(target, exist_ok=True)
+            for name in RUN_FILES:
+                src = os.path.join(run_dir, name)
+                if os.path.exists(src):
+                    tmp = os.path.join(target, f'.{name}.tmp')
+                    shutil.copyfile(src, tmp)
+                    os.replace(tmp, os.path.join(target, name))
+            written.append(target)
+    return sorted(written)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog='python -m tools.export_runs', description=__doc__.split('\n\n')[0])
+    parser.add_argument('roots', nargs='+', help='directories searched recursively for run directories')
+    parser.add_argument('--to', required=True, help='destination folder, e.g. results/NAME/runs')
+    parser.add_argument('--match', default=None, help='only runs whose relative path contains this text')
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        written = export_runs(args.roots, args.to, args.match)
+    except FileNotFoundError as e:
+        raise SystemExit(f'error: {e}')
+    print(f'copied {len(written)} run directories to {args.to}')
+    return written
+
+
+if __name__ == '__main__':
+    main()

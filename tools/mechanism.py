@@ -1,0 +1,99 @@
+"""DreamHIQL's logged mechanism metrics over seeds: what R(s) and the mixed value did during training.
+
+    python -m tools.mechanism RUN_DIR [RUN_DIR ...] [--steps=1000,10000,25000,50000] [--out=FILE.md]
+
+Reads each run's ``train.csv`` (the metrics of ``agents/dream_hiql.py``, method.md section 3.6)
+and prints one Markdown table: for each requested step (the logged step closest to it, the same
+in every run), the mean +- standard deviation over runs (population std, ddof=0, as the tables)
+of the novelty ratio on D_high and D_low states, the share of the low-level advantage that comes
+from V_explore's terms, the two low-level advantages and the two values at the low actor's
+states. It is how a tie or a loss of DreamHIQL against HIQL gets explained: e.g. a small R on
+D_high states means V_mix is mostly V_exploit where the low-level policy trains.
+
+Only the standard library is used, like ``tools.aggregate``.
+"""
+
+import argparse
+import csv
+import math
+import os
+import sys
+
+METRICS = (  # (train.csv column, table header)
+    ('training/novelty/r_high', 'R on D_high states'),
+    ('training/novelty/r_low', 'R on D_low states'),
+    ('training/low_actor/explore_share', 'explore share of low-level advantage'),
+    ('training/low_actor/adv_exploit', 'mean advantage, V_exploit'),
+    ('training/low_actor/adv_mix', 'mean advantage, V_mix'),
+    ('training/low_actor/v_exploit_mean', 'mean V_exploit'),
+    ('training/low_actor/v_explore_mean', 'mean V_explore'),
+    ('training/low_actor/in_warmup', 'in warm-up'),
+)
+DEFAULT_STEPS = (1000, 10000, 25000, 50000)
+
+
+def read_train_csv(run_dir):
+    path = os.path.join(run_dir, 'train.csv')
+    if not os.path.exists(path):
+        raise SystemExit(f'error: {path} does not exist (is {run_dir} a run directory of main.py?)')
+    with open(path, newline='') as f:
+        rows = [r for r in csv.DictReader(f) if r.get('step')]
+    if not rows or METRICS[0][0] not in rows[0]:
+        raise SystemExit(f'error: {path} has no {METRICS[0][0]} column (only DreamHIQL runs log these metrics)')
+    return {int(float(r['step'])): r for r in rows}
+
+
+def mean_std(values):
+    mean = sum(values) / len(values)
+    return mean, math.sqrt(sum((v - mean) ** 2 for v in values) / len(values))
+
+
+def closest_common_step(step, logs):
+    common = set.intersection(*(set(log) for log in logs))
+    if not common:
+        raise SystemExit('error: the runs share no logged step')
+    return min(common, key=lambda s: (abs(s - step), s))
+
+
+def mechanism_table(run_dirs, steps=DEFAULT_STEPS):
+    """Markdown table (str) of the metrics at ``steps``, mean +- std over ``run_dirs``."""
+    logs = [read_train_csv(d) for d in run_dirs]
+    header = ['step'] + [name for _, name in METRICS]
+    lines = ['| ' + ' | '.join(header) + ' |', '| ' + ' | '.join('---' for _ in header) + ' |']
+    for step in sorted({closest_common_step(s, logs) for s in steps}):
+        cells = [str(step)]
+        for column, _ in METRICS:
+            values = [float(log[step][column]) for log in logs if log[step].get(column) not in (None, '')]
+            if not values:
+                cells.append('-')
+                continue
+            mean, std = mean_std(values)
+            cells.append(f'{mean:.3g} ± {std:.2g}' if len(values) > 1 else f'{mean:.3g}')
+        lines.append('| ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines) + '\n'
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog='python -m tools.mechanism', description=__doc__.split('\n\n')[0])
+    parser.add_argument('run_dirs', nargs='+', help='DreamHIQL run directories (each with train.csv)')
+    parser.add_argument('--steps', default=','.join(map(str, DEFAULT_STEPS)),
+                        help='comma-separated training steps (the closest logged step is used)')
+    parser.add_argument('--out', default=None, help='also write the table to this Markdown file')
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        steps = [int(s) for s in args.steps.split(',') if s.strip()]
+    except ValueError:
+        raise SystemExit(f'error: --steps={args.steps!r} is not a comma-separated list of integers')
+    text = mechanism_table(args.run_dirs, steps)
+    text = f'{len(args.run_dirs)} run(s), mean ± std over runs:\n\n' + text
+    print(text, end='')
+    if args.out:
+        tmp = args.out + '.tmp'
+        with open(tmp, 'w') as f:
+            f.write(text)
+        os.replace(tmp, args.out)
+    return text
+
+
+if __name__ == '__main__':
+    main()
