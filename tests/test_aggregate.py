@@ -480,7 +480,7 @@ def test_ray_local_cluster_runs_two_cells(tmp_path):
 
 # --- tools.mechanism: DreamHIQL's logged metrics over seeds ------------------------------------------
 def write_train_csv(run_dir, rows):
-    os.makedirs(run_dir)
+    os.makedirs(run_dir, exist_ok=True)
     with open(os.path.join(run_dir, 'train.csv'), 'w', newline='') as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
@@ -501,6 +501,11 @@ def test_mechanism_table_hand_computed(tmp_path):
     assert rows[0][:2] == ['step', 'R on D_high states'] and len(rows[0]) == 1 + len(columns)
     assert len(rows) == 2 and rows[1][0] == '2000'
     assert rows[1][1] == '0.2 ± 0.1' and rows[1][2] == '0.5 ± 0'
+    # a run that has not finished (flags.json + a short eval.csv) is left out and named
+    short = make_run(str(tmp_path / 'g'), 'short', 0, [0.0], [1])
+    write_train_csv(short, [dict({c: 0.9 for c in columns}, step=1000)])
+    text = mechanism.main([*runs, short, '--steps=2000'])
+    assert text.startswith('2 run(s)') and '0.2 ± 0.1' in text and text.rstrip().endswith(f'not finished): {short}')
     write_train_csv(str(tmp_path / 'hiql'), [{'step': 1, 'training/value/value_loss': 1.0}])
     with pytest.raises(SystemExit, match='only DreamHIQL runs'):
         mechanism.main([str(tmp_path / 'hiql')])

@@ -10,7 +10,9 @@ from V_explore's terms, the two low-level advantages and the two values at the l
 states. It is how a tie or a loss of DreamHIQL against HIQL gets explained: e.g. a small R on
 D_high states means V_mix is mostly V_exploit where the low-level policy trains.
 
-Only the standard library is used, like ``tools.aggregate``.
+A run directory whose ``flags.json`` says it has not finished (``tools.runs.run_status``) is left
+out and named, as in the aggregator's tables, so that a run still going does not cut the table
+short. Only the standard library is used, like ``tools.aggregate``.
 """
 
 import argparse
@@ -18,6 +20,8 @@ import csv
 import math
 import os
 import sys
+
+from tools.runs import run_status
 
 METRICS = (  # (train.csv column, table header)
     ('training/novelty/r_high', 'R on D_high states'),
@@ -55,8 +59,16 @@ def closest_common_step(step, logs):
     return min(common, key=lambda s: (abs(s - step), s))
 
 
+def finished_runs(run_dirs):
+    """(run dirs to use, run dirs left out): a dir with a flags.json must have finished to be used."""
+    left_out = [d for d in run_dirs if run_status(d) not in ('finished', 'absent')]
+    return [d for d in run_dirs if d not in left_out], left_out
+
+
 def mechanism_table(run_dirs, steps=DEFAULT_STEPS):
     """Markdown table (str) of the metrics at ``steps``, mean +- std over ``run_dirs``."""
+    if not run_dirs:
+        raise SystemExit('error: no finished run directory to read')
     logs = [read_train_csv(d) for d in run_dirs]
     header = ['step'] + [name for _, name in METRICS]
     lines = ['| ' + ' | '.join(header) + ' |', '| ' + ' | '.join('---' for _ in header) + ' |']
@@ -84,8 +96,10 @@ def main(argv=None):
         steps = [int(s) for s in args.steps.split(',') if s.strip()]
     except ValueError:
         raise SystemExit(f'error: --steps={args.steps!r} is not a comma-separated list of integers')
-    text = mechanism_table(args.run_dirs, steps)
-    text = f'{len(args.run_dirs)} run(s), mean ± std over runs:\n\n' + text
+    used, left_out = finished_runs(args.run_dirs)
+    text = f'{len(used)} run(s), mean ± std over runs:\n\n' + mechanism_table(used, steps)
+    if left_out:
+        text += f'\nLeft out (not finished): {", ".join(left_out)}\n'
     print(text, end='')
     if args.out:
         tmp = args.out + '.tmp'
