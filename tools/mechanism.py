@@ -12,16 +12,18 @@ D_high states means V_mix is mostly V_exploit where the low-level policy trains.
 
 A run directory whose ``flags.json`` says it has not finished (``tools.runs.run_status``) is left
 out and named, as in the aggregator's tables, so that a run still going does not cut the table
-short. Only the standard library is used, like ``tools.aggregate``.
+short. The CSV parsing, the Markdown layout and the statistics are those of ``tools.runs`` and
+``tools.aggregate``.
 """
 
 import argparse
-import csv
-import math
 import os
 import sys
 
-from tools.runs import run_status
+import numpy as np
+
+from tools.aggregate import md_table
+from tools.runs import read_eval_csv, run_status
 
 METRICS = (  # (train.csv column, table header)
     ('training/novelty/r_high', 'R on D_high states'),
@@ -40,23 +42,10 @@ def read_train_csv(run_dir):
     path = os.path.join(run_dir, 'train.csv')
     if not os.path.exists(path):
         raise SystemExit(f'error: {path} does not exist (is {run_dir} a run directory of main.py?)')
-    with open(path, newline='') as f:
-        rows = [r for r in csv.DictReader(f) if r.get('step')]
+    rows = read_eval_csv(path)  # any of main.py's CSV logs: rows with a numeric step, sorted
     if not rows or METRICS[0][0] not in rows[0]:
         raise SystemExit(f'error: {path} has no {METRICS[0][0]} column (only DreamHIQL runs log these metrics)')
-    return {int(float(r['step'])): r for r in rows}
-
-
-def mean_std(values):
-    mean = sum(values) / len(values)
-    return mean, math.sqrt(sum((v - mean) ** 2 for v in values) / len(values))
-
-
-def closest_common_step(step, logs):
-    common = set.intersection(*(set(log) for log in logs))
-    if not common:
-        raise SystemExit('error: the runs share no logged step')
-    return min(common, key=lambda s: (abs(s - step), s))
+    return {int(r['step']): r for r in rows}
 
 
 def finished_runs(run_dirs):
@@ -70,19 +59,22 @@ def mechanism_table(run_dirs, steps=DEFAULT_STEPS):
     if not run_dirs:
         raise SystemExit('error: no finished run directory to read')
     logs = [read_train_csv(d) for d in run_dirs]
-    header = ['step'] + [name for _, name in METRICS]
-    lines = ['| ' + ' | '.join(header) + ' |', '| ' + ' | '.join('---' for _ in header) + ' |']
-    for step in sorted({closest_common_step(s, logs) for s in steps}):
+    common = set.intersection(*(set(log) for log in logs))
+    if not common:
+        raise SystemExit('error: the runs share no logged step')
+    rows = []
+    for step in sorted({min(common, key=lambda c: (abs(c - s), c)) for s in steps}):  # closest common step
         cells = [str(step)]
         for column, _ in METRICS:
             values = [float(log[step][column]) for log in logs if log[step].get(column) not in (None, '')]
             if not values:
                 cells.append('-')
-                continue
-            mean, std = mean_std(values)
-            cells.append(f'{mean:.3g} ± {std:.2g}' if len(values) > 1 else f'{mean:.3g}')
-        lines.append('| ' + ' | '.join(cells) + ' |')
-    return '\n'.join(lines) + '\n'
+            elif len(values) == 1:
+                cells.append(f'{values[0]:.3g}')
+            else:  # population std (ddof=0), as the aggregator's tables
+                cells.append(f'{np.mean(values):.3g} ± {np.std(values):.2g}')
+        rows.append(cells)
+    return md_table(['step'] + [name for _, name in METRICS], rows) + '\n'
 
 
 def main(argv=None):
