@@ -17,6 +17,10 @@ Near-expert files get OGBench's plain name (``<env>-<maze>-navigate-v0.npz``), s
 noise tag (``<env>-<maze>-navigate_noise<sigma>-v0.npz``). Each command has its own ``--seed`` (its
 position in the table), so the near-expert and the suboptimal file of a maze do not share their
 cell choices and noise draws.
+
+``python data_gen/paper_datasets.py --missing NAME...`` prints, one per line, the commands that make
+those of the named datasets whose file is not there yet (nothing when all are), e.g. to run them
+two at a time: ``... --missing pointmaze-large-navigate-v0 ... | xargs -P 2 -I{} sh -c {}``.
 """
 
 import os
@@ -109,5 +113,21 @@ def render_commands_sh():
     return '\n'.join(lines) + '\n'
 
 
+def missing_commands(names):
+    """Commands (with ``.venv/bin/python`` when present) that make those ``names`` whose file is missing."""
+    specs = dict(paper_datasets())
+    unknown = [n for n in names if n not in specs]
+    if unknown:
+        raise SystemExit(f'error: not a dataset of the paper: {" ".join(unknown)} '
+                         f'(known: {" ".join(specs)})')
+    python = '.venv/bin/python' if os.path.exists('.venv/bin/python') else sys.executable
+    return [python + command(specs[n]).removeprefix('python') for n in names
+            if not os.path.exists(os.path.expanduser(specs[n]['save_path']))]
+
+
 if __name__ == '__main__':
-    sys.stdout.write(render_commands_sh())
+    if sys.argv[1:2] == ['--missing']:
+        for line in missing_commands(sys.argv[2:]):
+            print(line)
+    else:
+        sys.stdout.write(render_commands_sh())

@@ -147,6 +147,19 @@ def test_export_runs_copies_logs_only(runs_root, tmp_path):
         export_runs.main([str(tmp_path / 'absent'), f'--to={dest}'])
 
 
+def test_export_runs_back_into_a_sweep_layout(runs_root, tmp_path):
+    group = os.path.join(runs_root, 'table1_tiny')
+    dest = tmp_path / 'sweeps'
+    kept = dest / 'table1_tiny' / f'{TASK}__hiql__sd1'
+    kept.mkdir(parents=True)
+    (kept / 'eval.csv').write_text('step\n')  # a run going on at the destination: left alone
+    written = export_runs.main([group, f'--to={dest}', '--match=__hiql__', '--finished_only', '--keep_existing'])
+    names = [os.path.basename(p) for p in written]
+    assert names == [f'{TASK}__hiql__sd0', f'{TASK}__hiql__sd2']  # sd1 kept, sd3 unfinished
+    assert (kept / 'eval.csv').read_text() == 'step\n' and not (kept / 'flags.json').exists()
+    assert run_status(written[0]) == 'finished'
+
+
 def test_groups_hand_computed(runs_root):
     runs = [load_run(p) for p in find_run_dirs([runs_root])]
     groups = aggregate.build_groups(runs)

@@ -17,7 +17,7 @@ from data_gen.expert_training import ExpertTrainingError, train
 from data_gen.expert_utils import ReplayBuffer, create_expert, expert_input, load_expert
 from data_gen.generate_locomaze import generate
 from data_gen.online_envs import make_online_env
-from data_gen.paper_datasets import paper_datasets, render_commands_sh
+from data_gen.paper_datasets import missing_commands, paper_datasets, render_commands_sh
 from data_gen.report import report
 from envs.env_utils import env_name_from_dataset, make_env, parse_dataset_type
 from utils.log_utils import read_csv
@@ -314,6 +314,18 @@ def test_commands_sh_is_the_rendered_table():
     sizes = {name: spec['num_episodes'] * (spec['max_episode_steps'] - 1) for name, spec in specs}
     assert sizes['humanoidmaze-giant-navigate-v0'] == 4_000_000
     assert sizes['antmaze-giant-navigate_noise2-v0'] == sizes['pointmaze-medium-navigate-v0'] == 1_000_000
+
+
+def test_missing_commands_name_only_absent_files(tmp_path, monkeypatch):
+    monkeypatch.setenv('HOME', str(tmp_path))
+    names = ['pointmaze-large-navigate-v0', 'pointmaze-large-navigate_noise30-v0']
+    assert [c.split('--save_path=')[1] for c in missing_commands(names)] == [f'~/.ogbench/data/{n}.npz' for n in names]
+    (tmp_path / '.ogbench' / 'data').mkdir(parents=True)
+    (tmp_path / '.ogbench' / 'data' / f'{names[0]}.npz').write_bytes(b'')
+    (only,) = missing_commands(names)
+    assert '--noise=30 ' in only and '--seed=3 ' in only and only.split()[1] == 'data_gen/generate_locomaze.py'
+    with pytest.raises(SystemExit, match='not a dataset of the paper: pointmaze-huge'):
+        missing_commands(['pointmaze-huge-navigate-v0'])
 
 
 def hand_file(path, episodes):

@@ -7,10 +7,18 @@ parent>/``; e.g. ``~/runs/table1_cpu/TASK__hiql__sd0`` goes to ``DEST/table1_cpu
 Then ``python -m tools.aggregate DEST/...`` builds the tables from the committed copies.
 
     python -m tools.export_runs ~/dreamhiql_runs/sweeps/table1_cpu ~/dreamhiql_runs/sweeps/table3_cpu \
-        --to=results/table3_cpu --match=pointmaze-large
+        --to=results/cpu/runs --match=pointmaze-large
 
 Each file is written atomically (temporary file, then rename). A run that is unfinished is
 copied too, so the aggregator lists it instead of silently leaving it out.
+
+The same tool puts committed runs back into a sweep's layout, so that the sweep skips them:
+
+    python -m tools.export_runs results/cpu/runs/table1_cpu --to=~/dreamhiql_runs/sweeps --finished_only --keep_existing
+
+``--finished_only`` leaves out runs whose last evaluation is short of ``train_steps``;
+``--keep_existing`` leaves alone every destination run directory that exists already (a run that
+is going on there keeps its own, newer logs).
 """
 
 import argparse
@@ -18,16 +26,17 @@ import os
 import shutil
 import sys
 
-from tools.runs import find_run_dirs
+from tools.runs import find_run_dirs, run_status
 
 RUN_FILES = ('flags.json', 'train.csv', 'eval.csv')
 
 
-def export_runs(roots, dest, match=None):
+def export_runs(roots, dest, match=None, finished_only=False, keep_existing=False):
     """Copy RUN_FILES of every run dir under ``roots`` (whose path contains ``match``) into ``dest``.
 
-    Returns the destination run directories, sorted.
+    Returns the destination run directories written, sorted.
     """
+    dest = os.path.expanduser(dest)
     written = []
     for root in roots:
         base = os.path.dirname(os.path.normpath(os.path.abspath(root)))
@@ -35,7 +44,11 @@ def export_runs(roots, dest, match=None):
             rel = os.path.relpath(os.path.abspath(run_dir), base)
             if match and match not in rel:
                 continue
+            if finished_only and run_status(run_dir) != 'finished':
+                continue
             target = os.path.join(dest, rel)
+            if keep_existing and os.path.exists(target):
+                continue
             os.makedirs(target, exist_ok=True)
             for name in RUN_FILES:
                 src = os.path.join(run_dir, name)
@@ -52,9 +65,11 @@ def main(argv=None):
     parser.add_argument('roots', nargs='+', help='directories searched recursively for run directories')
     parser.add_argument('--to', required=True, help='destination folder, e.g. results/NAME/runs')
     parser.add_argument('--match', default=None, help='only runs whose relative path contains this text')
+    parser.add_argument('--finished_only', action='store_true', help='leave out unfinished, missing and broken runs')
+    parser.add_argument('--keep_existing', action='store_true', help='skip runs whose destination directory exists')
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     try:
-        written = export_runs(args.roots, args.to, args.match)
+        written = export_runs(args.roots, args.to, args.match, args.finished_only, args.keep_existing)
     except FileNotFoundError as e:
         raise SystemExit(f'error: {e}')
     print(f'copied {len(written)} run directories to {args.to}')

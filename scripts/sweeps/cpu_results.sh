@@ -1,0 +1,82 @@
+#!/usr/bin/env bash
+# The CPU-preset results of results/cpu/, end to end and resumable: every step skips what is done,
+# so the same command continues after a stop, on this machine or on a fresh clone.
+#   data    make the PointMaze datasets that are missing, two at a time (data_gen/paper_datasets.py --missing)
+#   import  put the committed runs (results/cpu/runs/<group>/<run>/) into the sweep layout under
+#           SAVE_DIR, so that the sweeps skip them (finished runs only; existing run dirs are left alone)
+#   table3  Table 3 on TASKS: HIQL merged, and Table 1's HIQL and DreamHIQL cells
+#   table1  Table 1's other agents (GCBC, GCIVL, GCIQL, QRL, CRL) on TASKS
+#   fig6    Fig. 6, D_low ratio 0.25 / 0.5 / 1 on FIG_TASK
+#   fig3    Fig. 3, A_plus 0.1 .. 1.0 on FIG_TASK
+#   export  copy the runs' logs back into results/cpu/runs and rebuild the tables and figures there
+# Environment: STEPS (default: all of the above, in that order), SEEDS ("0 1 2"), WORKERS (2),
+#   SAVE_DIR (~/dreamhiql_runs/sweeps), TASKS (pointmaze medium, large, teleport),
+#   FIG_TASK (pointmaze-teleport-navigate-v0).
+# Cost on a 2-core machine at WORKERS=2: a HIQL cell 20-30 min, a DreamHIQL cell 35-55 min, a QRL
+# cell about 1.5 h; all steps from nothing about 30 h. Commit results/cpu after `export`.
+#   nohup bash scripts/sweeps/cpu_results.sh > cpu_results.log 2>&1 &
+#   STEPS=export bash scripts/sweeps/cpu_results.sh      # tables from what has finished so far
+#   DRY_RUN=1 STEPS="table3 table1 fig6 fig3" bash scripts/sweeps/cpu_results.sh   # the cells still to run
+# A step that fails (a cell that crashed: its log is under SAVE_DIR/<group>/_logs/) is reported and
+# the next step runs; the script then exits with status 1.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+PY=${PYTHON:-.venv/bin/python}
+[ -x "$PY" ] || PY=python3
+STEPS=${STEPS:-data import table3 table1 fig6 fig3 export}
+export SEEDS=${SEEDS:-0 1 2} WORKERS=${WORKERS:-2} SCALE=cpu
+export SAVE_DIR=${SAVE_DIR:-$HOME/dreamhiql_runs/sweeps}
+TASKS=${TASKS:-pointmaze-medium-navigate-v0 pointmaze-large-navigate-v0 pointmaze-teleport-navigate-v0}
+FIG_TASK=${FIG_TASK:-pointmaze-teleport-navigate-v0}
+OUT=results/cpu
+GROUPS_ALL="table1_cpu table3_cpu fig3_cpu fig6_cpu"
+
+data() {
+  local names=()
+  for t in $TASKS $FIG_TASK; do names+=("$t" "${t/navigate/navigate_noise30}"); done
+  "$PY" data_gen/paper_datasets.py --missing $(printf '%s\n' "${names[@]}" | sort -u) | xargs -r -P 2 -I{} sh -c {}
+}
+
+import_runs() {
+  for g in $GROUPS_ALL; do
+    [ -d "$OUT/runs/$g" ] && "$PY" -m tools.export_runs "$OUT/runs/$g" --to="$SAVE_DIR" --finished_only --keep_existing
+  done
+  return 0
+}
+
+table3() { TASKS="$TASKS" bash scripts/sweeps/table3.sh; }
+table1() { TASKS="$TASKS" bash scripts/sweeps/table1.sh; }
+fig6() { TASKS="$FIG_TASK" bash scripts/sweeps/fig6.sh; }
+fig3() { TASKS="$FIG_TASK" bash scripts/sweeps/fig3.sh; }
+
+export_tables() {
+  local groups=()
+  for g in $GROUPS_ALL; do [ -d "$SAVE_DIR/$g" ] && groups+=("$SAVE_DIR/$g"); done
+  "$PY" -m tools.export_runs "${groups[@]}" --to="$OUT/runs"
+  "$PY" -m tools.aggregate "$OUT/runs/table1_cpu" "$OUT/runs/table3_cpu" --out_dir="$OUT" --table=table1,table3,curves
+  for fig in fig3 fig6; do
+    [ -d "$OUT/runs/${fig}_cpu" ] &&
+      "$PY" -m tools.aggregate "$OUT/runs/${fig}_cpu" "$OUT/runs/table1_cpu" --out_dir="$OUT" --table=$fig
+  done
+  for t in $TASKS; do
+    local dream=("$OUT"/runs/table1_cpu/"$t"__dream_hiql__sd*)
+    [ -e "${dream[0]}" ] && "$PY" -m tools.mechanism "${dream[@]}" --out="$OUT/mechanism_${t%-navigate-v0}.md"
+  done
+  return 0
+}
+
+for step in $STEPS; do
+  case "$step" in
+    data|table3|table1|fig6|fig3) fn=$step ;;
+    import) fn=import_runs ;;
+    export) fn=export_tables ;;
+    *) echo "unknown step: $step (steps: data import table3 table1 fig6 fig3 export)" >&2; exit 2 ;;
+  esac
+done
+failed=0
+for step in $STEPS; do
+  echo "== $step ($(date -u +%H:%M:%S))"
+  case "$step" in import) fn=import_runs ;; export) fn=export_tables ;; *) fn=$step ;; esac
+  "$fn" || { echo "== $step failed; going on with the next step" >&2; failed=1; }
+done
+exit $failed
