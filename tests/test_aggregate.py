@@ -472,6 +472,20 @@ def test_sweep_scripts_dry_run(script, cells, tmp_path):
     assert os.listdir(tmp_path) == []  # a dry run creates nothing
 
 
+def test_cpu_results_pipeline_dry_run(tmp_path):
+    script = os.path.join(REPO, 'scripts', 'sweeps', 'cpu_results.sh')
+    env = dict(os.environ, DRY_RUN='1', SEEDS='0', TASKS='pointmaze-teleport-navigate-v0',
+               FIG_TASK='pointmaze-teleport-navigate-v0', SAVE_DIR=str(tmp_path), PYTHON=sys.executable,
+               STEPS='table3 table1 fig6 fig3')
+    out = subprocess.run(['bash', script], env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    commands = [line for line in out.stdout.splitlines() if not line.startswith(('#', '=='))]
+    assert len(commands) == 3 + 7 + 3 + 10  # the four sweeps' cells for one task and one seed
+    assert all('--preset=cpu' in c for c in commands) and os.listdir(tmp_path) == []
+    bad = subprocess.run(['bash', script], env=dict(env, STEPS='table3 tabel1'), capture_output=True, text=True)
+    assert bad.returncode == 2 and 'unknown step: tabel1' in bad.stderr and bad.stdout == ''
+
+
 def test_ray_missing_gives_install_hint(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, 'ray', None)  # makes `import ray` raise ImportError
     with pytest.raises(SystemExit, match='pip install ray'):
