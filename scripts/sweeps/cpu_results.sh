@@ -31,10 +31,11 @@ FIG_TASK=${FIG_TASK:-pointmaze-teleport-navigate-v0}
 OUT=results/cpu
 GROUPS_ALL="table1_cpu table3_cpu fig3_cpu fig6_cpu"
 
-data() {
-  local names=()
-  for t in $TASKS $FIG_TASK; do names+=("$t" "${t/navigate/navigate_noise30}"); done
-  "$PY" data_gen/paper_datasets.py --missing $(printf '%s\n' "${names[@]}" | sort -u) | xargs -r -P 2 -I{} sh -c {}
+data() {  # each task's D_high and its D_low twin, named by the sweep's own rule
+  local names
+  names=$("$PY" -c 'import sys; from tools.sweep import noisy_dataset, normalize_task
+for t in dict.fromkeys(map(normalize_task, sys.argv[1:])): print(t, noisy_dataset(t))' $TASKS $FIG_TASK)
+  "$PY" data_gen/paper_datasets.py --missing $names | xargs -r -P 2 -I{} sh -c {}
 }
 
 import_runs() {
@@ -65,18 +66,21 @@ export_tables() {
   return 0
 }
 
-for step in $STEPS; do
-  case "$step" in
-    data|table3|table1|fig6|fig3) fn=$step ;;
-    import) fn=import_runs ;;
-    export) fn=export_tables ;;
-    *) echo "unknown step: $step (steps: data import table3 table1 fig6 fig3 export)" >&2; exit 2 ;;
+step_fn() {  # the function that runs a step, or '' for an unknown step
+  case "$1" in
+    data|table3|table1|fig6|fig3) echo "$1" ;;
+    import) echo import_runs ;;
+    export) echo export_tables ;;
   esac
+}
+
+for step in $STEPS; do  # refuse a misspelt step before anything runs
+  [ -n "$(step_fn "$step")" ] ||
+    { echo "unknown step: $step (steps: data import table3 table1 fig6 fig3 export)" >&2; exit 2; }
 done
 failed=0
 for step in $STEPS; do
   echo "== $step ($(date -u +%H:%M:%S))"
-  case "$step" in import) fn=import_runs ;; export) fn=export_tables ;; *) fn=$step ;; esac
-  "$fn" || { echo "== $step failed; going on with the next step" >&2; failed=1; }
+  "$(step_fn "$step")" || { echo "== $step failed; going on with the next step" >&2; failed=1; }
 done
 exit $failed
