@@ -19,7 +19,8 @@ from envs.env_utils import to_layout
 from tests.helpers import toy_rows
 from utils.datasets import Dataset, NUMPY_SAMPLERS
 from utils.losses import (awr_weights, binary_cross_entropy_with_logits, contrastive_bce_loss, contrastive_logits,
-                          interval_union_length, iqe_components, iqe_distance, mrn_distance, qrl_value_and_dual_losses)
+                          interval_union_length, interval_union_length_sorted, iqe_components, iqe_distance,
+                          mrn_distance, qrl_value_and_dual_losses)
 
 JIT = [lambda f: f, jax.jit]
 NAMES = ['gcbc', 'gcivl', 'gciql', 'qrl', 'crl', 'hiql']
@@ -170,6 +171,18 @@ def test_interval_union_length_gradient_by_hand():
     g_s, g_e = jax.grad(interval_union_length, argnums=(0, 1))(jnp.array([0.0, 1.0]), jnp.array([2.0, 3.0]))
     np.testing.assert_allclose(g_s, [-1.0, 0.0])
     np.testing.assert_allclose(g_e, [0.0, 1.0])
+
+
+def test_interval_union_length_values_and_gradients_match_sorting_on_iqe_shapes():
+    rng = np.random.default_rng(1)
+    x, y = (jnp.asarray(rng.normal(size=(64, 16, 8)), jnp.float32) for _ in range(2))
+    weights = jnp.asarray(rng.uniform(size=(64, 16)), jnp.float32)  # so each output has its own cotangent
+    got = jax.value_and_grad(lambda a, b: jnp.sum(weights * interval_union_length(a, b)), argnums=(0, 1))(x, y)
+    want = jax.value_and_grad(lambda a, b: jnp.sum(weights * interval_union_length_sorted(a, b)), argnums=(0, 1))(x, y)
+    np.testing.assert_allclose(got[0], want[0], rtol=1e-6)
+    for g, w in zip(got[1], want[1]):
+        np.testing.assert_allclose(g, w, rtol=1e-6, atol=1e-7)
+        assert float(jnp.abs(g).sum()) > 0
 
 
 @pytest.mark.parametrize('jit', [False, True])

@@ -54,16 +54,29 @@ def ddpgbc_actor_loss(q, log_prob, alpha):
 def interval_union_length(starts, ends):
     """Lebesgue length of the union of the intervals [starts_j, max(starts_j, ends_j)] along the last axis.
 
-    Shapes: ``(..., n)`` -> ``(...)``. An interval with ``end <= start`` is empty. Method: sort the
-    intervals by start; interval j then adds ``max(0, end_j - max(start_j, reach_{j-1}))``, where
-    ``reach_{j-1}`` is the furthest end among the intervals before it (every earlier interval starts
-    at or before ``start_j``, so the part of their union right of ``start_j`` is ``[start_j, reach]``).
-    Differentiable almost everywhere in the endpoints (sorting only selects them).
+    Shapes: ``(..., n)`` -> ``(...)``. An interval with ``end <= start`` is empty. Method: order the
+    intervals by start (ties by index); interval j then adds ``max(0, end_j - max(start_j, reach_j))``,
+    where ``reach_j`` is the furthest end among the intervals ordered before it (each of them starts at
+    or before ``start_j``, so the part of their union right of ``start_j`` is ``[start_j, reach_j]``).
+    ``reach_j`` is a masked max over an ``(n, n)`` "i comes before j" table instead of a sort and a
+    cumulative max: the same selected values and gradients, ~2.5x faster on CPU for IQE's n = 8,
+    where sorting and its gather/scatter dominated QRL's update. The order carries no gradient.
     """
     ends = jnp.maximum(ends, starts)  # empty intervals become zero-length intervals at their start
+    s = jax.lax.stop_gradient(starts)
+    s_i, s_j = s[..., :, None], s[..., None, :]  # axis -2: the candidate predecessor i, axis -1: j
+    index = jnp.arange(starts.shape[-1])
+    before = (s_i < s_j) | ((s_i == s_j) & (index[:, None] < index[None, :]))
+    reach = jnp.max(jnp.where(before, ends[..., :, None], -jnp.inf), axis=-2)  # -inf: nothing before j
+    return jnp.sum(jnp.maximum(ends - jnp.maximum(starts, reach), 0.0), axis=-1)
+
+
+def interval_union_length_sorted(starts, ends):
+    """``interval_union_length`` by sorting and a cumulative max: the textbook method, kept as the
+    reference that tests and ``bench/iqe_bench.py`` compare the masked-max version against."""
+    ends = jnp.maximum(ends, starts)
     order = jnp.argsort(starts, axis=-1)
-    s = jnp.take_along_axis(starts, order, axis=-1)
-    e = jnp.take_along_axis(ends, order, axis=-1)
+    s, e = jnp.take_along_axis(starts, order, axis=-1), jnp.take_along_axis(ends, order, axis=-1)
     reach = jax.lax.cummax(e, axis=e.ndim - 1)
     prev_reach = jnp.concatenate([s[..., :1], reach[..., :-1]], axis=-1)  # nothing precedes the first interval
     return jnp.sum(jnp.maximum(e - jnp.maximum(s, prev_reach), 0.0), axis=-1)
