@@ -11,9 +11,11 @@
 #   export  copy the runs' logs back into results/cpu/runs and rebuild the tables and figures there
 # Environment: STEPS (default: all of the above, in that order), SEEDS ("0 1 2"), WORKERS (2),
 #   SAVE_DIR (~/dreamhiql_runs/sweeps), TASKS (pointmaze medium, large, teleport),
-#   FIG_TASK (pointmaze-teleport-navigate-v0).
-# Cost on a 2-core machine at WORKERS=2: a HIQL cell 20-30 min, a DreamHIQL cell 35-55 min, a QRL
-# cell about 1.5 h; all steps from nothing about 30 h. Commit results/cpu after `export`.
+#   FIG_TASK (pointmaze-teleport-navigate-v0), UNFINISHED (resume: a cell stopped midway continues
+#   from its rolling checkpoint, bit for bit as if never stopped; overwrite: it starts again).
+# Cost on a 2-core machine at WORKERS=2: a GCIVL or GCIQL cell 15-20 min, a HIQL cell 20-30 min, a
+# DreamHIQL cell 35-55 min, a CRL cell about 35 min, a QRL cell about 1-1.2 h (1.5 h before the
+# masked-max IQE); all steps from nothing about 30 h. Commit results/cpu after `export`.
 #   nohup bash scripts/sweeps/cpu_results.sh > cpu_results.log 2>&1 &
 #   STEPS=export bash scripts/sweeps/cpu_results.sh      # tables from what has finished so far
 #   DRY_RUN=1 STEPS="table3 table1 fig6 fig3" bash scripts/sweeps/cpu_results.sh   # the cells still to run
@@ -24,7 +26,7 @@ cd "$(dirname "$0")/../.."
 PY=${PYTHON:-.venv/bin/python}
 [ -x "$PY" ] || PY=python3
 STEPS=${STEPS:-data import table3 table1 fig6 fig3 export}
-export SEEDS=${SEEDS:-0 1 2} WORKERS=${WORKERS:-2} SCALE=cpu
+export SEEDS=${SEEDS:-0 1 2} WORKERS=${WORKERS:-2} SCALE=cpu UNFINISHED=${UNFINISHED:-resume}
 export SAVE_DIR=${SAVE_DIR:-$HOME/dreamhiql_runs/sweeps}
 TASKS=${TASKS:-pointmaze-medium-navigate-v0 pointmaze-large-navigate-v0 pointmaze-teleport-navigate-v0}
 FIG_TASK=${FIG_TASK:-pointmaze-teleport-navigate-v0}
