@@ -33,7 +33,7 @@ from envs.env_utils import make_env, to_layout  # noqa: E402
 from utils.datasets import (Dataset, DualDataset, HGCDataset, JaxDualSampler, JaxHGCSampler,  # noqa: E402
                             device_arrays)
 from utils.evaluation import evaluate  # noqa: E402
-from utils.presets import PRESETS  # noqa: E402
+from utils.presets import apply_agent_preset  # noqa: E402
 from utils.train_loop import fused_updates, fused_updates_seeds, host_update_steps  # noqa: E402
 
 FLAGS = flags.FLAGS
@@ -59,9 +59,7 @@ def synthetic_dataset(num_episodes=200, length=501, obs_dim=2, seed=0):
 def make_config(agent, scale):
     config = dream_config() if agent == 'dream_hiql' else hiql_config()
     if scale == 'cpu':
-        for k, v in PRESETS['cpu']['agent'].items():
-            if k in config:
-                config[k] = v
+        apply_agent_preset('cpu', config)
     if agent == 'dream_hiql':
         config.warmup_steps = 10
     return config

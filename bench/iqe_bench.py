@@ -24,7 +24,7 @@ from absl import app, flags  # noqa: E402
 
 import utils.losses as losses  # noqa: E402
 from agents.qrl import QRLAgent, get_config  # noqa: E402
-from utils.presets import PRESETS  # noqa: E402
+from utils.presets import apply_agent_preset  # noqa: E402
 
 FLAGS = flags.FLAGS
 flags.DEFINE_integer('reps', 30, 'Timed calls per measurement (after one compile call).')
@@ -58,9 +58,7 @@ def qrl_update_seconds(union):
     losses.interval_union_length = union  # iqe_components looks the name up when it is traced
     try:
         config = get_config()
-        for key, value in PRESETS['cpu']['agent'].items():
-            if key in config:
-                config[key] = value
+        apply_agent_preset('cpu', config)
         rng = np.random.default_rng(0)
         batch = {k: jnp.asarray(rng.uniform(-1, 1, (config.batch_size, 2)), jnp.float32)
                  for k in ('observations', 'next_observations', 'value_goals', 'actor_goals', 'actions')}

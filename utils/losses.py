@@ -59,8 +59,9 @@ def interval_union_length(starts, ends):
     where ``reach_j`` is the furthest end among the intervals ordered before it (each of them starts at
     or before ``start_j``, so the part of their union right of ``start_j`` is ``[start_j, reach_j]``).
     ``reach_j`` is a masked max over an ``(n, n)`` "i comes before j" table instead of a sort and a
-    cumulative max: the same selected values and gradients, ~2.5x faster on CPU for IQE's n = 8,
-    where sorting and its gather/scatter dominated QRL's update. The order carries no gradient.
+    cumulative max: the same selected values and gradients, 2-4x faster on CPU for IQE's n = 8
+    (``bench/iqe_bench.py``), where sorting and its gather/scatter took half of QRL's update. The
+    order carries no gradient.
     """
     ends = jnp.maximum(ends, starts)  # empty intervals become zero-length intervals at their start
     s = jax.lax.stop_gradient(starts)

@@ -35,18 +35,31 @@ def explicit_agent_keys(argv, flag_name='agent'):
     return keys
 
 
-def apply_preset(name, config, flags_obj, argv):
-    """Apply preset ``name`` in place to the agent ``config`` and the absl ``flags_obj``; returns what changed."""
+def _check_name(name):
     if name not in PRESETS:
         raise ValueError(f'Unknown --preset={name!r}; choose one of {sorted(PRESETS)}.')
-    preset = PRESETS[name]
-    explicit = explicit_agent_keys(argv)
+
+
+def apply_agent_preset(name, config, explicit=()):
+    """Set preset ``name``'s agent entries that ``config`` has and ``explicit`` does not name, in place.
+
+    Returns ``{key: value}`` of what it set. Agents without a given entry (e.g. no novelty network)
+    keep their config as it is.
+    """
+    _check_name(name)
     changed = {}
-    for key, value in preset['agent'].items():
+    for key, value in PRESETS[name]['agent'].items():
         if key not in explicit and key in config:
             config[key] = value
-            changed[f'agent.{key}'] = value
-    for key, value in preset['run'].items():
+            changed[key] = value
+    return changed
+
+
+def apply_preset(name, config, flags_obj, argv):
+    """Apply preset ``name`` in place to the agent ``config`` and the absl ``flags_obj``; returns what changed."""
+    _check_name(name)
+    changed = {f'agent.{k}': v for k, v in apply_agent_preset(name, config, explicit_agent_keys(argv)).items()}
+    for key, value in PRESETS[name]['run'].items():
         if not flags_obj[key].present:
             flags_obj[key].value = value
             changed[key] = value
