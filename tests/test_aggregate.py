@@ -389,6 +389,7 @@ def test_dry_run_skips_finished_and_restarts_unfinished(tmp_path):
     lines = []
     sweep.main(sweep_argv(save, '--dry_run', '--unfinished=resume'), echo=lines.append)
     assert lines[2].endswith('--progress=False --resume')
+    assert lines[0].endswith('3 to run (0 unfinished: restarted, 1 resumed)')
     lines = []
     sweep.main(sweep_argv(save, '--dry_run', '--shard=1/2'), echo=lines.append)
     assert [line.split('--run_name=')[1].split()[0] for line in lines[1:]] == [

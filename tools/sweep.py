@@ -441,10 +441,12 @@ def main(argv=None, echo=print):
         raise SystemExit(f'error: {e}')
     todo = [(c, cmd) for c, s in mine if (cmd := launch_command(c, s, args)) is not None]
     count = lambda *states: sum(s in states for _, s in mine)
-    restart = len(todo) - count('absent')
+    resume = sum(cmd[-1] == '--resume' for _, cmd in todo)
+    restart = len(todo) - count('absent') - resume
+    resumed = f', {resume} resumed' if resume else ''
     active = f', {count("active")} active elsewhere (skipped)' if count('active') else ''
     echo(f'# {args.experiment} ({args.scale}): {len(cells)} cells, shard {args.shard}: {len(mine)}, '
-         f'{count("finished")} finished (skipped){active}, {len(todo)} to run ({restart} unfinished: restarted)')
+         f'{count("finished")} finished (skipped){active}, {len(todo)} to run ({restart} unfinished: restarted{resumed})')
     if args.dry_run:
         for cell, status in mine:
             cmd = final_command(cell, status, args.dry_run_cmd, args.unfinished)
