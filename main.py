@@ -180,10 +180,12 @@ def prepare_run_dir(run_dir):
                 os.remove(os.path.join(run_dir, name))
 
 
-def save_rolling(agent, run_dir, step, host_rng):
-    """One atomic file with everything a killed run needs to continue exactly: agent, step, host RNG."""
+def save_rolling(agent, run_dir, step, host_rng, train_time):
+    """One atomic file with everything a killed run needs to continue exactly: agent, step, host RNG, and
+    the training time so far (so that a resumed run's ``time/train_time`` keeps counting from there)."""
     state = dict(agent=flax.serialization.to_state_dict(jax.device_get(agent)), step=int(step),
-                 host_rng=host_rng.bit_generator.state if host_rng is not None else None)
+                 host_rng=host_rng.bit_generator.state if host_rng is not None else None,
+                 train_time=float(train_time))
     atomic_write_bytes(os.path.join(run_dir, ROLLING_CHECKPOINT), pickle.dumps(state))
 
 
@@ -286,7 +288,7 @@ def setup(config):
         except FileNotFoundError as e:
             raise UserError(str(e)) from None
 
-    start_step, host_rng = 0, np.random.default_rng(FLAGS.seed)
+    start_step, start_train_time, host_rng = 0, 0.0, np.random.default_rng(FLAGS.seed)
     if FLAGS.resume and os.path.exists(os.path.join(run_dirs[0], ROLLING_CHECKPOINT)):
         states = []
         for i, run_dir in enumerate(run_dirs):
@@ -296,10 +298,11 @@ def setup(config):
             raise UserError(f'The seeds of this run stopped at different steps {[s["step"] for s in states]}; '
                             'resume them one by one with --num_seeds=1.')
         start_step = states[0]['step']
+        start_train_time = states[0].get('train_time', 0.0)  # absent in checkpoints written before it was kept
         if states[0]['host_rng'] is not None:
             host_rng.bit_generator.state = states[0]['host_rng']
         print(f'Resuming from step {start_step}.')
-    return agent_class, seeds, run_dirs, data, keys, seed_agents, start_step, host_rng
+    return agent_class, seeds, run_dirs, data, keys, seed_agents, (start_step, start_train_time), host_rng
 
 
 def main(_):
@@ -310,7 +313,7 @@ def main(_):
             preset_changes = apply_preset(FLAGS.preset, config, FLAGS, sys.argv)
         except ValueError as e:
             raise UserError(str(e)) from None
-        agent_class, seeds, run_dirs, data, keys, seed_agents, start_step, host_rng = setup(config)
+        agent_class, seeds, run_dirs, data, keys, seed_agents, (start_step, start_train_time), host_rng = setup(config)
         resolved = [dict(flags={**{k: FLAGS[k].value for k in RUN_FLAG_NAMES}, 'seed': s},
                          agent=data.agent_config.to_dict(), agent_file=FLAGS['agent'].config_filename,
                          preset_changes=preset_changes, data=data.summary, seeds_in_process=seeds)
@@ -337,7 +340,7 @@ def main(_):
     # --- training loop (do not change: logging / eval / checkpoint cadence of OGBench) ---
     boundaries = [b for b in chunk_boundaries(FLAGS.train_steps, FLAGS.log_interval, FLAGS.eval_interval,
                                               FLAGS.save_interval) if b > start_step]
-    step, train_time, last_eval = start_step, 0.0, {}
+    step, train_time, last_eval = start_step, start_train_time, {}  # train_time: over all of the run's sessions
     bar = tqdm.tqdm(total=FLAGS.train_steps, initial=start_step, disable=not FLAGS.progress, dynamic_ncols=True)
     for end in boundaries:
         num_steps = end - step
@@ -391,7 +394,7 @@ def main(_):
                 bar.set_postfix(success=f"{eval_metrics['evaluation/overall_success']:.3f}")
             if step % FLAGS.save_interval == 0 or step == FLAGS.train_steps:
                 save_agent(seed_agent, run_dir, step)
-            save_rolling(seed_agent, run_dir, step, host_rng if FLAGS.sampler == 'host' else None)
+            save_rolling(seed_agent, run_dir, step, host_rng if FLAGS.sampler == 'host' else None, train_time)
         if stop.signum is not None and step < FLAGS.train_steps:
             bar.close()
             print(f'Stopped by signal {stop.signum} at step {step}; checkpoint saved. Continue with the same command '
@@ -400,8 +403,9 @@ def main(_):
     bar.close()
     if boundaries:
         done = step - start_step
-        rate = done / max(train_time, 1e-9)
-        print(f'Trained {done} steps in {train_time:.1f} s ({rate:.1f} updates/s'
+        session_time = train_time - start_train_time
+        rate = done / max(session_time, 1e-9)
+        print(f'Trained {done} steps in {session_time:.1f} s ({rate:.1f} updates/s'
               + (f', {len(seeds)} seeds: {len(seeds) * rate:.1f} seed-updates/s' if vmapped else '')
               + ', evaluation excluded).')
     for i, run_dir in enumerate(run_dirs):

@@ -163,6 +163,8 @@ def test_killed_run_resumes_to_identical_parameters(data_dir, tmp_path):
     assert steps == [1, 200, 400]
     train_steps = [r['step'] for r in read_csv(str(run_dir / 'train.csv'))]
     assert train_steps == list(range(20, 401, 20))
+    times = [r['time/train_time'] for r in read_csv(str(run_dir / 'train.csv'))]
+    assert all(a < b for a, b in zip(times, times[1:])), times  # counts on from the killed session's time
     ref_rows = read_csv(str(tmp_path / 'Debug' / 'ref' / 'eval.csv'))
     got_rows = read_csv(str(run_dir / 'eval.csv'))
     strip = lambda rows: [{k: v for k, v in r.items() if not k.startswith('time/')} for r in rows]  # noqa: E731
