@@ -507,7 +507,7 @@ def figs45(ctx):
         body = task.split('-')[0]
         by_body[body].append((task, preset, maze, diff, sd, paper))
         md_rows.append([task, preset, ref.FREE_CELLS[maze], f'{pct(diff)} ± {pct(sd)}', cell_text(ours),
-                        cell_text(base), '' if paper is None else f'{paper:.2f}'])
+                        cell_text(base), '' if paper is None else f'{round(paper, 1):g}'])
         csv_rows.append([task, preset, ref.FREE_CELLS[maze], _num(diff), _num(sd), ours.n, base.n, _num(paper, 1)])
     if by_body:
         plt = _pyplot()
@@ -543,8 +543,8 @@ def figs45(ctx):
             images.append(path)
     caption = (rule_caption(used) + ' Improvement = mean of DreamHIQL (defaults) - mean of HIQL on D_high; its '
                'std combines the two std in quadrature (independent seeds). x: free cells (medium 26, large 46, '
-               'giant 86, teleport 45; teleport drawn apart, its layout differs). Paper reference: Ours - '
-               'Ablations of the paper\'s Table 3 (Figs. 4-5 print no numbers). Fig. 4 = antmaze, Fig. 5 = humanoidmaze.')
+               'giant 86, teleport 45; teleport drawn apart, its layout differs). Paper reference: the paper\'s '
+               'Table 3, Ours - Ablations (its HIQL on all expert data, D_high) (Figs. 4-5 print no numbers). Fig. 4 = antmaze, Fig. 5 = humanoidmaze.')
     write_outputs(ctx, 'figs45', 'Figs. 4-5: improvement of DreamHIQL over HIQL on D_high vs maze size', caption,
                   ['task', 'preset', 'free cells', 'improvement (points of %)', 'DreamHIQL', 'HIQL on D_high',
                    'paper'], md_rows,

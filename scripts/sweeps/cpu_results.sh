@@ -9,6 +9,7 @@
 #   fig6    Fig. 6, D_low ratio 0.25 / 0.5 / 1 on FIG_TASK
 #   fig3    Fig. 3, A_plus 0.1 .. 1.0 on FIG_TASK
 #   export  copy the runs' logs back into results/cpu/runs and rebuild the tables and figures there
+#           (Figs. 4-5 from Table 1's HIQL and DreamHIQL runs: no runs of their own)
 # Environment: STEPS (default: all of the above, in that order), SEEDS ("0 1 2"), WORKERS (2),
 #   SAVE_DIR (~/dreamhiql_runs/sweeps), TASKS (pointmaze medium, large, teleport),
 #   FIG_TASK (pointmaze-teleport-navigate-v0), UNFINISHED (resume: a cell stopped midway continues
@@ -56,7 +57,7 @@ export_tables() {
   local groups=()
   for g in $GROUPS_ALL; do [ -d "$SAVE_DIR/$g" ] && groups+=("$SAVE_DIR/$g"); done
   "$PY" -m tools.export_runs "${groups[@]}" --to="$OUT/runs"
-  "$PY" -m tools.aggregate "$OUT/runs/table1_cpu" "$OUT/runs/table3_cpu" --out_dir="$OUT" --table=table1,table3,curves
+  "$PY" -m tools.aggregate "$OUT/runs/table1_cpu" "$OUT/runs/table3_cpu" --out_dir="$OUT" --table=table1,table3,curves,figs45
   for fig in fig3 fig6; do
     [ -d "$OUT/runs/${fig}_cpu" ] &&
       "$PY" -m tools.aggregate "$OUT/runs/${fig}_cpu" "$OUT/runs/table1_cpu" --out_dir="$OUT" --table=$fig
