@@ -487,6 +487,29 @@ def test_cpu_results_pipeline_dry_run(tmp_path):
     assert bad.returncode == 2 and 'unknown step: tabel1' in bad.stderr and bad.stdout == ''
 
 
+def test_cpu_results_export_step_writes_every_table(tmp_path):
+    """STEPS=export: the sweep's logs are copied to OUT/runs and every table and figure is built there."""
+    from tools import mechanism
+    save, out = tmp_path / 'sweeps', tmp_path / 'out'
+    columns = {c: 0.5 for c, _ in mechanism.METRICS}
+    for seed in (0, 1):
+        make_run(str(save / 'table1_cpu'), f'{TASK}__hiql__sd{seed}', seed, [0.0, 0.4, 0.5], STEPS3)
+        dream = make_run(str(save / 'table1_cpu'), f'{TASK}__dream_hiql__sd{seed}', seed, [0.0, 0.5, 0.7], STEPS3,
+                         agent=DREAM_CONFIG, mode='decoupled')
+        write_train_csv(dream, [dict(columns, step=s) for s in (200, 400)])
+    make_run(str(save / 'table3_cpu'), f'{TASK}__hiql_merged__sd0', 0, [0.0, 0.3, 0.4], STEPS3, mode='merged')
+    env = dict(os.environ, STEPS='export', TASKS=TASK, SAVE_DIR=str(save), OUT=str(out), PYTHON=sys.executable)
+    proc = subprocess.run(['bash', os.path.join(REPO, 'scripts', 'sweeps', 'cpu_results.sh')], env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    for name in ('table1.md', 'table3.md', 'figs45.md', 'figs45_antmaze.png', f'curves_{TASK}_tiny.png',
+                 'mechanism_antmaze-teleport.md'):
+        assert (out / name).exists(), name
+    assert sorted(os.listdir(out / 'runs' / 'table1_cpu')) == sorted(os.listdir(save / 'table1_cpu'))
+    figs45 = aggregate.read_table_csv(str(out / 'figs45.csv'))
+    assert float(figs45[0]['improvement_mean']) == pytest.approx(20.0)  # DreamHIQL 70 - HIQL 50
+
+
 def test_ray_missing_gives_install_hint(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, 'ray', None)  # makes `import ray` raise ImportError
     with pytest.raises(SystemExit, match='pip install ray'):

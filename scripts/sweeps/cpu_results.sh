@@ -12,7 +12,7 @@
 #           (Figs. 4-5 from Table 1's HIQL and DreamHIQL runs: no runs of their own)
 # Environment: STEPS (default: all of the above, in that order), SEEDS ("0 1 2"), WORKERS (2),
 #   SAVE_DIR (~/dreamhiql_runs/sweeps), TASKS (pointmaze medium, large, teleport),
-#   FIG_TASK (pointmaze-teleport-navigate-v0), UNFINISHED (resume: a cell stopped midway continues
+#   FIG_TASK (pointmaze-teleport-navigate-v0), OUT (results/cpu), UNFINISHED (resume: a cell stopped midway continues
 #   from its rolling checkpoint, bit for bit as if never stopped; overwrite: it starts again).
 # Cost on a 2-core machine at WORKERS=2: a GCIVL or GCIQL cell 15-20 min, a HIQL cell 20-30 min, a
 # DreamHIQL cell 35-55 min, a CRL cell about 35 min, a QRL cell about 1-1.2 h (1.5 h before the
@@ -31,7 +31,7 @@ export SEEDS=${SEEDS:-0 1 2} WORKERS=${WORKERS:-2} SCALE=cpu UNFINISHED=${UNFINI
 export SAVE_DIR=${SAVE_DIR:-$HOME/dreamhiql_runs/sweeps}
 TASKS=${TASKS:-pointmaze-medium-navigate-v0 pointmaze-large-navigate-v0 pointmaze-teleport-navigate-v0}
 FIG_TASK=${FIG_TASK:-pointmaze-teleport-navigate-v0}
-OUT=results/cpu
+OUT=${OUT:-results/cpu}  # where export writes the runs' logs, tables and figures
 GROUPS_ALL="table1_cpu table3_cpu fig3_cpu fig6_cpu"
 
 data() {  # each task's D_high and its D_low twin, named by the sweep's own rule
