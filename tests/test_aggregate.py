@@ -433,6 +433,7 @@ def test_a_cell_finished_by_another_sweep_after_planning_is_skipped_at_launch(tm
     ran = sorted(f for f in os.listdir(os.path.join(save, 't_cpu')) if f.endswith('.ran'))
     assert ran == ['pointmaze-medium-navigate-v0__hiql__sd0.ran']
     assert any('skip t_cpu/pointmaze-medium-navigate-v0__gcbc__sd0' in line for line in lines), lines
+    assert lines[-1] == '# 1 of 1 cells succeeded (1 more skipped at launch: finished or running elsewhere)'
 
 
 def test_worker_pool_runs_cells_then_skips_them(tmp_path):

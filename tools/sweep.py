@@ -292,7 +292,7 @@ def _log_path(cell):
 
 
 def run_local(todo, workers, commit, echo=print, relaunch=None):
-    """Run the cells on ``workers`` local processes; returns the cells that failed.
+    """Run the cells on ``workers`` local processes; returns (the cells that failed, those skipped at launch).
 
     ``relaunch(cell)`` (if given) is asked again right before a cell starts: another sweep (another
     worker pool, another machine) may have finished or started it since this one was planned. It
@@ -301,7 +301,7 @@ def run_local(todo, workers, commit, echo=print, relaunch=None):
     env = dict(os.environ)
     if workers > 1 and 'XLA_PYTHON_CLIENT_MEM_FRACTION' not in env:
         env['XLA_PYTHON_CLIENT_MEM_FRACTION'] = f'{0.9 / workers:.3f}'
-    lock, failed = threading.Lock(), []
+    lock, failed, skipped = threading.Lock(), [], []
 
     def one(item):
         cell, cmd = item
@@ -311,6 +311,7 @@ def run_local(todo, workers, commit, echo=print, relaunch=None):
                 with lock:
                     echo(f'[cell {cell.index}] skip {cell.run_group}/{cell.run_name}: finished or running elsewhere '
                          'since this sweep started')
+                    skipped.append(cell)
                 return 0
         with lock:
             echo(f'[cell {cell.index}] start {cell.run_group}/{cell.run_name} (log: {cell.log_path()})')
@@ -332,7 +333,7 @@ def run_local(todo, workers, commit, echo=print, relaunch=None):
         pool.shutdown(wait=True, cancel_futures=True)
         raise
     pool.shutdown()
-    return failed
+    return failed, skipped
 
 
 def run_ray(todo, address, cpus_per_cell, gpus_per_cell, commit, echo=print, local_num_cpus=None):
@@ -460,11 +461,14 @@ def main(argv=None, echo=print):
     if args.ray_address:
         failed = run_ray(todo, args.ray_address, args.ray_cpus_per_cell, args.ray_gpus_per_cell, commit, echo,
                          args.ray_local_cpus)
+        skipped = []  # Ray tasks are not re-checked at launch
     else:
-        failed = run_local(todo, max(1, args.workers), commit, echo,
-                           relaunch=lambda c: launch_command(c, status_of(c, args.active_grace_s), args))
-    echo(f'# {len(todo) - len(failed)} of {len(todo)} cells succeeded' +
-         (': failed ' + ' '.join(c.run_name for c in failed) if failed else ''))
+        failed, skipped = run_local(todo, max(1, args.workers), commit, echo,
+                                    relaunch=lambda c: launch_command(c, status_of(c, args.active_grace_s), args))
+    ran = len(todo) - len(skipped)
+    echo(f'# {ran - len(failed)} of {ran} cells succeeded'
+         + (f' ({len(skipped)} more skipped at launch: finished or running elsewhere)' if skipped else '')
+         + (': failed ' + ' '.join(c.run_name for c in failed) if failed else ''))
     return 1 if failed else 0
 
 
