@@ -544,7 +544,8 @@ def figs45(ctx):
     caption = (rule_caption(used) + ' Improvement = mean of DreamHIQL (defaults) - mean of HIQL on D_high; its '
                'std combines the two std in quadrature (independent seeds). x: free cells (medium 26, large 46, '
                'giant 86, teleport 45; teleport drawn apart, its layout differs). Paper reference: the paper\'s '
-               'Table 3, Ours - Ablations (its HIQL on all expert data, D_high) (Figs. 4-5 print no numbers). Fig. 4 = antmaze, Fig. 5 = humanoidmaze.')
+               'Table 3, Ours - Ablations (its HIQL on all expert data, D_high) (Figs. 4-5 print no numbers). '
+               'Fig. 4 = antmaze, Fig. 5 = humanoidmaze.')
     write_outputs(ctx, 'figs45', 'Figs. 4-5: improvement of DreamHIQL over HIQL on D_high vs maze size', caption,
                   ['task', 'preset', 'free cells', 'improvement (points of %)', 'DreamHIQL', 'HIQL on D_high',
                    'paper'], md_rows,

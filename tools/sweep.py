@@ -447,7 +447,8 @@ def main(argv=None, echo=print):
     resumed = f', {resume} resumed' if resume else ''
     active = f', {count("active")} active elsewhere (skipped)' if count('active') else ''
     echo(f'# {args.experiment} ({args.scale}): {len(cells)} cells, shard {args.shard}: {len(mine)}, '
-         f'{count("finished")} finished (skipped){active}, {len(todo)} to run ({restart} unfinished: restarted{resumed})')
+         f'{count("finished")} finished (skipped){active}, '
+         f'{len(todo)} to run ({restart} unfinished: restarted{resumed})')
     if args.dry_run:
         for cell, status in mine:
             cmd = final_command(cell, status, args.dry_run_cmd, args.unfinished)

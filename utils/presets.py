@@ -35,18 +35,14 @@ def explicit_agent_keys(argv, flag_name='agent'):
     return keys
 
 
-def _check_name(name):
-    if name not in PRESETS:
-        raise ValueError(f'Unknown --preset={name!r}; choose one of {sorted(PRESETS)}.')
-
-
 def apply_agent_preset(name, config, explicit=()):
     """Set preset ``name``'s agent entries that ``config`` has and ``explicit`` does not name, in place.
 
     Returns ``{key: value}`` of what it set. Agents without a given entry (e.g. no novelty network)
-    keep their config as it is.
+    keep their config as it is. Checks ``name`` first, so ``apply_preset`` fails before touching a flag.
     """
-    _check_name(name)
+    if name not in PRESETS:
+        raise ValueError(f'Unknown --preset={name!r}; choose one of {sorted(PRESETS)}.')
     changed = {}
     for key, value in PRESETS[name]['agent'].items():
         if key not in explicit and key in config:
@@ -57,7 +53,6 @@ def apply_agent_preset(name, config, explicit=()):
 
 def apply_preset(name, config, flags_obj, argv):
     """Apply preset ``name`` in place to the agent ``config`` and the absl ``flags_obj``; returns what changed."""
-    _check_name(name)
     changed = {f'agent.{k}': v for k, v in apply_agent_preset(name, config, explicit_agent_keys(argv)).items()}
     for key, value in PRESETS[name]['run'].items():
         if not flags_obj[key].present:

@@ -57,7 +57,8 @@ export_tables() {
   local groups=()
   for g in $GROUPS_ALL; do [ -d "$SAVE_DIR/$g" ] && groups+=("$SAVE_DIR/$g"); done
   "$PY" -m tools.export_runs "${groups[@]}" --to="$OUT/runs"
-  "$PY" -m tools.aggregate "$OUT/runs/table1_cpu" "$OUT/runs/table3_cpu" --out_dir="$OUT" --table=table1,table3,curves,figs45
+  "$PY" -m tools.aggregate "$OUT/runs/table1_cpu" "$OUT/runs/table3_cpu" --out_dir="$OUT" \
+    --table=table1,table3,curves,figs45
   for fig in fig3 fig6; do
     [ -d "$OUT/runs/${fig}_cpu" ] &&
       "$PY" -m tools.aggregate "$OUT/runs/${fig}_cpu" "$OUT/runs/table1_cpu" --out_dir="$OUT" --table=$fig
