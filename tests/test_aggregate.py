@@ -397,17 +397,23 @@ def test_dry_run_skips_finished_and_restarts_unfinished(tmp_path):
     assert not os.path.exists(os.path.join(save, 't_cpu', 'antmaze-medium-navigate-v0__hiql__sd0'))
 
 
-def test_unfinished_but_active_run_is_left_alone(tmp_path):
+def test_unfinished_but_active_run_is_left_alone(tmp_path, monkeypatch):
     save = str(tmp_path / 'exp')
     write_finished(os.path.join(save, 't_cpu', 'pointmaze-medium-navigate-v0__hiql__sd0'), 5, age_s=10)
     lines = []
     sweep.main(sweep_argv(save, '--dry_run', '--tasks=pointmaze-medium'), echo=lines.append)
-    assert lines[0] == ('# t (cpu): 2 cells, shard 0/1: 2, 0 finished (skipped), 1 active elsewhere (skipped), '
+    assert lines[0] == ('# t (cpu): 2 cells, shard 0/1: 2, 0 finished (skipped), 1 active elsewhere (skipped: '
+                        'files changed in the last 600 s; ACTIVE_GRACE_S=0 runs them when nothing else does), '
                         '1 to run (0 unfinished: restarted)')
     assert lines[1].startswith('# skip (active: files changed in the last 600 s): ')
     lines = []
     sweep.main(sweep_argv(save, '--dry_run', '--tasks=pointmaze-medium', '--active_grace_s=0'), echo=lines.append)
     assert lines[1].endswith('--overwrite')
+    # the scripts' interface: ACTIVE_GRACE_S=0 after a crash picks the run up at once
+    monkeypatch.setenv('ACTIVE_GRACE_S', '0')
+    lines = []
+    sweep.main(sweep_argv(save, '--dry_run', '--tasks=pointmaze-medium'), echo=lines.append)
+    assert lines[1].endswith('--overwrite') and 'active' not in lines[0]
 
 
 def fake_finish_cmd(tmp_path):

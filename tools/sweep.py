@@ -46,7 +46,8 @@ replaces ``main.py`` by a shell command (``{run_dir}``, ``{run_name}``, ``{task}
 ``{seed}``, ``{log}``, shell-quoted) for testing the machinery without training.
 
 Every option also reads an environment variable (the scripts' interface): SEEDS, TASKS, SCALE,
-SHARD, DRY_RUN, WORKERS, RAY_ADDRESS, SAVE_DIR, EXTRA_ARGS, PYTHON, UNFINISHED; a command-line flag wins.
+SHARD, DRY_RUN, WORKERS, RAY_ADDRESS, SAVE_DIR, EXTRA_ARGS, PYTHON, UNFINISHED, ACTIVE_GRACE_S; a command-line
+flag wins.
 """
 
 import argparse
@@ -403,8 +404,9 @@ def make_parser():
     p.add_argument('--unfinished', default=_env('UNFINISHED', 'overwrite'), choices=('overwrite', 'resume'),
                    help='a started, unfinished cell: restart it (--overwrite) or continue it (--resume, where '
                         'main.py left a rolling checkpoint); env UNFINISHED')
-    p.add_argument('--active_grace_s', type=float, default=600.0,
-                   help='skip an unfinished run whose files changed this recently (running elsewhere); 0: never')
+    p.add_argument('--active_grace_s', type=float, default=_env('ACTIVE_GRACE_S', 600.0),
+                   help='skip an unfinished run whose files changed this recently (running elsewhere); 0: never '
+                        '(env ACTIVE_GRACE_S)')
     p.add_argument('--dry_run_cmd', default=None, help='run this shell template instead of main.py (tests)')
     return p
 
@@ -445,7 +447,8 @@ def main(argv=None, echo=print):
     resume = sum(cmd[-1] == '--resume' for _, cmd in todo)
     restart = len(todo) - count('absent') - resume
     resumed = f', {resume} resumed' if resume else ''
-    active = f', {count("active")} active elsewhere (skipped)' if count('active') else ''
+    active = (f', {count("active")} active elsewhere (skipped: files changed in the last {args.active_grace_s:g} s; '
+              f'ACTIVE_GRACE_S=0 runs them when nothing else does)' if count('active') else '')
     echo(f'# {args.experiment} ({args.scale}): {len(cells)} cells, shard {args.shard}: {len(mine)}, '
          f'{count("finished")} finished (skipped){active}, '
          f'{len(todo)} to run ({restart} unfinished: restarted{resumed})')

@@ -13,6 +13,8 @@
 #   WORKERS=N            N cells at a time on this machine (default 1)
 #   RAY_ADDRESS=ADDR     one Ray task per cell on that cluster ('local' starts one; pip install -r requirements-sweeps.txt)
 #   UNFINISHED=resume    continue an unfinished cell with main.py --resume (default: restart it with --overwrite)
+#   ACTIVE_GRACE_S=600   an unfinished cell whose files changed this recently is taken to run elsewhere and
+#                        skipped; 0 after a crash, when nothing else runs, to pick it up at once
 #   SAVE_DIR=exp         root of the run directories (relative paths are relative to the repository root)
 #   EXTRA_ARGS="--dataset_dir=data"   appended to every main.py command
 #   PYTHON=.venv/bin/python            interpreter (default: .venv/bin/python if present, else python3)
