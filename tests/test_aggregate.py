@@ -196,6 +196,11 @@ def test_table1_markdown_and_csv(aggregated):
     assert 'last three evaluations' in text and '3 runs here), else the final evaluation (3 runs here)' in text
     assert 'ddof=0' in text
     assert 'Command: `python -m tools.aggregate ' in text and 'Commit: `' in text
+    # the same cells transposed (an agent per row), the section the README shows
+    by_agent = md_rows(text.split('## By agent', 1)[1])
+    assert by_agent[0] == ['agent', TASK.replace('-navigate-v0', '')]
+    assert [r[0] for r in by_agent[1:]] == ['GCBC', 'GCIVL', 'GCIQL', 'QRL', 'CRL', 'HIQL', 'DreamHIQL (Ours)']
+    assert [r[1] for r in by_agent[1:]] == rows[1][2:]
     table = aggregate.read_table_csv(os.path.join(aggregated, 'table1.csv'))
     assert len(table) == 1
     row = table[0]

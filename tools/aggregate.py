@@ -256,13 +256,16 @@ def notes_section(groups, extra=()):
 
 
 def write_outputs(ctx, name, title, caption, header, md_rows, csv_header, csv_rows, used_groups, notes=(),
-                  images=()):
+                  images=(), sections=()):
+    """``sections``: extra (heading, Markdown) pairs placed after the main table."""
     os.makedirs(ctx.out_dir, exist_ok=True)
     parts = [f'# {title}', '', f'Command: `{ctx.command}`', '', f'Commit: `{ctx.commit}`', '', caption, '']
     parts += [f'![{os.path.basename(p)}]({os.path.basename(p)})' for p in images]
     if images:
         parts.append('')
     parts += [md_table(header, md_rows) if md_rows else '(no finished runs for this table)', '']
+    for heading, body in sections:
+        parts += [f'## {heading}', '', body, '']
     notes_md = notes_section(used_groups, notes)
     if notes_md:
         parts += [notes_md, '']
@@ -334,7 +337,21 @@ def table1(ctx):
                'printed) and OGBench\'s published mean ± std (transcribed, not checked against the OGBench paper). Published numbers are for the paper scale (preset none, 1M updates); rows of another '
                'preset are not comparable to them.')
     write_outputs(ctx, 'table1', 'Table 1: success rate per task and agent', caption, header, md_rows,
-                  csv_header, csv_rows, used, notes)
+                  csv_header, csv_rows, used, notes, sections=[(BY_AGENT, by_agent(md_rows, agents))])
+
+
+BY_AGENT = 'By agent'  # the section of table1.md that README.md shows (tools.sync_readme copies it)
+
+
+def by_agent(md_rows, agents):
+    """Table 1 transposed (an agent per row, a task per column), narrow enough for a README."""
+    if not md_rows:
+        return '(no finished runs for this table)'
+    several_presets = len({row[1] for row in md_rows}) > 1
+    header = ['agent'] + [row[0].replace('-navigate-v0', '') + (f' ({row[1]})' if several_presets else '')
+                          for row in md_rows]
+    rows = [[AGENT_TITLES[a]] + [row[2 + j] for row in md_rows] for j, a in enumerate(agents)]
+    return md_table(header, rows)
 
 
 # --- Table 2 --------------------------------------------------------------------------------------

@@ -8,7 +8,8 @@
 #   table1  Table 1's other agents (GCBC, GCIVL, GCIQL, QRL, CRL) on TASKS
 #   fig6    Fig. 6, D_low ratio 0.25 / 0.5 / 1 on FIG_TASK
 #   fig3    Fig. 3, A_plus 0.1 .. 1.0 on FIG_TASK
-#   export  copy the runs' logs back into results/cpu/runs and rebuild the tables and figures there
+#   export  copy the runs' logs back into results/cpu/runs, rebuild the tables and figures there and
+#           copy Table 1 into README.md (tools.sync_readme)
 #           (Figs. 4-5 from Table 1's HIQL and DreamHIQL runs: no runs of their own)
 # Environment: STEPS (default: all of the above, in that order), SEEDS ("0 1 2"), WORKERS (2),
 #   SAVE_DIR (~/dreamhiql_runs/sweeps), TASKS (pointmaze medium, large, teleport),
@@ -67,6 +68,8 @@ export_tables() {
     local dream=("$OUT"/runs/table1_cpu/"$t"__dream_hiql__sd*)
     [ -e "${dream[0]}" ] && "$PY" -m tools.mechanism "${dream[@]}" --out="$OUT/mechanism_${t%-navigate-v0}.md"
   done
+  # the README's synced blocks name results/cpu/: refresh them only when that is what was rebuilt
+  if [ "$OUT" = results/cpu ]; then "$PY" -m tools.sync_readme; fi
   return 0
 }
 
