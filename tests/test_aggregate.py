@@ -464,6 +464,20 @@ def test_worker_pool_runs_cells_then_skips_them(tmp_path):
     assert lines == ['# t (cpu): 4 cells, shard 0/1: 4, 4 finished (skipped), 0 to run (0 unfinished: restarted)']
 
 
+def test_each_cell_log_names_the_commit_at_its_own_start(tmp_path, monkeypatch):
+    """A commit made while a sweep runs shows in the logs of the cells started after it."""
+    commits = iter(['aaaaaaa', 'bbbbbbb-dirty'])
+    monkeypatch.setattr(sweep, 'git_commit', lambda: next(commits))
+    save = str(tmp_path / 'exp')
+    argv = sweep_argv(save, '--workers=1', '--tasks=pointmaze-medium', f'--dry_run_cmd={fake_finish_cmd(tmp_path)}')
+    assert sweep.main(argv, echo=lambda _: None) == 0
+    heads = []
+    for name in ('pointmaze-medium-navigate-v0__hiql__sd0', 'pointmaze-medium-navigate-v0__gcbc__sd0'):
+        with open(os.path.join(save, 't_cpu', '_logs', f'{name}.log')) as f:
+            heads.append(f.readline())
+    assert heads == ['# commit: aaaaaaa\n', '# commit: bbbbbbb-dirty\n']
+
+
 def test_failed_cell_fails_the_sweep(tmp_path):
     lines = []
     rc = sweep.main(sweep_argv(str(tmp_path), '--seeds=0', '--tasks=pointmaze-medium', '--dry_run_cmd=exit 3'),

@@ -36,7 +36,8 @@ another worker or on another machine and skipped. ``--dry_run``
 prints the commands (finished ones as ``# skip`` comments) and runs nothing.
 
 Execution: ``--workers=N`` runs N cells at a time, each as its own ``main.py`` process, output to
-``<save_dir>/<run_group>/_logs/<run_name>.log`` (with the git commit and the command at its top).
+``<save_dir>/<run_group>/_logs/<run_name>.log`` (with the git commit at the cell's start and the command at its
+top).
 With N > 1 and no ``XLA_PYTHON_CLIENT_MEM_FRACTION`` set, each process gets 0.9/N of a GPU's memory
 (JAX would otherwise pre-allocate 75 % in the first one). ``--ray_address=ADDR`` (``local`` starts a
 local cluster) submits one Ray task per cell instead (``pip install -r requirements-sweeps.txt``);
@@ -258,9 +259,10 @@ def final_command(cell, status, dry_run_cmd=None, unfinished='overwrite'):
 
 
 def git_commit():
+    """The checkout's commit, with ``-dirty`` when tracked files differ from it."""
     try:
-        out = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=REPO_ROOT, capture_output=True, text=True,
-                             timeout=10)
+        out = subprocess.run(['git', 'describe', '--always', '--dirty', '--abbrev=7'], cwd=REPO_ROOT,
+                             capture_output=True, text=True, timeout=10)
         return out.stdout.strip() or 'unknown'
     except (OSError, subprocess.SubprocessError):
         return 'unknown'
@@ -292,8 +294,11 @@ def _log_path(cell):
     return _abs(cell.log_path())
 
 
-def run_local(todo, workers, commit, echo=print, relaunch=None):
+def run_local(todo, workers, echo=print, relaunch=None):
     """Run the cells on ``workers`` local processes; returns (the cells that failed, those skipped at launch).
+
+    Each cell's log names the commit of the checkout when that cell starts: a long sweep picks up
+    commits made while it runs, and its logs say which cells ran on which.
 
     ``relaunch(cell)`` (if given) is asked again right before a cell starts: another sweep (another
     worker pool, another machine) may have finished or started it since this one was planned. It
@@ -317,7 +322,7 @@ def run_local(todo, workers, commit, echo=print, relaunch=None):
         with lock:
             echo(f'[cell {cell.index}] start {cell.run_group}/{cell.run_name} (log: {cell.log_path()})')
         t0 = time.time()
-        rc = run_process(cmd, REPO_ROOT, _log_path(cell), _header(cmd, commit), env)
+        rc = run_process(cmd, REPO_ROOT, _log_path(cell), _header(cmd, git_commit()), env)
         with lock:
             echo(f'[cell {cell.index}] {"done" if rc == 0 else f"FAILED (exit {rc})"} {cell.run_name} '
                  f'in {time.time() - t0:.0f} s')
@@ -461,13 +466,12 @@ def main(argv=None, echo=print):
         return 0
     if not todo:
         return 0
-    commit = git_commit()
     if args.ray_address:
-        failed = run_ray(todo, args.ray_address, args.ray_cpus_per_cell, args.ray_gpus_per_cell, commit, echo,
+        failed = run_ray(todo, args.ray_address, args.ray_cpus_per_cell, args.ray_gpus_per_cell, git_commit(), echo,
                          args.ray_local_cpus)
         skipped = []  # Ray tasks are not re-checked at launch
     else:
-        failed, skipped = run_local(todo, max(1, args.workers), commit, echo,
+        failed, skipped = run_local(todo, max(1, args.workers), echo,
                                     relaunch=lambda c: launch_command(c, status_of(c, args.active_grace_s), args))
     ran = len(todo) - len(skipped)
     echo(f'# {ran - len(failed)} of {ran} cells succeeded'
