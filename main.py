@@ -11,6 +11,7 @@ overrides any entry). A run writes ``flags.json`` (the full resolved config), ``
 one run directory per seed, as N separate runs would.
 """
 
+import dataclasses
 import os
 import pickle
 import signal
@@ -258,6 +259,28 @@ class StopRequest:
 # --- main -------------------------------------------------------------------------------------
 
 
+@dataclasses.dataclass
+class Run:
+    """Everything built before the first update, for the seeds this process trains."""
+    agent_class: type
+    seeds: list  # FLAGS.seed .. FLAGS.seed + num_seeds - 1
+    run_dirs: list  # one per seed
+    data: object  # utils.data_setup.TrainingData: datasets, samplers, environment, resolved agent config
+    keys: list  # per seed: PRNG keys for (batch sampling, validation batches, agent init)
+    seed_agents: list  # per seed, restored or resumed where asked
+    start_step: int
+    start_train_time: float  # training seconds of the sessions before a resume
+    host_rng: np.random.Generator  # --sampler=host's batch RNG
+
+    @property
+    def vmapped(self):
+        return len(self.seeds) > 1
+
+    def seed_view(self, tree, i):
+        """Seed ``i``'s slice of a (possibly vmapped) agent or metrics tree."""
+        return seed_slice(tree, i) if self.vmapped else tree
+
+
 def setup(config):
     """Validate, build data and agents, restore or resume; everything before the first update."""
     validate_run_flags()
@@ -287,22 +310,71 @@ def setup(config):
             seed_agents = [restore_agent(a, FLAGS.restore_path, FLAGS.restore_epoch) for a in seed_agents]
         except FileNotFoundError as e:
             raise UserError(str(e)) from None
-
-    start_step, start_train_time, host_rng = 0, 0.0, np.random.default_rng(FLAGS.seed)
+    run = Run(agent_class, seeds, run_dirs, data, keys, seed_agents, start_step=0, start_train_time=0.0,
+              host_rng=np.random.default_rng(FLAGS.seed))
     if FLAGS.resume and os.path.exists(os.path.join(run_dirs[0], ROLLING_CHECKPOINT)):
-        states = []
-        for i, run_dir in enumerate(run_dirs):
-            seed_agents[i], state = load_rolling(seed_agents[i], run_dir)
-            states.append(state)
-        if len({s['step'] for s in states}) != 1:
-            raise UserError(f'The seeds of this run stopped at different steps {[s["step"] for s in states]}; '
-                            'resume them one by one with --num_seeds=1.')
-        start_step = states[0]['step']
-        start_train_time = states[0].get('train_time', 0.0)  # absent in checkpoints written before it was kept
-        if states[0]['host_rng'] is not None:
-            host_rng.bit_generator.state = states[0]['host_rng']
-        print(f'Resuming from step {start_step}.')
-    return agent_class, seeds, run_dirs, data, keys, seed_agents, (start_step, start_train_time), host_rng
+        resume(run)
+    return run
+
+
+def resume(run):
+    """Continue every seed from its rolling checkpoint (agents, step, training time, host RNG)."""
+    states = []
+    for i, run_dir in enumerate(run.run_dirs):
+        run.seed_agents[i], state = load_rolling(run.seed_agents[i], run_dir)
+        states.append(state)
+    if len({s['step'] for s in states}) != 1:
+        raise UserError(f'The seeds of this run stopped at different steps {[s["step"] for s in states]}; '
+                        'resume them one by one with --num_seeds=1.')
+    run.start_step = states[0]['step']
+    run.start_train_time = states[0].get('train_time', 0.0)  # absent in checkpoints written before it was kept
+    if states[0]['host_rng'] is not None:
+        run.host_rng.bit_generator.state = states[0]['host_rng']
+    print(f'Resuming from step {run.start_step}.')
+
+
+def update_chunk(run, agent, data_keys, step, num_steps):
+    """``num_steps`` updates from ``step``: (new agent, last update's metrics, per-seed first non-finite step)."""
+    data, batch_size = run.data, run.data.agent_config.batch_size
+    if FLAGS.sampler == 'host':
+        return host_update_steps(agent, data.host_sampler, batch_size, run.host_rng, step, num_steps)
+    if run.vmapped:
+        return fused_updates_seeds(agent, data.data, data_keys, step, num_steps, data.sampler, batch_size)
+    return fused_updates(agent, data.data, data_keys, step, num_steps, data.sampler, batch_size)
+
+
+def fail_non_finite(run, info, bad):
+    """Stop with the first seed whose loss went non-finite in this chunk; its checkpoint is untouched."""
+    i = int(np.argmax(bad > 0))
+    metrics = to_host_metrics(run.seed_view(info, i))
+    names = ', '.join(f'{k}={v}' for k, v in metrics.items() if not np.isfinite(v))
+    last = os.path.join(run.run_dirs[i], ROLLING_CHECKPOINT)
+    fail(f'non-finite loss at step {int(bad[i])} of seed {run.seeds[i]} ({names}); nothing of this chunk was '
+         f'saved, the last good checkpoint is {last if os.path.exists(last) else "(none yet)"}.', code=3)
+
+
+def train_metrics(run, i, seed_agent, info, step, num_steps, chunk_time, train_time):
+    """Seed ``i``'s train.csv row: the last update's losses, a validation batch's, and timings."""
+    metrics = {f'training/{k}': v for k, v in to_host_metrics(run.seed_view(info, i)).items()}
+    if run.data.val_data is not None:
+        val_key = run.keys[i][1]
+        val_batch = sample_batch(jax.random.fold_in(val_key, step), run.data.val_data, run.data.sampler,
+                                 run.data.agent_config.batch_size)
+        _, val_info = seed_agent.total_loss(val_batch, grad_params=None)
+        metrics.update({f'validation/{k}': v for k, v in to_host_metrics(val_info).items()})
+    metrics['time/updates_per_sec'] = num_steps / max(chunk_time, 1e-9)
+    metrics['time/train_time'] = train_time
+    return metrics
+
+
+def eval_metrics(run, i, seed_agent, eval_envs):
+    """Seed ``i``'s eval.csv row: success per task and overall, and the evaluation's seconds."""
+    t0 = time.time()
+    metrics = evaluate_all_tasks(seed_agent, eval_envs, FLAGS.eval_episodes, seed=run.seeds[i],
+                                 temperature=FLAGS.eval_temperature, eval_tasks=_task_ids(),
+                                 eval_gaussian=FLAGS.eval_gaussian)
+    metrics['time/eval_time'] = time.time() - t0
+    return metrics
 
 
 def main(_):
@@ -313,102 +385,83 @@ def main(_):
             preset_changes = apply_preset(FLAGS.preset, config, FLAGS, sys.argv)
         except ValueError as e:
             raise UserError(str(e)) from None
-        agent_class, seeds, run_dirs, data, keys, seed_agents, (start_step, start_train_time), host_rng = setup(config)
+        run = setup(config)
         resolved = [dict(flags={**{k: FLAGS[k].value for k in RUN_FLAG_NAMES}, 'seed': s},
-                         agent=data.agent_config.to_dict(), agent_file=FLAGS['agent'].config_filename,
-                         preset_changes=preset_changes, data=data.summary, seeds_in_process=seeds)
-                    for s in seeds]
-        wandb_loggers = [WandbLogger(FLAGS.enable_wandb, d, r) for d, r in zip(run_dirs, resolved)]
+                         agent=run.data.agent_config.to_dict(), agent_file=FLAGS['agent'].config_filename,
+                         preset_changes=preset_changes, data=run.data.summary, seeds_in_process=run.seeds)
+                    for s in run.seeds]
+        wandb_loggers = [WandbLogger(FLAGS.enable_wandb, d, r) for d, r in zip(run.run_dirs, resolved)]
     except UserError as e:
         fail(str(e))
-    for run_dir, r in zip(run_dirs, resolved):
+    for run_dir, r in zip(run.run_dirs, resolved):
         write_json(os.path.join(run_dir, 'flags.json'), r)
-    print(f"Run director{'ies' if len(run_dirs) > 1 else 'y'}: {', '.join(run_dirs)}")
-    print(f'Data: {data.summary}')
+    print(f"Run director{'ies' if run.vmapped else 'y'}: {', '.join(run.run_dirs)}")
+    print(f'Data: {run.data.summary}')
 
-    train_loggers = [CsvLogger(os.path.join(d, 'train.csv')) for d in run_dirs]
-    eval_loggers = [CsvLogger(os.path.join(d, 'eval.csv')) for d in run_dirs]
+    train_loggers = [CsvLogger(os.path.join(d, 'train.csv')) for d in run.run_dirs]
+    eval_loggers = [CsvLogger(os.path.join(d, 'eval.csv')) for d in run.run_dirs]
     for logger in train_loggers + eval_loggers:
-        logger.truncate_after(start_step)  # a resumed run logs each step once
-    eval_envs = [data.env] + [data.make_env() for _ in range(min(FLAGS.eval_num_envs, FLAGS.eval_episodes) - 1)]
-    batch_size = data.agent_config.batch_size
-    vmapped = len(seeds) > 1
-    agent = stack_seeds(seed_agents) if vmapped else seed_agents[0]
-    data_keys = np.stack([k[0] for k in keys]) if vmapped else keys[0][0]
+        logger.truncate_after(run.start_step)  # a resumed run logs each step once
+    eval_envs = [run.data.env] + [run.data.make_env()
+                                  for _ in range(min(FLAGS.eval_num_envs, FLAGS.eval_episodes) - 1)]
+    agent = stack_seeds(run.seed_agents) if run.vmapped else run.seed_agents[0]
+    data_keys = np.stack([k[0] for k in run.keys]) if run.vmapped else run.keys[0][0]
     stop = StopRequest()
 
     # --- training loop (do not change: logging / eval / checkpoint cadence of OGBench) ---
     boundaries = [b for b in chunk_boundaries(FLAGS.train_steps, FLAGS.log_interval, FLAGS.eval_interval,
-                                              FLAGS.save_interval) if b > start_step]
-    step, train_time, last_eval = start_step, start_train_time, {}  # train_time: over all of the run's sessions
-    bar = tqdm.tqdm(total=FLAGS.train_steps, initial=start_step, disable=not FLAGS.progress, dynamic_ncols=True)
+                                              FLAGS.save_interval) if b > run.start_step]
+    step, train_time, last_eval = run.start_step, run.start_train_time, {}  # train_time: over all sessions
+    bar = tqdm.tqdm(total=FLAGS.train_steps, initial=run.start_step, disable=not FLAGS.progress, dynamic_ncols=True)
     for end in boundaries:
         num_steps = end - step
         t0 = time.time()
-        if FLAGS.sampler == 'host':
-            new_agent, info, bad = host_update_steps(agent, data.host_sampler, batch_size, host_rng, step, num_steps)
-        elif vmapped:
-            new_agent, info, bad = fused_updates_seeds(agent, data.data, data_keys, step, num_steps, data.sampler,
-                                                       batch_size)
-        else:
-            new_agent, info, bad = fused_updates(agent, data.data, data_keys, step, num_steps, data.sampler,
-                                                 batch_size)
+        new_agent, info, bad = update_chunk(run, agent, data_keys, step, num_steps)
         info, bad = jax.device_get(info), np.atleast_1d(np.asarray(bad))
         chunk_time = time.time() - t0
         if bad.any():
-            i = int(np.argmax(bad > 0))
-            metrics = to_host_metrics(seed_slice(info, i) if vmapped else info)
-            names = ', '.join(f'{k}={v}' for k, v in metrics.items() if not np.isfinite(v))
-            last = os.path.join(run_dirs[i], ROLLING_CHECKPOINT)
-            fail(f'non-finite loss at step {int(bad[i])} of seed {seeds[i]} ({names}); nothing of this chunk was '
-                 f'saved, the last good checkpoint is {last if os.path.exists(last) else "(none yet)"}.', code=3)
+            fail_non_finite(run, info, bad)
         agent, step = new_agent, end
         train_time += chunk_time
         bar.update(num_steps)
 
-        for i, run_dir in enumerate(run_dirs):
-            seed_agent = seed_slice(agent, i) if vmapped else agent
+        for i, run_dir in enumerate(run.run_dirs):
+            seed_agent = run.seed_view(agent, i)
             if step % FLAGS.log_interval == 0 or step == FLAGS.train_steps:
-                metrics = {f'training/{k}': v for k, v in to_host_metrics(seed_slice(info, i) if vmapped else info).items()}
-                if data.val_data is not None:
-                    val_key = keys[i][1]
-                    val_batch = sample_batch(jax.random.fold_in(val_key, step), data.val_data, data.sampler, batch_size)
-                    _, val_info = seed_agent.total_loss(val_batch, grad_params=None)
-                    metrics.update({f'validation/{k}': v for k, v in to_host_metrics(val_info).items()})
-                metrics['time/updates_per_sec'] = num_steps / max(chunk_time, 1e-9)
-                metrics['time/train_time'] = train_time
+                metrics = train_metrics(run, i, seed_agent, info, step, num_steps, chunk_time, train_time)
                 train_loggers[i].log(metrics, step)
                 wandb_loggers[i].log(metrics, step)
             if step == 1 or step % FLAGS.eval_interval == 0 or step == FLAGS.train_steps:
-                t0 = time.time()
-                eval_metrics = evaluate_all_tasks(seed_agent, eval_envs, FLAGS.eval_episodes, seed=seeds[i],
-                                                  temperature=FLAGS.eval_temperature, eval_tasks=_task_ids(),
-                                                  eval_gaussian=FLAGS.eval_gaussian)
-                eval_metrics['time/eval_time'] = time.time() - t0
-                eval_loggers[i].log(eval_metrics, step)
+                metrics = eval_metrics(run, i, seed_agent, eval_envs)
+                eval_loggers[i].log(metrics, step)
                 if FLAGS.plot_maps:  # opt-in pictures; imported here so runs without it never load matplotlib
                     from tools.plot_maps import plot_maps_at_eval
                     plot_maps_at_eval(seed_agent, eval_envs, run_dir, step)
-                wandb_loggers[i].log(eval_metrics, step)
-                last_eval[i] = (step, eval_metrics)
-                bar.set_postfix(success=f"{eval_metrics['evaluation/overall_success']:.3f}")
+                wandb_loggers[i].log(metrics, step)
+                last_eval[i] = (step, metrics)
+                bar.set_postfix(success=f"{metrics['evaluation/overall_success']:.3f}")
             if step % FLAGS.save_interval == 0 or step == FLAGS.train_steps:
                 save_agent(seed_agent, run_dir, step)
-            save_rolling(seed_agent, run_dir, step, host_rng if FLAGS.sampler == 'host' else None, train_time)
+            save_rolling(seed_agent, run_dir, step, run.host_rng if FLAGS.sampler == 'host' else None, train_time)
         if stop.signum is not None and step < FLAGS.train_steps:
             bar.close()
             print(f'Stopped by signal {stop.signum} at step {step}; checkpoint saved. Continue with the same command '
                   'plus --resume.', file=sys.stderr)
             sys.exit(128 + stop.signum)
     bar.close()
-    if boundaries:
-        done = step - start_step
-        session_time = train_time - start_train_time
+    report(run, step, train_time, last_eval, bool(boundaries))
+
+
+def report(run, step, train_time, last_eval, trained):
+    """The session's update rate, then each seed's final evaluation table."""
+    if trained:
+        done = step - run.start_step
+        session_time = train_time - run.start_train_time
         rate = done / max(session_time, 1e-9)
         print(f'Trained {done} steps in {session_time:.1f} s ({rate:.1f} updates/s'
-              + (f', {len(seeds)} seeds: {len(seeds) * rate:.1f} seed-updates/s' if vmapped else '')
+              + (f', {len(run.seeds)} seeds: {len(run.seeds) * rate:.1f} seed-updates/s' if run.vmapped else '')
               + ', evaluation excluded).')
-    for i, run_dir in enumerate(run_dirs):
+    for i, run_dir in enumerate(run.run_dirs):
         if i in last_eval:
             print_eval_table(run_dir, last_eval[i][1], last_eval[i][0])
         elif os.path.exists(os.path.join(run_dir, 'eval.csv')):
