@@ -76,3 +76,10 @@ def test_repository_readme_shows_the_committed_tables():
     assert sync_readme.BLOCK.search(text), 'README.md has no synced block'
     _, stale = sync_readme.synced(text)
     assert stale == []
+
+
+def test_checkout_commit_outside_git_is_unknown(tmp_path, monkeypatch):
+    from tools import runs
+    assert runs.checkout_commit() != 'unknown'  # this checkout
+    monkeypatch.setattr(runs, 'REPO_ROOT', str(tmp_path))
+    assert runs.checkout_commit() == 'unknown' and runs.checkout_commit(mark_dirty=True) == 'unknown'

@@ -50,22 +50,21 @@ import json
 import math
 import os
 import shlex
-import subprocess
 import sys
 
 import numpy as np
 
 from tools import reference_numbers as ref
-from tools.runs import OVERALL, describe, find_run_dirs, load_run, seed_score
+from tools.runs import OVERALL, checkout_commit, describe, find_run_dirs, load_run, seed_score
 
 TABLES = ('table1', 'table2', 'table3', 'fig3', 'figs45', 'fig6', 'curves')
-REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 AGENT_TITLES = dict(gcbc='GCBC', gcivl='GCIVL', gciql='GCIQL', qrl='QRL', crl='CRL', hiql='HIQL',
                     dream_hiql='DreamHIQL (Ours)', hiql_merged='HIQL merged')
 TASK_ORDER = [f'{body}maze-{maze}-navigate-v0' for body in ('point', 'ant', 'humanoid')
               for maze in ('medium', 'large', 'giant', 'teleport')]
 # Signature keys shown under a shorter name in labels.
 SHORT = {'suboptimal_transitions': 'n_low', 'suboptimal_ratio': 'ratio', 'agent.warmup_steps': 'warmup_steps'}
+NO_RUNS = '(no finished runs for this table)'  # in place of a table without a finished run
 DREAM_DEFAULTS = {'agent.a_plus': 0.5, 'agent.a_minus': 0.0}
 
 
@@ -206,15 +205,6 @@ def md_table(header, rows):
     return '\n'.join(lines)
 
 
-def git_commit():
-    try:
-        out = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=REPO_ROOT, capture_output=True,
-                             text=True, timeout=10)
-        return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else 'unknown'
-    except (OSError, subprocess.SubprocessError):
-        return 'unknown'
-
-
 @dataclasses.dataclass
 class Context:
     command: str
@@ -263,7 +253,7 @@ def write_outputs(ctx, name, title, caption, header, md_rows, csv_header, csv_ro
     parts += [f'![{os.path.basename(p)}]({os.path.basename(p)})' for p in images]
     if images:
         parts.append('')
-    parts += [md_table(header, md_rows) if md_rows else '(no finished runs for this table)', '']
+    parts += [md_table(header, md_rows) if md_rows else NO_RUNS, '']
     for heading, body in sections:
         parts += [f'## {heading}', '', body, '']
     notes_md = notes_section(used_groups, notes)
@@ -346,7 +336,7 @@ BY_AGENT = 'By agent'  # the section of table1.md that README.md shows (tools.sy
 def by_agent(md_rows, agents):
     """Table 1 transposed (an agent per row, a task per column), narrow enough for a README."""
     if not md_rows:
-        return '(no finished runs for this table)'
+        return NO_RUNS
     several_presets = len({row[1] for row in md_rows}) > 1
     header = ['agent'] + [row[0].replace('-navigate-v0', '') + (f' ({row[1]})' if several_presets else '')
                           for row in md_rows]
@@ -661,7 +651,7 @@ def main(argv=None):
     except FileNotFoundError as e:
         raise SystemExit(f'error: {e}')
     command = ' '.join(shlex.quote(a) for a in ['python', '-m', 'tools.aggregate', *argv])
-    ctx = Context(command=command, commit=git_commit(), runs=runs, groups=build_groups(runs), out_dir=args.out_dir)
+    ctx = Context(command=command, commit=checkout_commit(), runs=runs, groups=build_groups(runs), out_dir=args.out_dir)
     write_groups_csv(ctx)
     for name in tables:
         BUILDERS[name](ctx)

@@ -23,7 +23,7 @@ import sys
 import numpy as np
 
 from tools.aggregate import md_table
-from tools.runs import read_eval_csv, run_status
+from tools.runs import read_eval_csv, run_status, write_text_atomic
 
 METRICS = (  # (train.csv column, table header)
     ('training/novelty/r_high', 'R on D_high states'),
@@ -94,10 +94,7 @@ def main(argv=None):
         text += f'\nLeft out (not finished): {", ".join(left_out)}\n'
     print(text, end='')
     if args.out:
-        tmp = args.out + '.tmp'
-        with open(tmp, 'w') as f:
-            f.write(text)
-        os.replace(tmp, args.out)
+        write_text_atomic(args.out, text)
     return text
 
 

@@ -21,9 +21,30 @@ import csv
 import dataclasses
 import json
 import os
+import subprocess
 from typing import Any, Optional
 
 OVERALL = 'evaluation/overall_success'
+REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def checkout_commit(mark_dirty=False):
+    """This checkout's short commit ('unknown' outside git); ``mark_dirty`` appends ``-dirty`` when
+    tracked files differ from it. Tags are ignored, so the answer is always a commit hash."""
+    cmd = ['git', 'describe', '--always', '--abbrev=7', '--exclude=*'] + (['--dirty'] if mark_dirty else [])
+    try:
+        out = subprocess.run(cmd, cwd=REPO_ROOT, capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return 'unknown'
+    return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else 'unknown'
+
+
+def write_text_atomic(path, text):
+    """Write ``text`` to ``path`` through a temporary file and a rename: a kill never leaves half a file."""
+    tmp = f'{path}.tmp.{os.getpid()}'
+    with open(tmp, 'w') as f:
+        f.write(text)
+    os.replace(tmp, path)
 
 
 @dataclasses.dataclass

@@ -62,9 +62,8 @@ import sys
 import threading
 import time
 
-from tools.runs import run_status
+from tools.runs import REPO_ROOT, checkout_commit, run_status
 
-REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCALES = ('paper', 'cpu')
 DEFAULT_SEEDS = dict(paper='0 1 2 3 4 5 6 7', cpu='0 1 2')  # the paper: 8 seeds per cell
 SCALE_ARGS = dict(paper=['--eval_episodes=50'], cpu=['--preset=cpu'])
@@ -259,13 +258,8 @@ def final_command(cell, status, dry_run_cmd=None, unfinished='overwrite'):
 
 
 def git_commit():
-    """The checkout's commit, with ``-dirty`` when tracked files differ from it."""
-    try:
-        out = subprocess.run(['git', 'describe', '--always', '--dirty', '--abbrev=7'], cwd=REPO_ROOT,
-                             capture_output=True, text=True, timeout=10)
-        return out.stdout.strip() or 'unknown'
-    except (OSError, subprocess.SubprocessError):
-        return 'unknown'
+    """The commit a cell starts on, ``-dirty`` when the checkout has uncommitted changes."""
+    return checkout_commit(mark_dirty=True)
 
 
 def run_process(cmd, cwd, log_path, header, env=None):

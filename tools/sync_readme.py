@@ -18,7 +18,8 @@ import os
 import re
 import sys
 
-REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from tools.runs import REPO_ROOT, write_text_atomic
+
 BLOCK = re.compile(r'(<!-- synced from (?P<path>\S+) "(?P<section>[^"]+)" -->\n)(?P<body>.*?)(<!-- end synced -->)',
                    re.DOTALL)
 
@@ -79,10 +80,7 @@ def main(argv=None):
         print(f'{args.readme}: every synced block is up to date')
         return 0
     if stale:
-        tmp = args.readme + '.tmp'
-        with open(tmp, 'w') as f:
-            f.write(new_text)
-        os.replace(tmp, args.readme)
+        write_text_atomic(args.readme, new_text)
     print(f'{args.readme}: {len(stale)} block(s) updated' + (f' ({", ".join(stale)})' if stale else ''))
     return 0
 
