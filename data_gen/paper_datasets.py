@@ -29,11 +29,11 @@ import sys
 if __package__ in (None, ''):  # allow `python data_gen/paper_datasets.py` from the repo root
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from envs.env_utils import DEFAULT_DATASET_DIR, EXPERTS, dataset_name_for, navigate_size
+from envs.env_utils import DEFAULT_DATASET_DIR, DEFAULT_NOISE, EXPERTS, SUBOPTIMAL_NOISE, dataset_name_for, navigate_size
 
 MAZES = dict(pointmaze=('medium', 'large', 'giant', 'teleport'), antmaze=('medium', 'large', 'giant', 'teleport'),
              humanoidmaze=('medium', 'large', 'giant'))
-NOISE = dict(pointmaze=(0.5, 30.0), antmaze=(0.2, 2.0), humanoidmaze=(0.2, 2.0))  # (near-expert, suboptimal)
+NOISE = {body: (DEFAULT_NOISE[body], SUBOPTIMAL_NOISE[body]) for body in MAZES}  # (near-expert, suboptimal)
 
 EXPERT_COMMANDS = dict(
     ant=('python data_gen/train_expert.py --env_name=online-ant-xy-v0 --train_steps=400000 --train_interval=1 '

@@ -18,6 +18,8 @@ DEFAULT_DATASET_DIR = '~/.ogbench/data'
 REQUIRED_KEYS = ('observations', 'actions', 'terminals')
 # Noise of OGBench's near-expert `navigate` data, by body (paper: 0.5 point, 0.2 ant/humanoid).
 DEFAULT_NOISE = dict(pointmaze=0.5, antmaze=0.2, humanoidmaze=0.2)
+# Noise of the paper's suboptimal D_low, by body (paper: 30 point, 2.0 ant/humanoid).
+SUBOPTIMAL_NOISE = dict(pointmaze=30.0, antmaze=2.0, humanoidmaze=2.0)
 # Locomotion experts the collection needs (data_gen/train_expert.py makes them): (checkpoint dir, step).
 EXPERTS = dict(antmaze=('experts/ant', 400_000), humanoidmaze=('experts/humanoid', 40_000_000))
 
@@ -58,6 +60,16 @@ def dataset_name_for(env_name, dataset_type, noise=None):
     prefix, version = env_name.rsplit('-', 1)
     token = dataset_type if noise is None else f'{dataset_type}_noise{noise:g}'
     return f'{prefix}-{token}-{version}'
+
+
+def suboptimal_dataset_name(dataset_name):
+    """The paper's noisy D_low beside a near-expert dataset: ``pointmaze-medium-navigate-v0`` ->
+    ``pointmaze-medium-navigate_noise30-v0`` (None for a body without a D_low noise level)."""
+    env_name = env_name_from_dataset(dataset_name)
+    body = env_name.split('-')[0]
+    if body not in SUBOPTIMAL_NOISE:
+        return None
+    return dataset_name_for(env_name, parse_dataset_type(dataset_name)[0], SUBOPTIMAL_NOISE[body])
 
 
 def generate_command(dataset_name, save_path):

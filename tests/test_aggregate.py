@@ -318,10 +318,13 @@ def test_task_overrides_and_names():
     cmd = sweep.build_command('py', sweep.parse_cell('v --agent=agents/qrl.py --agent.alpha=1'),
                               'antmaze-giant-navigate-v0', 0, 'cpu', 'exp', 'g', 'r', [])
     assert [a for a in cmd if a.startswith('--agent.')] == ['--agent.alpha=1', '--agent.discount=0.995']
-    from envs.env_utils import dataset_name_for
+    from envs.env_utils import dataset_name_for, suboptimal_dataset_name
     for task, noise in (('pointmaze-teleport-navigate-v0', 30), ('humanoidmaze-large-navigate-v0', 2)):
         env = sweep.parse_task(task)[3]
         assert sweep.noisy_dataset(task) == dataset_name_for(env, 'navigate', noise)
+    for task in ('pointmaze-teleport-navigate-v0', 'antmaze-giant-navigate-v0', 'humanoidmaze-medium-navigate-v0'):
+        # the sweep's own (standard-library) noise table and the data layer's agree
+        assert sweep.noisy_dataset(task) == suboptimal_dataset_name(task)
     assert sweep.normalize_task('antmaze-large') == 'antmaze-large-navigate-v0'
 
 

@@ -102,6 +102,8 @@ FLAG_CASES = {
                        '--suboptimal_ratio must be > 0'),
     'too_many': (['--suboptimal_dataset_name=' + NAME, '--suboptimal_transitions=999999'], 'holds only'),
     'preset': (['--preset=huge'], 'Unknown --preset'),
+    'no_d_low': (['--agent=agents/dream_hiql.py'],
+                 'pass --suboptimal_dataset_name=pointmaze-medium-navigate_noise30-v0'),
     'warmup': (['--agent=agents/dream_hiql.py', '--agent.warmup_steps=-1', '--suboptimal_dataset_name=' + NAME],
                'warmup_steps must be >= 0'),
 }

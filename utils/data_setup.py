@@ -21,7 +21,8 @@ from typing import Any, Callable
 import jax
 import numpy as np
 
-from envs.env_utils import DatasetError, dataset_paths, env_name_from_dataset, load_dataset, make_env
+from envs.env_utils import (DatasetError, dataset_paths, env_name_from_dataset, load_dataset, make_env,
+                            suboptimal_dataset_name)
 from utils.datasets import (JAX_SAMPLERS, NUMPY_SAMPLERS, DualDataset, JaxDualSampler, concatenate_datasets,
                             device_arrays, take_episodes)
 
@@ -127,7 +128,10 @@ def build_training_data(flags, config):
 
     if decoupled:
         if low is None:
-            raise ValueError(f'{config.agent_name} trains on two datasets: pass --suboptimal_dataset_name or '
+            noisy = suboptimal_dataset_name(dataset_name)
+            example = f'--suboptimal_dataset_name={noisy} (the paper\'s D_low here)' if noisy else \
+                '--suboptimal_dataset_name'
+            raise ValueError(f'{config.agent_name} trains on two datasets: pass {example} or '
                              '--suboptimal_dataset_path.')
         config = complete_config(config, high)
         summary.update(mode='decoupled', warmup_steps=config.warmup_steps)
