@@ -91,7 +91,8 @@ flags.DEFINE_integer('video_episodes', 0, 'Accepted for OGBench compatibility; v
 flags.DEFINE_string('dataset_dir', DEFAULT_DATASET_DIR, 'Directory holding <env_name>.npz files.')
 flags.DEFINE_string('dataset_path', None, 'Explicit path of the training .npz (overrides dataset_dir).')
 flags.DEFINE_string('suboptimal_dataset_name', None,
-                    'Noisy dataset D_low by name from dataset_dir, e.g. pointmaze-medium-navigate_noise30-v0.')
+                    'Noisy dataset D_low by name from dataset_dir, e.g. pointmaze-medium-navigate_noise30-v0 '
+                    '(a two-dataset agent such as DreamHIQL reads its maze\'s noisy dataset when unset).')
 flags.DEFINE_string('suboptimal_dataset_path', None, 'Explicit path of the noisy dataset D_low.')
 flags.DEFINE_integer('suboptimal_transitions', None, 'Use this many D_low transitions (whole episodes).')
 flags.DEFINE_float('suboptimal_ratio', None, 'Use |D_low| = ratio * |D_high| transitions (whole episodes).')

@@ -140,10 +140,23 @@ def test_baseline_with_suboptimal_dataset_trains_on_the_merge(dataset_dir, noisy
     assert data['mode'] == 'merged' and data['merged_transitions'] == 1000 + 500
 
 
-def test_two_dataset_agent_without_suboptimal_data_is_a_clear_error(dataset_dir, tmp_path):
-    proc = run_main(f'--dataset_dir={dataset_dir}', f'--save_dir={tmp_path}', '--agent=agents/dream_hiql.py',
+def test_two_dataset_agent_reads_the_mazes_noisy_dataset_by_default(dataset_dir, noisy_path, tmp_path):
+    run_main(f'--dataset_dir={dataset_dir}', f'--save_dir={tmp_path}', '--run_name=dd', '--agent=agents/dream_hiql.py',
+             '--train_steps=10')
+    data = json.load(open(tmp_path / 'Debug' / 'dd' / 'flags.json'))['data']
+    assert data['mode'] == 'decoupled' and data['suboptimal_path'] == noisy_path
+    assert data['suboptimal_dataset_name'] == 'pointmaze-medium-navigate_noise30-v0'
+
+
+def test_two_dataset_agent_without_its_noisy_file_names_the_command(tmp_path):
+    data_dir = tmp_path / 'only_high'
+    generate('pointmaze-medium-v0', 'navigate', 0.5, 4, 101, seed=0, save_path=str(data_dir / f'{DATASET}.npz'),
+             progress=False)
+    proc = run_main(f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', '--agent=agents/dream_hiql.py',
                     check=False)
-    assert proc.returncode == 2 and '--suboptimal_dataset_name' in proc.stderr and 'Traceback' not in proc.stderr
+    assert proc.returncode == 2 and 'Traceback' not in proc.stderr, proc.stderr
+    assert 'pointmaze-medium-navigate_noise30-v0.npz does not exist' in proc.stderr
+    assert 'generate_locomaze.py --env_name=pointmaze-medium-v0 --dataset_type=navigate --noise=30' in proc.stderr
 
 
 def test_mismatched_suboptimal_shapes_are_a_clear_error(dataset_dir, tmp_path):

@@ -103,7 +103,8 @@ FLAG_CASES = {
     'too_many': (['--suboptimal_dataset_name=' + NAME, '--suboptimal_transitions=999999'], 'holds only'),
     'preset': (['--preset=huge'], 'Unknown --preset'),
     'no_d_low': (['--agent=agents/dream_hiql.py'],
-                 'pass --suboptimal_dataset_name=pointmaze-medium-navigate_noise30-v0'),
+                 'pointmaze-medium-navigate_noise30-v0.npz does not exist; make it with: python '
+                 'data_gen/generate_locomaze.py --env_name=pointmaze-medium-v0 --dataset_type=navigate --noise=30'),
     'warmup': (['--agent=agents/dream_hiql.py', '--agent.warmup_steps=-1', '--suboptimal_dataset_name=' + NAME],
                'warmup_steps must be >= 0'),
 }

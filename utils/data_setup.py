@@ -9,8 +9,12 @@ dataset (``--suboptimal_dataset_path`` or ``--suboptimal_dataset_name``) is used
 * otherwise (every baseline): D_low is appended to D_high and the agent sees one merged dataset
   (Table 3's "Baseline (HIQL)").
 
-Without a suboptimal dataset every agent trains on D_high alone; an agent that asks for two
-datasets then gets an error. ``--suboptimal_transitions`` (a count) or ``--suboptimal_ratio``
+Without a suboptimal dataset every baseline trains on D_high alone. An agent that asks for two
+datasets reads, when neither flag names one, the paper's D_low of the same maze
+(``pointmaze-medium-navigate-v0`` -> ``pointmaze-medium-navigate_noise30-v0``, noise 2 for ant and
+humanoid; ``envs.env_utils.suboptimal_dataset_name``), so ``python main.py
+--agent=agents/dream_hiql.py`` runs as it is; a missing file is an error naming the command that
+makes it, and ``flags.json`` records the name read (``data.suboptimal_dataset_name``). ``--suboptimal_transitions`` (a count) or ``--suboptimal_ratio``
 (|D_low| / |D_high|) take whole episodes of D_low in an order seeded by ``--suboptimal_seed``.
 """
 
@@ -71,9 +75,12 @@ def suboptimal_request(flags, high):
     return None
 
 
-def load_suboptimal(flags, env, high):
-    """D_low from --suboptimal_dataset_path / --suboptimal_dataset_name, cut to the requested size."""
+def load_suboptimal(flags, env, high, default_name=None):
+    """D_low from --suboptimal_dataset_path / --suboptimal_dataset_name (``default_name`` when neither
+    is given), cut to the requested size."""
     name, path = flags.suboptimal_dataset_name, flags.suboptimal_dataset_path
+    if name is None and path is None:
+        name = default_name
     if name is None and path is None:
         if flags.suboptimal_transitions is not None or flags.suboptimal_ratio is not None:
             raise ValueError('--suboptimal_transitions / --suboptimal_ratio need --suboptimal_dataset_name or '
@@ -97,7 +104,8 @@ def load_suboptimal(flags, env, high):
         low, episodes = take_episodes(low, requested, flags.suboptimal_seed)
     low_val_path = low_path.replace('.npz', '-val.npz')
     low_val = load_dataset(low_val_path, name) if os.path.exists(low_val_path) else None
-    summary = dict(suboptimal_path=low_path, suboptimal_available_transitions=int(available),
+    summary = dict(suboptimal_path=low_path, suboptimal_dataset_name=name if path is None else None,
+                   suboptimal_available_transitions=int(available),
                    suboptimal_requested_transitions=requested, suboptimal_transitions=int(low.num_transitions()),
                    suboptimal_episodes=int(len(episodes)) if episodes is not None else None)
     return low, low_val, summary
@@ -121,18 +129,16 @@ def build_training_data(flags, config):
         val = load_dataset(val_path, dataset_name)
     except DatasetError:
         val = None  # validation losses are optional, as in OGBench's use of the val split
-    low, low_val, low_summary = load_suboptimal(flags, env, high)
     decoupled = bool(config.get('decoupled_datasets', False))
+    low, low_val, low_summary = load_suboptimal(flags, env, high,
+                                                suboptimal_dataset_name(dataset_name) if decoupled else None)
     summary = dict(train_path=train_path, val_path=val_path if val is not None else None,
                    train_transitions=int(high.num_transitions()), **low_summary)
 
     if decoupled:
         if low is None:
-            noisy = suboptimal_dataset_name(dataset_name)
-            example = f'--suboptimal_dataset_name={noisy} (the paper\'s D_low here)' if noisy else \
-                '--suboptimal_dataset_name'
-            raise ValueError(f'{config.agent_name} trains on two datasets: pass {example} or '
-                             '--suboptimal_dataset_path.')
+            raise ValueError(f'{config.agent_name} trains on two datasets and {dataset_name} has no default noisy '
+                             'one: pass --suboptimal_dataset_name or --suboptimal_dataset_path.')
         config = complete_config(config, high)
         summary.update(mode='decoupled', warmup_steps=config.warmup_steps)
         sampler = JaxDualSampler(config)
