@@ -260,6 +260,17 @@ def test_figures_written(aggregated):
     assert float(hiql[-1]['mean']) == pytest.approx(220 / 3, abs=1e-3)  # (0.8 + 0.7 + 0.7) / 3
 
 
+def test_groups_csv_can_be_renamed_or_left_out(runs_root, tmp_path):
+    aggregate.main([runs_root, f'--out_dir={tmp_path}', '--table=table1'])
+    before = (tmp_path / 'groups.csv').read_text()
+    assert 'hiql' in before and not list(tmp_path.glob('*.tmp.*'))
+    # A figure built into the same folder without its own groups list keeps the folder's.
+    aggregate.main([runs_root, f'--out_dir={tmp_path}', '--table=fig3', '--groups_csv='])
+    assert (tmp_path / 'groups.csv').read_text() == before and (tmp_path / 'fig3.md').exists()
+    aggregate.main([runs_root, f'--out_dir={tmp_path}', '--table=fig3', '--groups_csv=groups_fig3.csv'])
+    assert aggregate.read_table_csv(str(tmp_path / 'groups_fig3.csv'))[0].keys() >= {'task', 'agent', 'n', 'mean'}
+
+
 def test_paper_numbers_mapping():
     from tools import reference_numbers as ref
     # Benchmark columns of the paper's "ant-large" row are OGBench's antmaze-giant numbers (and vice versa).
@@ -527,6 +538,8 @@ def test_cpu_results_export_step_writes_every_table(tmp_path):
                          agent=DREAM_CONFIG, mode='decoupled')
         write_train_csv(dream, [dict(columns, step=s) for s in (200, 400)])
     make_run(str(save / 'table3_cpu'), f'{TASK}__hiql_merged__sd0', 0, [0.0, 0.3, 0.4], STEPS3, mode='merged')
+    make_run(str(save / 'fig3_cpu'), f'{TASK}__aplus0.3__sd0', 0, [0.0, 0.2, 0.3], STEPS3,
+             agent=dict(DREAM_CONFIG, a_plus=0.3), mode='decoupled')
     env = dict(os.environ, STEPS='export', TASKS=TASK, SAVE_DIR=str(save), OUT=str(out), PYTHON=sys.executable)
     proc = subprocess.run(['bash', os.path.join(REPO, 'scripts', 'sweeps', 'cpu_results.sh')], env=env,
                           capture_output=True, text=True, timeout=300)
@@ -537,6 +550,11 @@ def test_cpu_results_export_step_writes_every_table(tmp_path):
     assert sorted(os.listdir(out / 'runs' / 'table1_cpu')) == sorted(os.listdir(save / 'table1_cpu'))
     figs45 = aggregate.read_table_csv(str(out / 'figs45.csv'))
     assert float(figs45[0]['improvement_mean']) == pytest.approx(20.0)  # DreamHIQL 70 - HIQL 50
+    fig3 = aggregate.read_table_csv(str(out / 'fig3.csv'))
+    assert [(r['agent.a_plus'], r['mean']) for r in fig3] == [('0.3', '30'), ('0.5', '70')]
+    # groups.csv is the tables' (with Table 3's merged run), not overwritten by the figure's call
+    assert {r['agent'] for r in aggregate.read_table_csv(str(out / 'groups.csv'))} == {'hiql', 'dream_hiql',
+                                                                                         'hiql_merged'}
 
 
 def test_ray_missing_gives_install_hint(tmp_path, monkeypatch):

@@ -25,7 +25,8 @@ Statistics (the OGBench way):
 
 Outputs in ``--out_dir``: ``<name>.md`` and ``<name>.csv`` per table or figure (a figure's CSV
 holds the plotted numbers), ``<name>.png`` (or one PNG per body / task) per figure, and
-``groups.csv`` with every group. Each file records the command and the git commit that made it:
+``groups.csv`` with every group (``--groups_csv`` names it, or ``--groups_csv=`` leaves it out, so a
+figure built into a folder from other roots keeps the folder's ``groups.csv``). Each file records the command and the git commit that made it:
 in the Markdown header, and in the CSV as leading ``# `` comment lines (read with
 ``pandas.read_csv(path, comment='#')`` or :func:`read_table_csv`). Numbers are success rates in %.
 
@@ -55,7 +56,7 @@ import sys
 import numpy as np
 
 from tools import reference_numbers as ref
-from tools.runs import OVERALL, checkout_commit, describe, find_run_dirs, load_run, seed_score
+from tools.runs import OVERALL, checkout_commit, describe, find_run_dirs, load_run, seed_score, write_text_atomic
 
 TABLES = ('table1', 'table2', 'table3', 'fig3', 'figs45', 'fig6', 'curves')
 AGENT_TITLES = dict(gcbc='GCBC', gcivl='GCIVL', gciql='GCIQL', qrl='QRL', crl='CRL', hiql='HIQL',
@@ -260,15 +261,20 @@ def write_outputs(ctx, name, title, caption, header, md_rows, csv_header, csv_ro
     if notes_md:
         parts += [notes_md, '']
     parts += [unfinished_section(ctx.runs), '']
-    with open(os.path.join(ctx.out_dir, f'{name}.md'), 'w') as f:
-        f.write('\n'.join(parts))
+    write_text_atomic(os.path.join(ctx.out_dir, f'{name}.md'), '\n'.join(parts))
     buf = io.StringIO()
     buf.write(f'# command: {ctx.command}\n# commit: {ctx.commit}\n# {caption}\n')
     writer = csv.writer(buf)
     writer.writerow(csv_header)
     writer.writerows(csv_rows)
-    with open(os.path.join(ctx.out_dir, f'{name}.csv'), 'w', newline='') as f:
-        f.write(buf.getvalue())
+    write_text_atomic(os.path.join(ctx.out_dir, f'{name}.csv'), buf.getvalue(), newline='')
+
+
+def save_figure(fig, path, dpi):
+    """A PNG through a temporary file and a rename, like every other output here."""
+    tmp = f'{path}.tmp.{os.getpid()}'
+    fig.savefig(tmp, dpi=dpi, format='png')
+    os.replace(tmp, path)
 
 
 def read_table_csv(path):
@@ -445,7 +451,7 @@ def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, ba
         fig.tight_layout()
         path = os.path.join(ctx.out_dir, f'{name}.png')
         os.makedirs(ctx.out_dir, exist_ok=True)
-        fig.savefig(path, dpi=120)
+        save_figure(fig, path, dpi=120)
         plt.close(fig)
         images.append(path)
     write_outputs(ctx, name, title, rule_caption(groups) + ' ' + caption, ['task', 'preset', xlabel, 'success (%)'],
@@ -545,7 +551,7 @@ def figs45(ctx):
             fig.tight_layout()
             path = os.path.join(ctx.out_dir, f'figs45_{body}.png')
             os.makedirs(ctx.out_dir, exist_ok=True)
-            fig.savefig(path, dpi=120)
+            save_figure(fig, path, dpi=120)
             plt.close(fig)
             images.append(path)
     caption = (rule_caption(used) + ' Improvement = mean of DreamHIQL (defaults) - mean of HIQL on D_high; its '
@@ -595,7 +601,7 @@ def curves(ctx):
         fig.tight_layout()
         path = os.path.join(ctx.out_dir, f'curves_{task}_{preset}.png')
         os.makedirs(ctx.out_dir, exist_ok=True)
-        fig.savefig(path, dpi=100)
+        save_figure(fig, path, dpi=100)
         plt.close(fig)
         images.append(path)
     caption = ('Overall success vs training step: mean ± std (ddof=0) over the seeds of each group, at the steps '
@@ -609,7 +615,7 @@ def _cell_value(v):
     return v if isinstance(v, str) else json.dumps(v, default=str)
 
 
-def write_groups_csv(ctx):
+def write_groups_csv(ctx, name='groups.csv'):
     keys = sorted({k for g in ctx.groups for k in g.sig})
     rows = [[g.task, g.agent, g.label, g.n, _num(g.mean), _num(g.std), ' '.join(sorted(set(g.rules))),
              ' '.join(str(r.flags.get('seed')) for r in g.runs)] + [_cell_value(g.sig.get(k)) for k in keys]
@@ -620,8 +626,7 @@ def write_groups_csv(ctx):
     writer.writerow(['task', 'agent', 'setting', 'n', 'mean', 'std', 'rules', 'seeds'] + keys)
     writer.writerows(rows)
     os.makedirs(ctx.out_dir, exist_ok=True)
-    with open(os.path.join(ctx.out_dir, 'groups.csv'), 'w', newline='') as f:
-        f.write(buf.getvalue())
+    write_text_atomic(os.path.join(ctx.out_dir, name), buf.getvalue(), newline='')
 
 
 BUILDERS = dict(table1=table1, table2=table2, table3=table3, fig3=fig3, figs45=figs45, fig6=fig6, curves=curves)
@@ -644,6 +649,8 @@ def main(argv=None):
     parser.add_argument('--out_dir', required=True, help='where the tables and figures go (e.g. results/NAME)')
     parser.add_argument('--table', action='append', default=[],
                         help=f'comma-separated, from {", ".join(TABLES)}, or all (default: all)')
+    parser.add_argument('--groups_csv', default='groups.csv',
+                        help='file name in --out_dir for the list of every group; empty: do not write it')
     args = parser.parse_args(argv)
     tables = parse_tables(args.table)
     try:
@@ -652,7 +659,8 @@ def main(argv=None):
         raise SystemExit(f'error: {e}')
     command = ' '.join(shlex.quote(a) for a in ['python', '-m', 'tools.aggregate', *argv])
     ctx = Context(command=command, commit=checkout_commit(), runs=runs, groups=build_groups(runs), out_dir=args.out_dir)
-    write_groups_csv(ctx)
+    if args.groups_csv:
+        write_groups_csv(ctx, args.groups_csv)
     for name in tables:
         BUILDERS[name](ctx)
     bad = sum(r.status != 'finished' for r in runs)

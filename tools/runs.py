@@ -39,10 +39,11 @@ def checkout_commit(mark_dirty=False):
     return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else 'unknown'
 
 
-def write_text_atomic(path, text):
-    """Write ``text`` to ``path`` through a temporary file and a rename: a kill never leaves half a file."""
+def write_text_atomic(path, text, newline=None):
+    """Write ``text`` to ``path`` through a temporary file and a rename: a kill never leaves half a file.
+    ``newline=''`` keeps line ends as they are (CSV text from the ``csv`` module)."""
     tmp = f'{path}.tmp.{os.getpid()}'
-    with open(tmp, 'w') as f:
+    with open(tmp, 'w', newline=newline) as f:
         f.write(text)
     os.replace(tmp, path)
 

@@ -62,7 +62,8 @@ export_tables() {
     --table=table1,table3,curves,figs45
   for fig in fig3 fig6; do
     [ -d "$OUT/runs/${fig}_cpu" ] &&
-      "$PY" -m tools.aggregate "$OUT/runs/${fig}_cpu" "$OUT/runs/table1_cpu" --out_dir="$OUT" --table=$fig
+      "$PY" -m tools.aggregate "$OUT/runs/${fig}_cpu" "$OUT/runs/table1_cpu" --out_dir="$OUT" --table=$fig \
+        --groups_csv=  # groups.csv stays the one of the tables above
   done
   for t in $TASKS; do
     local dream=("$OUT"/runs/table1_cpu/"$t"__dream_hiql__sd*)
