@@ -37,7 +37,7 @@ def test_evaluations_due(last_eval, train_steps, interval, due):
 
 def test_progress_of_running_and_finished(tmp_path):
     running = write_run(tmp_path, 'a__sd0', 50_000, 25_000, [(1000, 10.0), (12_000, 20.0)],
-                        [(1, 0.0, 30.0), ])
+                        [(1, 0.0, 30.0)])
     finished = write_run(tmp_path, 'b__sd0', 400, 200, [(400, 50.0)], [(1, 0.0, 2.0), (200, 0.5, 2.0), (400, 0.75, 2.0)])
     now = os.path.getmtime(os.path.join(running, 'train.csv')) + 90
     p = progress.progress_of(running, now=now)

@@ -26,8 +26,8 @@ Statistics (the OGBench way):
 Outputs in ``--out_dir``: ``<name>.md`` and ``<name>.csv`` per table or figure (a figure's CSV
 holds the plotted numbers), ``<name>.png`` (or one PNG per body / task) per figure, and
 ``groups.csv`` with every group (``--groups_csv`` names it, or ``--groups_csv=`` leaves it out, so a
-figure built into a folder from other roots keeps the folder's ``groups.csv``). Each file records the command and the git commit that made it:
-in the Markdown header, and in the CSV as leading ``# `` comment lines (read with
+figure built into a folder from other roots keeps the folder's ``groups.csv``). Each file records
+the command and the git commit that made it: in the Markdown header, and in the CSV as leading ``# `` comment lines (read with
 ``pandas.read_csv(path, comment='#')`` or :func:`read_table_csv`). Numbers are success rates in %.
 
 Tables and figures (``--table``, comma-separated, or ``all``):
@@ -56,7 +56,8 @@ import sys
 import numpy as np
 
 from tools import reference_numbers as ref
-from tools.runs import OVERALL, checkout_commit, describe, find_run_dirs, load_run, seed_score, write_text_atomic
+from tools.runs import (OVERALL, atomic_output, checkout_commit, describe, find_run_dirs, load_run, seed_score,
+                        write_text_atomic)
 
 TABLES = ('table1', 'table2', 'table3', 'fig3', 'figs45', 'fig6', 'curves')
 AGENT_TITLES = dict(gcbc='GCBC', gcivl='GCIVL', gciql='GCIQL', qrl='QRL', crl='CRL', hiql='HIQL',
@@ -271,10 +272,9 @@ def write_outputs(ctx, name, title, caption, header, md_rows, csv_header, csv_ro
 
 
 def save_figure(fig, path, dpi):
-    """A PNG through a temporary file and a rename, like every other output here."""
-    tmp = f'{path}.tmp.{os.getpid()}'
-    fig.savefig(tmp, dpi=dpi, format='png')
-    os.replace(tmp, path)
+    """A PNG written atomically, like every other output here."""
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format='png')
 
 
 def read_table_csv(path):

@@ -19,34 +19,28 @@ is safe beside running sweeps; cells that have not started yet have no directory
 """
 
 import argparse
-import csv
 import math
 import os
 import sys
 import time
 
-from tools.runs import OVERALL, find_run_dirs, load_run
+from tools.runs import OVERALL, find_run_dirs, load_run, read_eval_csv
 
 SPEED = 'time/updates_per_sec'
 EVAL_TIME = 'time/eval_time'
 
 
-def last_csv_row(path):
-    """The last row of a CSV as a dict of strings ({} when the file is absent or has no rows)."""
-    if not os.path.exists(path):
-        return {}
-    with open(path, newline='') as f:
-        last = {}
-        for row in csv.DictReader(f):
-            last = row
-    return last
+def last_train_row(path):
+    """The last row of a run's ``train.csv`` as numbers ({} when the file is absent or has no rows)."""
+    train_csv = os.path.join(path, 'train.csv')
+    rows = read_eval_csv(train_csv) if os.path.exists(train_csv) else []
+    return rows[-1] if rows else {}
 
 
-def _float(row, key):
-    try:
-        return float(row[key])
-    except (KeyError, TypeError, ValueError):
-        return None
+def _number(row, key):
+    """``row[key]`` when it is a number, else None (a missing or empty cell)."""
+    value = row.get(key)
+    return float(value) if isinstance(value, (int, float)) else None
 
 
 def last_change(path):
@@ -70,12 +64,12 @@ def progress_of(path, now=None):
     now = time.time() if now is None else now
     train_steps = int(run.flags.get('train_steps', 0) or 0)
     eval_interval = int(run.flags.get('eval_interval', 0) or 0)
-    train_row = last_csv_row(os.path.join(path, 'train.csv'))
-    step = int(_float(train_row, 'step') or 0)
+    train_row = last_train_row(path)
+    step = int(train_row.get('step', 0))
     if run.evals:
         step = max(step, int(run.evals[-1]['step']))
-    speed = _float(train_row, SPEED)
-    eval_time = _float(run.evals[-1], EVAL_TIME) if run.evals else None
+    speed = _number(train_row, SPEED)
+    eval_time = _number(run.evals[-1], EVAL_TIME) if run.evals else None
     left = None
     if run.status == 'finished':
         left = 0.0

@@ -17,6 +17,7 @@ aggregator start fast and run on a machine without the training stack. ``read_ev
 like ``utils.log_utils.read_csv`` (numbers become int/float), restricted to what is needed.
 """
 
+import contextlib
 import csv
 import dataclasses
 import json
@@ -39,13 +40,21 @@ def checkout_commit(mark_dirty=False):
     return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else 'unknown'
 
 
-def write_text_atomic(path, text, newline=None):
-    """Write ``text`` to ``path`` through a temporary file and a rename: a kill never leaves half a file.
-    ``newline=''`` keeps line ends as they are (CSV text from the ``csv`` module)."""
+@contextlib.contextmanager
+def atomic_output(path):
+    """Yield a temporary path beside ``path``; on leaving, rename it to ``path``: a kill never leaves
+    half a file. Anything that writes to a path (``open``, ``fig.savefig``) can write through it."""
     tmp = f'{path}.tmp.{os.getpid()}'
-    with open(tmp, 'w', newline=newline) as f:
-        f.write(text)
+    yield tmp
     os.replace(tmp, path)
+
+
+def write_text_atomic(path, text, newline=None):
+    """Write ``text`` to ``path`` through :func:`atomic_output`. ``newline=''`` keeps line ends as
+    they are (CSV text from the ``csv`` module)."""
+    with atomic_output(path) as tmp:
+        with open(tmp, 'w', newline=newline) as f:
+            f.write(text)
 
 
 @dataclasses.dataclass

@@ -14,8 +14,9 @@ datasets reads, when neither flag names one, the paper's D_low of the same maze
 (``pointmaze-medium-navigate-v0`` -> ``pointmaze-medium-navigate_noise30-v0``, noise 2 for ant and
 humanoid; ``envs.env_utils.suboptimal_dataset_name``), so ``python main.py
 --agent=agents/dream_hiql.py`` runs as it is; a missing file is an error naming the command that
-makes it, and ``flags.json`` records the name read (``data.suboptimal_dataset_name``). ``--suboptimal_transitions`` (a count) or ``--suboptimal_ratio``
-(|D_low| / |D_high|) take whole episodes of D_low in an order seeded by ``--suboptimal_seed``.
+makes it, and ``flags.json`` records the name read (``data.suboptimal_dataset_name``).
+``--suboptimal_transitions`` (a count) or ``--suboptimal_ratio`` (|D_low| / |D_high|) take whole
+episodes of D_low in an order seeded by ``--suboptimal_seed``.
 """
 
 import dataclasses
@@ -81,11 +82,11 @@ def load_suboptimal(flags, env, high, default_name=None):
     name, path = flags.suboptimal_dataset_name, flags.suboptimal_dataset_path
     if name is None and path is None:
         name = default_name
-    if name is None and path is None:
-        if flags.suboptimal_transitions is not None or flags.suboptimal_ratio is not None:
-            raise ValueError('--suboptimal_transitions / --suboptimal_ratio need --suboptimal_dataset_name or '
-                             '--suboptimal_dataset_path.')
-        return None, None, {}
+        if name is None:  # no D_low, not even a default one
+            if flags.suboptimal_transitions is not None or flags.suboptimal_ratio is not None:
+                raise ValueError('--suboptimal_transitions / --suboptimal_ratio need --suboptimal_dataset_name or '
+                                 '--suboptimal_dataset_path.')
+            return None, None, {}
     if name is None:
         name = flags.env_name  # only used to name the generate command in errors
     low_path, _ = dataset_paths(name, flags.dataset_dir, path)
