@@ -260,6 +260,22 @@ def test_figures_written(aggregated):
     assert float(hiql[-1]['mean']) == pytest.approx(220 / 3, abs=1e-3)  # (0.8 + 0.7 + 0.7) / 3
 
 
+def test_fig3_shows_only_swept_tasks_with_hiql_line(tmp_path):
+    """A task with only Table 1's A_plus = 0.5 run is no sweep: it is left out of Fig. 3's table and lines."""
+    other = 'pointmaze-medium-navigate-v0'
+    root = str(tmp_path / 'runs')
+    make_run(root, f'{TASK}__aplus0.3__sd0', 0, [0.0, 0.3], [1, 400], agent=dict(DREAM_CONFIG, a_plus=0.3),
+             mode='decoupled')
+    make_run(root, f'{TASK}__dream_hiql__sd0', 0, [0.0, 0.6], [1, 400], agent=DREAM_CONFIG, mode='decoupled')
+    make_run(root, f'{other}__dream_hiql__sd0', 0, [0.0, 0.9], [1, 400], agent=DREAM_CONFIG, mode='decoupled',
+             env_name=other)
+    make_run(root, f'{TASK}__hiql__sd0', 0, [0.0, 0.4], [1, 400])
+    aggregate.main([root, f'--out_dir={tmp_path}', '--table=fig3', '--groups_csv='])
+    rows = aggregate.read_table_csv(str(tmp_path / 'fig3.csv'))
+    assert [(r['task'], r['agent.a_plus'], r['mean']) for r in rows] == [(TASK, '0.3', '30'), (TASK, '0.5', '60')]
+    assert 'dashed: HIQL on D_high only' in read_md(str(tmp_path), 'fig3')
+
+
 def test_groups_csv_can_be_renamed_or_left_out(runs_root, tmp_path):
     aggregate.main([runs_root, f'--out_dir={tmp_path}', '--table=table1'])
     before = (tmp_path / 'groups.csv').read_text()

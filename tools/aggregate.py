@@ -458,14 +458,27 @@ def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, ba
                   md_rows, ['task', 'preset', key, 'mean', 'std', 'n'], csv_rows, groups, images=images)
 
 
+def _hiql_on_d_high(ctx):
+    """The dashed reference line of the sweep figures: HIQL on D_high only, per (task, preset)."""
+    def baseline(task, preset):
+        found = select(ctx.groups, task, preset, 'hiql', suboptimal_transitions=None, suboptimal_ratio=None)
+        return found[0] if found else None
+    return baseline
+
+
 def fig3(ctx):
     cond = dict(warmup='on', suboptimal_transitions=None, suboptimal_ratio=None)
     groups = [g for g in ctx.groups if g.agent == 'dream_hiql' and g.get('agent.a_minus') == 0.0
               and all(g.get(k) == v for k, v in cond.items())]
     groups = _one_per_x(groups, 'agent.a_plus')
+    # Table 1's DreamHIQL runs are A_plus = 0.5 on every task; only tasks where other values ran are a sweep.
+    swept = {(g.task, g.preset) for g in groups if g.get('agent.a_plus') != DREAM_DEFAULTS['agent.a_plus']}
+    groups = [g for g in groups if (g.task, g.preset) in swept]
     _sweep_figure(ctx, 'fig3', 'Fig. 3: DreamHIQL success vs A_plus', 'agent.a_plus', 'A_plus', groups,
-                  'DreamHIQL with warm-up and all of D_low, A_minus = 0. The paper prints no numbers for Fig. 3 '
-                  '(its text: success first rises then falls as A_plus goes 0.1 -> 1.0; 0.5 is robust).')
+                  'DreamHIQL with warm-up and all of D_low, A_minus = 0; dashed: HIQL on D_high only. Only tasks '
+                  'where an A_plus other than 0.5 ran are shown. The paper prints no numbers for Fig. 3 '
+                  '(its text: success first rises then falls as A_plus goes 0.1 -> 1.0; 0.5 is robust).',
+                  baseline=_hiql_on_d_high(ctx))
 
 
 def fig6(ctx):
@@ -473,16 +486,11 @@ def fig6(ctx):
     groups = [g for g in ctx.groups if g.agent == 'dream_hiql' and g.get('suboptimal_ratio') is not None
               and all(g.get(k) == v for k, v in cond.items())]
     groups = _one_per_x(groups, 'suboptimal_ratio')
-
-    def baseline(task, preset):
-        found = select(ctx.groups, task, preset, 'hiql', suboptimal_transitions=None, suboptimal_ratio=None)
-        return found[0] if found else None
-
     _sweep_figure(ctx, 'fig6', 'Fig. 6: DreamHIQL success vs |D_low| / |D_high|', 'suboptimal_ratio',
                   '|D_low| / |D_high| (--suboptimal_ratio)', groups,
                   'DreamHIQL (a_plus 0.5, warm-up on) with D_low cut to ratio x |D_high| transitions (whole '
                   'episodes); dashed: HIQL on D_high only. The paper prints no numbers for Fig. 6.',
-                  logx=True, baseline=baseline)
+                  logx=True, baseline=_hiql_on_d_high(ctx))
 
 
 def _one_per_x(groups, key):
