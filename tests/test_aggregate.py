@@ -276,6 +276,14 @@ def test_fig3_shows_only_swept_tasks_with_hiql_line(tmp_path):
     assert 'dashed: HIQL on D_high only' in read_md(str(tmp_path), 'fig3')
 
 
+def test_seeds_flag_keeps_only_those_seeds(runs_root, tmp_path):
+    aggregate.main([runs_root, f'--out_dir={tmp_path}', '--table=fig3', '--groups_csv=', '--seeds=0,1'])
+    rows = aggregate.read_table_csv(str(tmp_path / 'fig3.csv'))
+    assert [(r['agent.a_plus'], r['mean'], r['n']) for r in rows] == [('0.3', '30', '1'), ('0.5', '85', '2')]
+    with pytest.raises(SystemExit, match='--seeds must be comma-separated integers'):
+        aggregate.main([runs_root, f'--out_dir={tmp_path}', '--seeds=zero'])
+
+
 def test_groups_csv_can_be_renamed_or_left_out(runs_root, tmp_path):
     aggregate.main([runs_root, f'--out_dir={tmp_path}', '--table=table1'])
     before = (tmp_path / 'groups.csv').read_text()

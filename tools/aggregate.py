@@ -650,6 +650,14 @@ def parse_tables(values):
     return names
 
 
+def parse_seeds(text):
+    """'0,2' -> {0, 2}; '' -> None (every seed)."""
+    try:
+        return {int(t) for t in text.split(',') if t.strip()} or None
+    except ValueError:
+        raise SystemExit(f'error: --seeds must be comma-separated integers, e.g. --seeds=0,1 (got {text!r})')
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = argparse.ArgumentParser(prog='python -m tools.aggregate', description=__doc__.split('\n\n')[0])
@@ -659,12 +667,18 @@ def main(argv=None):
                         help=f'comma-separated, from {", ".join(TABLES)}, or all (default: all)')
     parser.add_argument('--groups_csv', default='groups.csv',
                         help='file name in --out_dir for the list of every group; empty: do not write it')
+    parser.add_argument('--seeds', default='',
+                        help='comma-separated seeds to keep (default: all), e.g. 0 to compare a sweep still in '
+                             'progress at equal seeds')
     args = parser.parse_args(argv)
     tables = parse_tables(args.table)
+    seeds = parse_seeds(args.seeds)
     try:
         runs = [load_run(p) for p in find_run_dirs(args.roots)]
     except FileNotFoundError as e:
         raise SystemExit(f'error: {e}')
+    if seeds is not None:  # a run without readable flags is kept, so it is still listed as broken
+        runs = [r for r in runs if not r.flags or r.flags.get('seed') in seeds]
     command = ' '.join(shlex.quote(a) for a in ['python', '-m', 'tools.aggregate', *argv])
     ctx = Context(command=command, commit=checkout_commit(), runs=runs, groups=build_groups(runs), out_dir=args.out_dir)
     if args.groups_csv:
