@@ -2,6 +2,7 @@
 
     python bench/bench.py                        # CPU preset and paper scale, HIQL and DreamHIQL
     python bench/bench.py --scales=cpu --steps=200
+    python bench/bench.py --scales=tiny --steps=20 --num_seeds=2   # seconds: a smoke run (scripts/device_check.sh --smoke)
 
 Every comparison is a ratio of two numbers measured in the same process:
   (a) ``host``: the reference loop, a numpy batch on the host and one jitted update per step;
@@ -37,13 +38,20 @@ from utils.presets import apply_agent_preset  # noqa: E402
 from utils.train_loop import fused_updates, fused_updates_seeds, host_update_steps  # noqa: E402
 
 FLAGS = flags.FLAGS
-flags.DEFINE_list('scales', ['cpu', 'paper'], 'cpu (the CPU preset) and/or paper (batch 1024, 3x512).')
+flags.DEFINE_list('scales', ['cpu', 'paper'], 'cpu (the CPU preset), paper (batch 1024, 3x512) and/or tiny (the '
+                  'tiny preset: a smoke run).')
 flags.DEFINE_list('agents', ['hiql', 'dream_hiql'], 'Agents to time.')
 flags.DEFINE_integer('steps', 100, 'Updates per timing at the CPU preset (paper scale uses steps // 10).')
 flags.DEFINE_integer('eval_episodes', 50, 'Episodes for the batched evaluation timing (sequential uses 1/10).')
 flags.DEFINE_integer('eval_envs', 50, 'Environment instances in lockstep.')
 flags.DEFINE_integer('num_seeds', 8, 'Seeds in the vmapped timing.')
 flags.DEFINE_integer('obs_dim', 2, 'Observation size of the synthetic data (2 = PointMaze, 29 = AntMaze).')
+flags.DEFINE_integer('matmul_size', 2048, 'Side of the square float32 matmul that measures the practical peak '
+                     '(8192 on a GPU: 2048 is too small to fill one).')
+flags.DEFINE_string('csv_path', None, 'Also write the training rows (and the evaluation timing) to this CSV file.')
+
+SCALES = ('cpu', 'paper', 'tiny')
+CSV_FIELDS = ('agent', 'scale', 'batch', 'steps', 'host', 'fused', 'vmap', 'num_seeds', 'gflops', 'matmul_gflops')
 
 
 def synthetic_dataset(num_episodes=200, length=501, obs_dim=2, seed=0):
@@ -58,8 +66,8 @@ def synthetic_dataset(num_episodes=200, length=501, obs_dim=2, seed=0):
 
 def make_config(agent, scale):
     config = dream_config() if agent == 'dream_hiql' else hiql_config()
-    if scale == 'cpu':
-        apply_agent_preset('cpu', config)
+    if scale != 'paper':
+        apply_agent_preset(scale, config)
     if agent == 'dream_hiql':
         config.warmup_steps = 10
     return config
@@ -71,7 +79,7 @@ def timed(fn):
     return out, time.perf_counter() - t0
 
 
-def matmul_gflops(n=2048, reps=10):
+def matmul_gflops(n, reps=10):
     a = jnp.ones((n, n), jnp.float32)
     f = jax.jit(lambda x: x @ x)
     jax.block_until_ready(f(a))
@@ -111,7 +119,7 @@ def stack_seeds(agent_name, high, config, num_seeds):
 
 def bench_training(agent_name, scale, high, low):
     config, sampler, host, data, agent = training_setup(agent_name, scale, high, low)
-    steps = FLAGS.steps if scale == 'cpu' else max(2, FLAGS.steps // 10)
+    steps = max(2, FLAGS.steps // 10) if scale == 'paper' else FLAGS.steps
     bs = config.batch_size
     rng = np.random.default_rng(0)
     key = jax.random.PRNGKey(0)
@@ -130,7 +138,8 @@ def bench_training(agent_name, scale, high, low):
     flops = update_flops(agent, batch)
     fused_rate = steps / t_fused
     return dict(agent=agent_name, scale=scale, batch=bs, steps=steps, host=steps / t_host, fused=fused_rate,
-                vmap=FLAGS.num_seeds * vsteps / t_vmap, gflops=flops * fused_rate / 1e9), agent
+                vmap=FLAGS.num_seeds * vsteps / t_vmap, num_seeds=FLAGS.num_seeds,
+                gflops=flops * fused_rate / 1e9), agent
 
 
 def bench_eval(agent):
@@ -143,12 +152,31 @@ def bench_eval(agent):
     return n_seq / t_seq, FLAGS.eval_episodes / t_bat
 
 
+def write_csv(path, rows, peak, eval_rates):
+    """One line per (agent, scale) with the figures of the table; the evaluation timing as two extra columns."""
+    import csv
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    tmp = path + '.tmp'
+    with open(tmp, 'w', newline='') as f:
+        writer = csv.DictWriter(f, fieldnames=CSV_FIELDS + ('eval_seq_eps', 'eval_lockstep_eps'))
+        writer.writeheader()
+        for r in rows:
+            writer.writerow({**{k: r[k] for k in CSV_FIELDS if k in r}, 'matmul_gflops': peak,
+                             'eval_seq_eps': eval_rates[0], 'eval_lockstep_eps': eval_rates[1]})
+    os.replace(tmp, path)
+
+
 def main(_):
+    bad = [s for s in FLAGS.scales if s not in SCALES]
+    if bad:
+        print(f'error: --scales={",".join(FLAGS.scales)}: unknown scale {bad[0]!r} (choose from {", ".join(SCALES)}).',
+              file=sys.stderr)
+        sys.exit(2)
     device = jax.devices()[0]
     print(f'# Benchmark on {device.platform} ({device.device_kind}), {os.cpu_count()} CPU cores, jax {jax.__version__}')
     high = synthetic_dataset(obs_dim=FLAGS.obs_dim)
     low = synthetic_dataset(obs_dim=FLAGS.obs_dim, seed=1)
-    peak = matmul_gflops()
+    peak = matmul_gflops(FLAGS.matmul_size)
     rows, eval_agent = [], None
     for scale in FLAGS.scales:
         for name in FLAGS.agents:
@@ -157,14 +185,16 @@ def main(_):
             if eval_agent is None and name == 'hiql':
                 eval_agent = agent
             print(f'measured {name} {scale}', file=sys.stderr, flush=True)
-    print(f'\nfloat32 matmul (2048 x 2048): **{peak:.1f} GFLOP/s** (the practical limit)\n')
-    print('| agent | scale | batch | (a) host loop upd/s | (b) fused upd/s | (b)/(a) | (c) 8 vmapped seed-upd/s | '
-          '(c)/(8 x sequential fused) | fused GFLOP/s | % of matmul |')
+    print(f'\nfloat32 matmul ({FLAGS.matmul_size} x {FLAGS.matmul_size}): **{peak:.1f} GFLOP/s** (the practical limit)\n')
+    n = FLAGS.num_seeds
+    print(f'| agent | scale | batch | (a) host loop upd/s | (b) fused upd/s | (b)/(a) | (c) {n} vmapped seed-upd/s | '
+          f'(c)/({n} x sequential fused) | fused GFLOP/s | % of matmul |')
     print('| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |')
     for r in rows:
         print(f"| {r['agent']} | {r['scale']} | {r['batch']} | {r['host']:.1f} | {r['fused']:.1f} | "
               f"{r['fused'] / r['host']:.2f}x | {r['vmap']:.1f} | {r['vmap'] / r['fused']:.2f}x | {r['gflops']:.1f} | "
               f"{100 * r['gflops'] / peak:.0f}% |")
+    seq = bat = float('nan')
     if eval_agent is not None:
         seq, bat = bench_eval(eval_agent)
         print(f'\nEvaluation (pointmaze-medium, untrained HIQL, 1000-step episodes): sequential {seq:.2f} episodes/s, '
@@ -173,6 +203,8 @@ def main(_):
     stats = device.memory_stats() if hasattr(device, 'memory_stats') else None
     device_peak = f", device peak {stats['peak_bytes_in_use'] / 2**20:.0f} MiB" if stats and 'peak_bytes_in_use' in stats else ''
     print(f'\nPeak memory: host RSS {peak_mb:.0f} MiB{device_peak}.')
+    if FLAGS.csv_path:
+        write_csv(FLAGS.csv_path, rows, peak, (seq, bat))
 
 
 if __name__ == '__main__':
