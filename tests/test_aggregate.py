@@ -181,7 +181,7 @@ def test_groups_hand_computed(runs_root):
 @pytest.fixture(scope='module')
 def aggregated(runs_root, tmp_path_factory):
     out = str(tmp_path_factory.mktemp('results'))
-    aggregate.main([runs_root, f'--out_dir={out}', '--table=all'])
+    aggregate.main([runs_root, f'--out_dir={out}', '--table=all', '--reps=2000'])
     return out
 
 
@@ -190,11 +190,13 @@ def test_table1_markdown_and_csv(aggregated):
     rows = md_rows(text)
     assert rows[0] == ['task', 'preset', 'GCBC', 'GCIVL', 'GCIQL', 'QRL', 'CRL', 'HIQL', 'DreamHIQL (Ours)']
     assert len(rows) == 2 and rows[1][:2] == [TASK, 'tiny']
-    assert rows[1][7] == '56.7 ± 4.7 (n=3) · paper 47 · OGBench 42 ± 3'
-    assert rows[1][8] == '80.0 ± 8.2 (n=3) · paper 52'
+    # Percentile bootstrap of three seeds: a resample is all-minimum with probability 1/27 > 2.5 % (and
+    # all-maximum likewise), so the 95 % interval is [min, max] exactly: HIQL 0.6, 0.5, 0.6; DreamHIQL 0.9, 0.8, 0.7.
+    assert rows[1][7] == '56.7 [50.0, 60.0] (n=3) · paper 47 · OGBench 42 ± 3'
+    assert rows[1][8] == '80.0 [70.0, 90.0] (n=3) · paper 52'
     assert rows[1][2] == '— · paper 26 · OGBench 26 ± 3'  # GCBC's only run has no eval.csv
     assert 'last three evaluations' in text and '3 runs here), else the final evaluation (3 runs here)' in text
-    assert 'ddof=0' in text
+    assert 'ddof=0' in text and "rliable's stratified bootstrap, 2000 resamples" in text
     assert 'Command: `python -m tools.aggregate ' in text and 'Commit: `' in text
     # the same cells transposed (an agent per row), the section the README shows
     by_agent = md_rows(text.split('## By agent', 1)[1])
@@ -209,6 +211,7 @@ def test_table1_markdown_and_csv(aggregated):
     assert float(row['hiql_std']) == pytest.approx(4.714, abs=1e-3)
     assert float(row['dream_hiql_mean']) == pytest.approx(80.0)
     assert float(row['dream_hiql_std']) == pytest.approx(8.165, abs=1e-3)
+    assert (row['hiql_ci_lo'], row['hiql_ci_hi'], row['dream_hiql_ci_lo'], row['dream_hiql_ci_hi']) == ('50', '60', '70', '90')
     assert (row['hiql_paper'], row['hiql_ogbench_mean'], row['hiql_ogbench_std']) == ('47', '42', '3')
     assert row['gcbc_n'] == '0' and row['gcbc_mean'] == ''
     with open(os.path.join(aggregated, 'table1.csv')) as f:
@@ -231,17 +234,36 @@ def test_table2_and_table3(aggregated):
     rows = md_rows(read_md(aggregated, 'table2'))
     assert rows[0][:4] == ['task', 'preset', 'warm-up', '1 x 100k'] and len(rows[0]) == 3 + 10  # paper's columns
     on, off = rows[1], rows[2]
-    assert on[2:4] == ['on', '50.0 ± 0.0 (n=1) · paper 50.95']
-    assert off[2:4] == ['off', '25.0 ± 0.0 (n=1) · paper 41.1']
+    assert on[2:4] == ['on', '50.0 [50.0, 50.0] (n=1) · paper 50.95']  # one seed: no interval
+    assert off[2:4] == ['off', '25.0 [25.0, 25.0] (n=1) · paper 41.1']
     assert on[4] == '— · paper 46.5'
     rows = md_rows(read_md(aggregated, 'table3'))
     assert rows[0][2:] == ['Baseline: HIQL on D_high + D_low merged', 'Ablation: HIQL on D_high only',
                            'Ours: DreamHIQL']
-    assert rows[1][2:] == ['40.0 ± 0.0 (n=1) · paper 48.8', '56.7 ± 4.7 (n=3) · paper 47.15',
-                           '80.0 ± 8.2 (n=3) · paper 51.65']
+    assert rows[1][2:] == ['40.0 [40.0, 40.0] (n=1) · paper 48.8', '56.7 [50.0, 60.0] (n=3) · paper 47.15',
+                           '80.0 [70.0, 90.0] (n=3) · paper 51.65']
     table = aggregate.read_table_csv(os.path.join(aggregated, 'table3.csv'))
-    assert list(table[0])[:6] == ['task', 'preset', 'hiql_merged_mean', 'hiql_merged_std', 'hiql_merged_n',
-                                  'hiql_merged_paper']
+    assert list(table[0])[:8] == ['task', 'preset', 'hiql_merged_mean', 'hiql_merged_std', 'hiql_merged_n',
+                                  'hiql_merged_ci_lo', 'hiql_merged_ci_hi', 'hiql_merged_paper']
+
+
+def test_table3_probability_of_improvement(aggregated):
+    """Every DreamHIQL seed (0.9, 0.8, 0.7) beats every HIQL seed (0.6, 0.5, 0.6) and the merged run (0.4):
+    P(X > Y) = 1 in every resample, so [1.00, 1.00]; the t-test planning figure is 2 seeds per arm
+    (d = 0.2333, pooled variance 0.00667: 2 * 2.8016^2 * 0.00667 / 0.2333^2 = 1.92)."""
+    text = read_md(aggregated, 'table3')
+    section = text.split('## Probability of improvement', 1)[1].split('\n## ', 1)[0]
+    rows = md_rows(section)
+    assert rows[0] == ['comparison', 'task', 'n (X, Y)', 'mean difference (points)', 'P(X > Y) [95 % CI]',
+                       'seeds per arm to detect']
+    assert rows[1] == ['DreamHIQL vs HIQL on D_high', f'{TASK} (tiny)', '3, 3', '+23.3', '1.00 [1.00, 1.00] (better)', '2']
+    assert rows[2] == ['DreamHIQL vs HIQL merged', f'{TASK} (tiny)', '3, 1', '+40.0', '1.00 [1.00, 1.00] (better)', '—']
+    over = md_rows(text.split('## Interval estimates over tasks', 1)[1].split('\n## ', 1)[0])
+    assert over[2] == ['HIQL on D_high', 'tiny', '1', '0,1,2', '56.7 [50.0, 60.0]', '56.7 [50.0, 60.0]']  # IQM of 3 trims none
+    assert os.path.getsize(os.path.join(aggregated, 'table3_profile.png')) > 1000
+    stats_rows = aggregate.read_table_csv(os.path.join(aggregated, 'table3_stats.csv'))
+    imp = [r for r in stats_rows if r['kind'] == 'improvement' and r['versus'] == 'HIQL on D_high']
+    assert len(imp) == 1 and (imp[0]['point'], imp[0]['lo'], imp[0]['hi']) == ('1', '1', '1')
 
 
 def test_figures_written(aggregated):

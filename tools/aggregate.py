@@ -46,6 +46,7 @@ import argparse
 import collections
 import csv
 import dataclasses
+import functools
 import io
 import json
 import math
@@ -56,6 +57,7 @@ import sys
 import numpy as np
 
 from tools import reference_numbers as ref
+from tools import stats
 from tools.runs import (OVERALL, atomic_output, checkout_commit, describe, find_run_dirs, load_run, seed_score,
                         write_text_atomic)
 
@@ -68,6 +70,8 @@ TASK_ORDER = [f'{body}maze-{maze}-navigate-v0' for body in ('point', 'ant', 'hum
 SHORT = {'suboptimal_transitions': 'n_low', 'suboptimal_ratio': 'ratio', 'agent.warmup_steps': 'warmup_steps'}
 NO_RUNS = '(no finished runs for this table)'  # in place of a table without a finished run
 DREAM_DEFAULTS = {'agent.a_plus': 0.5, 'agent.a_minus': 0.0}
+BOOTSTRAP = dict(reps=stats.REPS, seed=0)  # every interval's resamples and seed (--reps, --bootstrap_seed)
+GROUP_CSV = ('mean', 'std', 'n', 'ci_lo', 'ci_hi')  # a group's CSV columns (ci: 95 % bootstrap interval of the mean)
 
 
 # --- grouping -------------------------------------------------------------------------------------
@@ -122,6 +126,14 @@ class Group:
     @property
     def std(self):
         return float(np.std(self.scores))  # ddof=0: numpy's default, the population std
+
+    @functools.cached_property
+    def interval(self):
+        """The mean over seeds with its 95 % bootstrap interval (``tools.stats``, rliable)."""
+        return stats.interval(self.scores, 'mean', **BOOTSTRAP)
+
+    def seed_scores(self):
+        return {r.flags.get('seed'): s for r, s in zip(self.runs, self.scores)}
 
     @property
     def preset(self):
@@ -189,7 +201,7 @@ def pct(x):
 
 
 def cell_text(group):
-    return '—' if group is None else f'{pct(group.mean)} ± {pct(group.std)} (n={group.n})'
+    return '—' if group is None else f'{group.interval.text()} (n={group.n})'
 
 
 def ref_text(paper=None, ogbench=None):
@@ -220,8 +232,10 @@ def rule_caption(groups):
     rules = collections.Counter(rule for g in groups for rule in g.rules)
     return (f"Per-seed score: mean overall success of the last three evaluations when a run has at least "
             f"three evaluations after step 1 (OGBench's protocol; {rules.get('last3', 0)} runs here), else the "
-            f"final evaluation ({rules.get('final', 0)} runs here). Cells: mean ± standard deviation over seeds "
-            f"(population std, ddof=0), n = number of seeds; success rate in %. Only finished runs are averaged.")
+            f"final evaluation ({rules.get('final', 0)} runs here). Cells: mean over seeds [95 % percentile "
+            f"interval of rliable's stratified bootstrap, {BOOTSTRAP['reps']} resamples; n = 1 gives no interval], "
+            f"n = number of seeds; success rate in %. The CSV also holds the standard deviation (population std, "
+            f"ddof=0). Only finished runs are averaged.")
 
 
 def unfinished_section(runs):
@@ -288,7 +302,7 @@ def _num(x, scale=100.0):
 
 
 def _group_csv(g):
-    return [_num(g.mean), _num(g.std), g.n] if g else ['', '', 0]
+    return [_num(g.mean), _num(g.std), g.n, _num(g.interval.lo), _num(g.interval.hi)] if g else ['', '', 0, '', '']
 
 
 def _rows_for(groups, agents):
@@ -309,15 +323,176 @@ def dream_default(**extra):
     return dict(DREAM_DEFAULTS, warmup='on', suboptimal_transitions=None, suboptimal_ratio=None, **extra)
 
 
+# --- interval estimates (tools.stats, rliable) ------------------------------------------------------
+STATS_CSV = ['kind', 'column', 'versus', 'task', 'preset', 'seeds', 'n', 'n_versus', 'point', 'lo', 'hi',
+             'iqm', 'iqm_lo', 'iqm_hi', 'mean_difference', 'seeds_to_detect']
+
+
+def common_seed_matrix(groups):
+    """(runs x tasks score matrix over the seeds every group has, those seeds); (None, []) when none is shared."""
+    per_group = [g.seed_scores() for g in groups]
+    common = sorted(set.intersection(*(set(d) for d in per_group))) if per_group else []
+    if not common:
+        return None, []
+    return np.array([[d[s] for d in per_group] for s in common]), common
+
+
+def _seeds_text(seeds):
+    return ','.join(str(s) for s in seeds)
+
+
+def _detect_text(n):
+    return '—' if n is None else ('never (equal means)' if n == math.inf else f'{n}')
+
+
+def _per_task_rows(columns):
+    rows = []
+    for label, cells in columns:
+        for (task, preset), g in cells.items():
+            if g is None:
+                continue
+            iqm = stats.interval(g.scores, 'iqm', **BOOTSTRAP) if g.n >= 4 else g.interval  # IQM = mean for n <= 3
+            rows.append(['task', label, '', task, preset, _seeds_text(sorted(g.seed_scores())), g.n, '',
+                         *map(_num, (g.interval.point, g.interval.lo, g.interval.hi, iqm.point, iqm.lo, iqm.hi)),
+                         '', ''])
+    return rows
+
+
+def _aggregate_rows(columns, presets):
+    md, out = [], []
+    for preset in presets:
+        for label, cells in columns:
+            groups = [g for (t, p), g in sorted(cells.items(), key=lambda kv: task_sort_key(kv[0][0]))
+                      if p == preset and g is not None]
+            matrix, seeds = common_seed_matrix(groups)
+            if matrix is None:
+                continue
+            mean, iqm = stats.interval(matrix, 'mean', **BOOTSTRAP), stats.interval(matrix, 'iqm', **BOOTSTRAP)
+            md.append([label, preset, len(groups), _seeds_text(seeds), mean.text(), iqm.text()])
+            out.append(['all tasks', label, '', f'{len(groups)} tasks', preset, _seeds_text(seeds), len(seeds), '',
+                        *map(_num, (mean.point, mean.lo, mean.hi, iqm.point, iqm.lo, iqm.hi)), '', ''])
+    return md, out
+
+
+def _improvement_rows(columns, comparisons, presets):
+    cells = dict(columns)
+    md, out = [], []
+    for x_label, y_label in comparisons:
+        pairs = [(k, cells[x_label].get(k), cells[y_label].get(k)) for k in cells[x_label]]
+        pairs = [(k, gx, gy) for k, gx, gy in pairs if gx is not None and gy is not None]
+        for (task, preset), gx, gy in sorted(pairs, key=lambda p: (task_sort_key(p[0][0]), p[0][1])):
+            est = stats.improvement(gx.scores, gy.scores, **BOOTSTRAP)
+            need = stats.seeds_to_detect(gx.scores, gy.scores)
+            diff = gx.mean - gy.mean
+            md.append([f'{x_label} vs {y_label}', f'{task} ({preset})', f'{gx.n}, {gy.n}', f'{100 * diff:+.1f}',
+                       stats.improvement_text(est), _detect_text(need)])
+            out.append(['improvement', x_label, y_label, task, preset, '', gx.n, gy.n,
+                        *map(_num, (est.point, est.lo, est.hi), (1, 1, 1)), '', '', '', _num(diff),
+                        '' if need is None else need])
+        for preset in presets:
+            chosen = [(gx, gy) for (t, p), gx, gy in pairs if p == preset]
+            if len(chosen) < 2:
+                continue
+            mx, sx = common_seed_matrix([gx for gx, _ in chosen])
+            my, sy = common_seed_matrix([gy for _, gy in chosen])
+            if mx is None or my is None:
+                continue
+            est = stats.improvement(mx, my, **BOOTSTRAP)
+            diff = float(mx.mean() - my.mean())
+            md.append([f'{x_label} vs {y_label}', f'all {len(chosen)} tasks ({preset})', f'{len(sx)}, {len(sy)}',
+                       f'{100 * diff:+.1f}', stats.improvement_text(est), '—'])
+            out.append(['improvement', x_label, y_label, f'{len(chosen)} tasks', preset, '', len(sx), len(sy),
+                        *map(_num, (est.point, est.lo, est.hi), (1, 1, 1)), '', '', '', _num(diff), ''])
+    return md, out
+
+
+def _profile_figure(ctx, name, columns, presets):
+    """Performance profiles (share of runs x tasks above each success threshold) over the tasks every column has."""
+    keys = set.intersection(*(set(k for k, g in cells.items() if g is not None) for _, cells in columns))
+    if not keys:
+        return None
+    plt = _pyplot()
+    taus = np.linspace(0, 1, 51)
+    fig, axes = plt.subplots(1, len(presets), figsize=(5.5 * len(presets), 3.8), squeeze=False)
+    drawn = False
+    for ax, preset in zip(axes[0], presets):
+        tasks = sorted((k for k in keys if k[1] == preset), key=lambda k: task_sort_key(k[0]))
+        for label, cells in columns:
+            matrix, seeds = common_seed_matrix([cells[k] for k in tasks])
+            if matrix is None:
+                continue
+            prof, lo, hi = stats.profile(matrix, taus, seed=BOOTSTRAP['seed'])
+            line, = ax.plot(100 * taus, prof, label=f'{label} (n={len(seeds)})')
+            ax.fill_between(100 * taus, lo, hi, alpha=0.15, color=line.get_color())
+            drawn = True
+        ax.set_xlabel('success threshold tau (%)')
+        ax.set_ylabel('share of runs x tasks with success > tau')
+        ax.set_title(f'{len(tasks)} task(s), {preset}', fontsize=9)
+        ax.legend(fontsize=6)
+    path = None
+    if drawn:
+        fig.suptitle(f'{name}: performance profiles (bands: 95 % bootstrap)', fontsize=10)
+        fig.tight_layout()
+        path = os.path.join(ctx.out_dir, f'{name}_profile.png')
+        os.makedirs(ctx.out_dir, exist_ok=True)
+        save_figure(fig, path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def interval_sections(ctx, name, columns, comparisons=()):
+    """Interval estimates of a table's columns, and probabilities of improvement, with rliable.
+
+    ``columns``: [(label, {(task, preset): Group or None})] in display order; ``comparisons``:
+    [(label X, label Y)]. Returns (sections for :func:`write_outputs`, image paths) and writes
+    ``<name>_stats.csv`` (every estimate, per task and over tasks, with its interval and seeds).
+    """
+    presets = sorted({p for _, cells in columns for (_, p), g in cells.items() if g is not None})
+    agg_md, agg_csv = _aggregate_rows(columns, presets)
+    imp_md, imp_csv = _improvement_rows(columns, comparisons, presets) if comparisons else ([], [])
+    sections = []
+    if agg_md:
+        sections.append(('Interval estimates over tasks', (
+            'Mean and interquartile mean (IQM: the 25 % trimmed mean) over runs x tasks, with 95 % percentile '
+            f'intervals of rliable\'s stratified bootstrap ({BOOTSTRAP["reps"]} resamples, runs resampled within '
+            'each task; seed fixed, so a rebuild gives the same digits). Only the seeds every task of a row has '
+            'are used. Per-task estimates are in the cells above and in ' f'`{name}_stats.csv`.\n\n'
+            + md_table(['column', 'preset', 'tasks', 'seeds', 'mean [95 % CI]', 'IQM [95 % CI]'], agg_md))))
+    if imp_md:
+        sections.append(('Probability of improvement', (
+            'P(X > Y): the chance that a run of X scores above a run of Y on the same task (Mann-Whitney U / '
+            '(n_X n_Y), ties one half), averaged over tasks, with its 95 % bootstrap interval (runs of X and of Y '
+            'resampled independently). 0.5 is no difference; "no detectable difference" when the interval holds '
+            '0.5. Seeds to detect: per arm, for a two-sided t-test at 5 % with 80 % power to detect the measured '
+            'mean difference (normal approximation with the pooled variance; a planning figure).\n\n'
+            + md_table(['comparison', 'task', 'n (X, Y)', 'mean difference (points)', 'P(X > Y) [95 % CI]',
+                        'seeds per arm to detect'], imp_md))))
+    image = _profile_figure(ctx, name, columns, presets)
+    if image:
+        sections.append(('Performance profile', f'![{os.path.basename(image)}]({os.path.basename(image)})'))
+    rows = _per_task_rows(columns) + agg_csv + imp_csv
+    buf = io.StringIO()
+    buf.write(f'# command: {ctx.command}\n# commit: {ctx.commit}\n# point/lo/hi: mean (kind task, all tasks) or '
+              f'P(X > Y) (kind improvement) with its 95 % bootstrap interval, success in %; iqm: interquartile mean\n')
+    writer = csv.writer(buf)
+    writer.writerow(STATS_CSV)
+    writer.writerows(rows)
+    os.makedirs(ctx.out_dir, exist_ok=True)
+    write_text_atomic(os.path.join(ctx.out_dir, f'{name}_stats.csv'), buf.getvalue(), newline='')
+    return sections
+
+
 # --- Table 1 --------------------------------------------------------------------------------------
 def table1(ctx):
     agents = ref.AGENTS_T1
     notes, used, md_rows, csv_rows = [], [], [], []
+    columns = {agent: {} for agent in agents}
     for task, preset in _rows_for(ctx.groups, agents):
         md_row, csv_row = [task, preset], [task, preset]
         for agent in agents:
             cond = dream_default() if agent == 'dream_hiql' else {}
             g = _pick(ctx, notes, task, preset, agent, **cond)
+            columns[agent][(task, preset)] = g
             used += [g] if g else []
             paper, ogb = ref.PAPER_TABLE1.get((task, agent)), ref.OGBENCH.get((task, agent))
             refs = ref_text(paper, ogb)
@@ -327,13 +502,15 @@ def table1(ctx):
         csv_rows.append(csv_row)
     header = ['task', 'preset'] + [AGENT_TITLES[a] for a in agents]
     csv_header = ['task', 'preset'] + [f'{a}_{c}' for a in agents
-                                       for c in ('mean', 'std', 'n', 'paper', 'ogbench_mean', 'ogbench_std')]
+                                       for c in GROUP_CSV + ('paper', 'ogbench_mean', 'ogbench_std')]
     caption = (rule_caption(used) + ' GCBC .. HIQL train on D_high; DreamHIQL on D_high + D_low (decoupled, '
                'a_plus 0.5, warm-up on, all of D_low). Beside each cell: the paper\'s Table 1 (8 seeds, no std '
                'printed) and OGBench\'s published mean ± std (transcribed, not checked against the OGBench paper). Published numbers are for the paper scale (preset none, 1M updates); rows of another '
                'preset are not comparable to them.')
+    titled = [(AGENT_TITLES[a], columns[a]) for a in agents]
+    extra = interval_sections(ctx, 'table1', titled, [(AGENT_TITLES['dream_hiql'], AGENT_TITLES['hiql'])])
     write_outputs(ctx, 'table1', 'Table 1: success rate per task and agent', caption, header, md_rows,
-                  csv_header, csv_rows, used, notes, sections=[(BY_AGENT, by_agent(md_rows, agents))])
+                  csv_header, csv_rows, used, notes, sections=[(BY_AGENT, by_agent(md_rows, agents))] + extra)
 
 
 BY_AGENT = 'By agent'  # the section of table1.md that README.md shows (tools.sync_readme copies it)
@@ -356,6 +533,7 @@ def table2(ctx):
     cands = [g for g in ctx.groups if g.agent == 'dream_hiql' and g.get('suboptimal_transitions') is not None
              and all(g.get(k) == v for k, v in cond.items())]
     notes, used, md_rows, csv_rows = [], [], [], []
+    by_column = collections.defaultdict(dict)
     keys = sorted({(g.task, g.preset) for g in cands}, key=lambda k: (task_sort_key(k[0]), k[1]))
     columns = sorted({g.get('suboptimal_transitions') for g in cands}
                      | {n for (t, n, _) in ref.PAPER_TABLE2 if any(t == k[0] for k in keys)})
@@ -364,6 +542,7 @@ def table2(ctx):
             md_row, csv_row = [task, preset, warmup], [task, preset, warmup]
             for n in columns:
                 g = _pick(ctx, notes, task, preset, 'dream_hiql', warmup=warmup, suboptimal_transitions=n, **cond)
+                by_column[(n, warmup)][(task, preset)] = g
                 used += [g] if g else []
                 paper = ref.PAPER_TABLE2.get((task, n, warmup))
                 md_row.append(cell_text(g) + (f' · {ref_text(paper)}' if paper is not None else ''))
@@ -371,12 +550,16 @@ def table2(ctx):
             md_rows.append(md_row)
             csv_rows.append(csv_row)
     header = ['task', 'preset', 'warm-up'] + [f'{n / 1e5:g} x 100k' for n in columns]
-    csv_header = ['task', 'preset', 'warmup'] + [f'{n}_{c}' for n in columns for c in ('mean', 'std', 'n', 'paper')]
+    csv_header = ['task', 'preset', 'warmup'] + [f'{n}_{c}' for n in columns for c in GROUP_CSV + ('paper',)]
     caption = (rule_caption(used) + ' DreamHIQL (a_plus 0.5) with warm-up (default: one pass over D_high) and '
                'without (warmup_steps=0), by the number of D_low transitions (--suboptimal_transitions, whole '
                'episodes). Beside each cell: the paper\'s Table 2 (antmaze-teleport, 8 runs).')
+    label = lambda n, w: f'warm-up {w}, {n / 1e5:g} x 100k'  # noqa: E731
+    titled = [(label(n, w), by_column[(n, w)]) for n in columns for w in ('on', 'off') if (n, w) in by_column]
+    pairs = [(label(n, 'on'), label(n, 'off')) for n in columns if (n, 'on') in by_column and (n, 'off') in by_column]
+    extra = interval_sections(ctx, 'table2', titled, pairs)
     write_outputs(ctx, 'table2', 'Table 2: warm-up ablation', caption, header, md_rows, csv_header, csv_rows,
-                  used, notes)
+                  used, notes, sections=extra)
 
 
 # --- Table 3 --------------------------------------------------------------------------------------
@@ -388,10 +571,12 @@ T3_COLUMNS = (('hiql_merged', 'Baseline: HIQL on D_high + D_low merged', ALL_OF_
 
 def table3(ctx):
     notes, used, md_rows, csv_rows = [], [], [], []
+    columns = {agent: {} for agent, _, _ in T3_COLUMNS}
     for task, preset in _rows_for(ctx.groups, [a for a, _, _ in T3_COLUMNS]):
         md_row, csv_row = [task, preset], [task, preset]
         for agent, _, cond in T3_COLUMNS:
             g = _pick(ctx, notes, task, preset, agent, **cond)
+            columns[agent][(task, preset)] = g
             used += [g] if g else []
             paper = ref.PAPER_TABLE3.get((task, agent))
             md_row.append(cell_text(g) + (f' · {ref_text(paper)}' if paper is not None else ''))
@@ -399,11 +584,14 @@ def table3(ctx):
         md_rows.append(md_row)
         csv_rows.append(csv_row)
     header = ['task', 'preset'] + [title for _, title, _ in T3_COLUMNS]
-    csv_header = ['task', 'preset'] + [f'{a}_{c}' for a, _, _ in T3_COLUMNS for c in ('mean', 'std', 'n', 'paper')]
+    csv_header = ['task', 'preset'] + [f'{a}_{c}' for a, _, _ in T3_COLUMNS for c in GROUP_CSV + ('paper',)]
     caption = (rule_caption(used) + ' All three use the same D_high; "merged" and DreamHIQL use all of D_low '
                '(the paper: 1M + 1M transitions). Beside each cell: the paper\'s Table 3.')
+    names = dict(hiql_merged='HIQL merged', hiql='HIQL on D_high', dream_hiql='DreamHIQL')
+    titled = [(names[a], columns[a]) for a, _, _ in T3_COLUMNS]
+    extra = interval_sections(ctx, 'table3', titled, [('DreamHIQL', 'HIQL on D_high'), ('DreamHIQL', 'HIQL merged')])
     write_outputs(ctx, 'table3', 'Table 3: decoupled values vs merged data vs D_high only', caption, header,
-                  md_rows, csv_header, csv_rows, used, notes)
+                  md_rows, csv_header, csv_rows, used, notes, sections=extra)
 
 
 # --- figures --------------------------------------------------------------------------------------
@@ -435,8 +623,8 @@ def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, ba
         for i, ((task, preset), points) in enumerate(series.items()):
             xs = [x for x, _ in points]
             ms = np.array([100 * g.mean for _, g in points])
-            ss = np.array([100 * g.std for _, g in points])
-            line = ax.errorbar(xs, ms, yerr=ss, marker='o', capsize=3, label=f'{task} ({preset})')
+            bars = np.array([[100 * (g.mean - g.interval.lo), 100 * (g.interval.hi - g.mean)] for _, g in points]).T
+            line = ax.errorbar(xs, ms, yerr=bars, marker='o', capsize=3, label=f'{task} ({preset})')
             if baseline is not None:
                 b = baseline(task, preset)
                 if b is not None:
@@ -445,7 +633,7 @@ def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, ba
         if logx:
             ax.set_xscale('log', base=2)
         ax.set_xlabel(xlabel)
-        ax.set_ylabel('success rate (%)')
+        ax.set_ylabel('success rate (%), bars: 95 % bootstrap CI')
         ax.set_title(title)
         ax.legend(fontsize=7)
         fig.tight_layout()
@@ -454,8 +642,19 @@ def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, ba
         save_figure(fig, path, dpi=120)
         plt.close(fig)
         images.append(path)
+    columns = collections.defaultdict(dict)
+    for (task, preset), points in series.items():
+        for x, g in points:
+            columns[f'{SHORT.get(key, key.removeprefix("agent."))}={describe(x)}'][(task, preset)] = g
+    comparisons = []
+    if baseline is not None:
+        base = {k: baseline(*k) for k in series}
+        if any(b is not None for b in base.values()):
+            columns['HIQL on D_high'] = base
+            comparisons = [(label, 'HIQL on D_high') for label in columns if label != 'HIQL on D_high']
+    extra = interval_sections(ctx, name, list(columns.items()), comparisons) if series else []
     write_outputs(ctx, name, title, rule_caption(groups) + ' ' + caption, ['task', 'preset', xlabel, 'success (%)'],
-                  md_rows, ['task', 'preset', key, 'mean', 'std', 'n'], csv_rows, groups, images=images)
+                  md_rows, ['task', 'preset', key, *GROUP_CSV], csv_rows, groups, images=images, sections=extra)
 
 
 def _hiql_on_d_high(ctx):
@@ -670,7 +869,13 @@ def main(argv=None):
     parser.add_argument('--seeds', default='',
                         help='comma-separated seeds to keep (default: all), e.g. 0 to compare a sweep still in '
                              'progress at equal seeds')
+    parser.add_argument('--reps', type=int, default=stats.REPS,
+                        help=f'bootstrap resamples per interval (default {stats.REPS}; rliable\'s own default is 50000)')
+    parser.add_argument('--bootstrap_seed', type=int, default=0, help='seed of the bootstrap resamples')
     args = parser.parse_args(argv)
+    if args.reps < 100:
+        raise SystemExit(f'error: --reps must be at least 100 (got {args.reps}); the default is {stats.REPS}')
+    BOOTSTRAP.update(reps=args.reps, seed=args.bootstrap_seed)
     tables = parse_tables(args.table)
     seeds = parse_seeds(args.seeds)
     try:

@@ -1,0 +1,139 @@
+"""Interval estimates over seeds with ``rliable`` (Agarwal et al., 2021): what a comparison can claim.
+
+Scores are per-seed success rates in [0, 1] (``tools.runs.seed_score``), arranged as rliable's
+``(num_runs, num_tasks)`` matrices. Three estimates, each with a 95 % percentile interval from
+rliable's stratified bootstrap (runs resampled within each task, tasks kept):
+
+* ``interval(scores, 'mean' | 'iqm')``: the mean, or the interquartile mean (25 % trimmed), over
+  runs and tasks. For one task and n <= 3 runs the IQM trims nothing and equals the mean;
+* ``improvement(x, y)``: the probability of improvement P(X > Y), the Mann-Whitney U statistic
+  over pairs of runs divided by n_x * n_y (ties count one half), averaged over tasks; 0.5 means
+  no difference, and an interval that holds 0.5 means none was detected;
+* ``profile(scores, taus)``: the performance profile, the share of runs scoring above each tau.
+
+rliable draws its bootstrap indices from numpy's global RNG. Every estimate here seeds it (``seed``,
+default 0) and restores the previous state afterwards, so a table rebuilt from the same runs has
+the same intervals to the last digit, and nothing else that uses the global RNG is disturbed.
+"""
+
+import contextlib
+import dataclasses
+import math
+
+import numpy as np
+
+REPS = 10_000  # bootstrap resamples per estimate (rliable's default is 50k; tools.aggregate --reps sets it)
+CONFIDENCE = 0.95
+
+
+@contextlib.contextmanager
+def seeded_global_numpy(seed):
+    """numpy's global RNG seeded with ``seed`` inside the block, its previous state back after it."""
+    state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        yield
+    finally:
+        np.random.set_state(state)
+
+
+@dataclasses.dataclass(frozen=True)
+class Estimate:
+    point: float
+    lo: float
+    hi: float
+
+    def text(self, scale=100.0, digits=1):
+        """``57.1 [54.0, 59.6]`` (scaled to %, by default)."""
+        f = f'{{:.{digits}f}}'
+        return f'{f.format(scale * self.point)} [{f.format(scale * self.lo)}, {f.format(scale * self.hi)}]'
+
+    def covers(self, value):
+        return self.lo <= value <= self.hi
+
+
+def _matrix(scores):
+    scores = np.asarray(scores, dtype=float)
+    if scores.ndim == 1:  # the runs of one task
+        scores = scores[:, None]
+    if scores.ndim != 2 or scores.shape[0] < 1 or scores.shape[1] < 1:
+        raise ValueError(f'scores must be (num_runs, num_tasks) with at least one of each, got shape {scores.shape}')
+    return scores
+
+
+def _aggregate(metric):
+    from rliable import metrics
+    funcs = dict(mean=metrics.aggregate_mean, iqm=metrics.aggregate_iqm)
+    if metric not in funcs:
+        raise ValueError(f'unknown metric {metric!r} (choose from {", ".join(funcs)})')
+    return funcs[metric]
+
+
+def interval(scores, metric='mean', reps=REPS, seed=0):
+    """The ``metric`` ('mean' or 'iqm') over runs and tasks of ``scores`` with its 95 % stratified-bootstrap interval."""
+    from rliable import library as rly
+    scores, func = _matrix(scores), _aggregate(metric)
+    with seeded_global_numpy(seed):
+        points, cis = rly.get_interval_estimates({'x': scores}, lambda s: np.array([func(s)]), reps=reps,
+                                                 confidence_interval_size=CONFIDENCE)
+    return Estimate(float(points['x'][0]), float(cis['x'][0, 0]), float(cis['x'][1, 0]))
+
+
+def probability_of_improvement(x, y):
+    """rliable's ``metrics.probability_of_improvement`` in closed form, vectorised over the runs of each task.
+
+    Per task, the share of (run of X, run of Y) pairs with X's score above Y's, ties counting one half,
+    which is scipy's Mann-Whitney U divided by n_x * n_y (and 0.5 for identical runs, as rliable
+    special-cases); then the mean over tasks. Same numbers (``tests/test_stats.py``), without a scipy
+    call per task and resample, which made the bootstrap about ten times slower.
+    """
+    above = (x[:, None, :] > y[None, :, :]).mean(axis=(0, 1))
+    ties = (x[:, None, :] == y[None, :, :]).mean(axis=(0, 1))
+    return float(np.mean(above + 0.5 * ties))
+
+
+def improvement(x, y, reps=REPS, seed=0):
+    """P(X > Y) averaged over tasks, with its 95 % interval (runs of X and of Y resampled independently per task)."""
+    from rliable import library as rly
+    x, y = _matrix(x), _matrix(y)
+    if x.shape[1] != y.shape[1]:
+        raise ValueError(f'X and Y must have the same tasks, got {x.shape[1]} and {y.shape[1]}')
+    func = lambda a, b: np.array([probability_of_improvement(a, b)])  # noqa: E731
+    with seeded_global_numpy(seed):
+        points, cis = rly.get_interval_estimates({'x,y': [x, y]}, func, reps=reps,
+                                                 confidence_interval_size=CONFIDENCE)
+    return Estimate(float(points['x,y'][0]), float(cis['x,y'][0, 0]), float(cis['x,y'][1, 0]))
+
+
+def profile(scores, taus, reps=2_000, seed=0):
+    """(share of runs x tasks with score > tau, lower, upper) for each tau: a performance profile with its band."""
+    from rliable import library as rly
+    with seeded_global_numpy(seed):
+        prof, cis = rly.create_performance_profile({'x': _matrix(scores)}, np.asarray(taus, float), reps=reps,
+                                                   confidence_interval_size=CONFIDENCE)
+    return prof['x'], cis['x'][0], cis['x'][1]
+
+
+def improvement_text(est):
+    """``P(X>Y) 0.78 [0.44, 1.00]``, and whether the interval rules out 'no difference'."""
+    verdict = 'no detectable difference' if est.covers(0.5) else ('better' if est.lo > 0.5 else 'worse')
+    return f'{est.point:.2f} [{est.lo:.2f}, {est.hi:.2f}] ({verdict})'
+
+
+def seeds_to_detect(x, y, alpha=0.05, power=0.8):
+    """Seeds per arm that a two-sided two-sample t-test would need to detect the measured mean difference.
+
+    Normal approximation, n = 2 (z_{1-alpha/2} + z_{power})^2 s^2 / d^2 with s^2 the pooled (ddof=1)
+    variance; ``inf`` when the two means are equal, None with fewer than two runs in an arm.
+    A planning figure (how many seeds the difference of this size would need), not a test result.
+    """
+    from scipy import stats as st
+    x, y = np.asarray(x, float).ravel(), np.asarray(y, float).ravel()
+    if len(x) < 2 or len(y) < 2:
+        return None
+    d = float(np.mean(x) - np.mean(y))
+    pooled = ((len(x) - 1) * np.var(x, ddof=1) + (len(y) - 1) * np.var(y, ddof=1)) / (len(x) + len(y) - 2)
+    if d == 0:
+        return math.inf
+    z = st.norm.ppf(1 - alpha / 2) + st.norm.ppf(power)
+    return max(2, math.ceil(2 * z * z * pooled / (d * d)))
