@@ -21,6 +21,9 @@ cell choices and noise draws.
 ``python data_gen/paper_datasets.py --missing NAME...`` prints, one per line, the commands that make
 those of the named datasets whose file is not there yet (nothing when all are), e.g. to run them
 two at a time: ``... --missing pointmaze-large-navigate-v0 ... | xargs -P 2 -I{} sh -c {}``.
+``--record NAME...`` writes the sha256 of the named files (train and -val) to
+``results/datasets/checksums.sha256``; ``--verify NAME...`` compares the files here with it (``same``,
+``differs``: a warning, or ``unrecorded``), so a regenerated file is known to be the committed runs' own.
 """
 
 import os
@@ -125,9 +128,76 @@ def missing_commands(names):
             if not os.path.exists(os.path.expanduser(specs[n]['save_path']))]
 
 
+CHECKSUMS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'results', 'datasets',
+                         'checksums.sha256')
+
+
+def _files(names):
+    """(file name, path) of each named dataset's train and -val files that exist."""
+    specs = dict(paper_datasets())
+    unknown = [n for n in names if n not in specs]
+    if unknown:
+        raise SystemExit(f'error: not a dataset of the paper: {" ".join(unknown)} (known: {" ".join(specs)})')
+    out = []
+    for n in names:
+        path = os.path.expanduser(specs[n]['save_path'])
+        for p in (path, path.removesuffix('.npz') + '-val.npz'):
+            if os.path.exists(p):
+                out.append((os.path.basename(p), p))
+    return out
+
+
+def sha256(path):
+    import hashlib
+    h = hashlib.sha256()
+    with open(path, 'rb') as f:
+        for block in iter(lambda: f.read(1 << 20), b''):
+            h.update(block)
+    return h.hexdigest()
+
+
+def read_checksums(path=CHECKSUMS):
+    if not os.path.exists(path):
+        return {}
+    with open(path) as f:
+        return {name: digest for digest, name in (line.split() for line in f if line.strip())}
+
+
+def record_checksums(names, path=CHECKSUMS):
+    """Add (or replace) the sha256 of the named datasets' files in ``results/datasets/checksums.sha256``."""
+    table = read_checksums(path)
+    table.update({name: sha256(p) for name, p in _files(names)})
+    text = ''.join(f'{digest}  {name}\n' for name, digest in sorted(table.items()))
+    tmp = path + '.tmp'
+    with open(tmp, 'w') as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def verify_checksums(names, path=CHECKSUMS):
+    """[(file name, 'same' | 'differs' | 'unrecorded')] for the named datasets' files present here.
+
+    The generator is seeded and gives the same bytes on the same machine. A collection driven by a
+    neural expert (ant, humanoid) can still differ on another machine: XLA compiles the expert's
+    network for the host CPU's vector instructions, and the float differences grow over an episode.
+    """
+    table = read_checksums(path)
+    return [(name, 'unrecorded' if name not in table else ('same' if sha256(p) == table[name] else 'differs'))
+            for name, p in _files(names)]
+
+
 if __name__ == '__main__':
     if sys.argv[1:2] == ['--missing']:
         for line in missing_commands(sys.argv[2:]):
             print(line)
+    elif sys.argv[1:2] == ['--record']:
+        record_checksums(sys.argv[2:])
+    elif sys.argv[1:2] == ['--verify']:
+        for name, state in verify_checksums(sys.argv[2:]):
+            print(f'{state:10s} {name}', file=sys.stderr if state == 'differs' else sys.stdout)
+            if state == 'differs':
+                print(f'warning: {name} differs from the file the committed runs used (results/datasets/'
+                      'checksums.sha256): runs on it are not bit-comparable to them (see data_gen/paper_datasets.py).',
+                      file=sys.stderr)
     else:
         sys.stdout.write(render_commands_sh())

@@ -352,3 +352,23 @@ def test_report_numbers_on_a_hand_made_file(tmp_path):
     c = hand_file(tmp_path / 'pointmaze-large-navigate-v0.npz', [[(1, 1)]])
     with pytest.raises(ValueError, match='another maze'):
         report([a, c])
+
+
+def test_checksums_record_then_verify(tmp_path, monkeypatch):
+    """--record writes a file's sha256; --verify says 'same' for it, 'differs' once a byte changes, and
+    'unrecorded' for a file it never saw."""
+    from data_gen import paper_datasets as pd
+    a, b = tmp_path / 'a.npz', tmp_path / 'b.npz'
+    a.write_bytes(b'first file')
+    (tmp_path / 'a-val.npz').write_bytes(b'its validation split')
+    b.write_bytes(b'second file')
+    monkeypatch.setattr(pd, 'paper_datasets', lambda: [('A', dict(save_path=str(a))), ('B', dict(save_path=str(b)))])
+    table = tmp_path / 'checksums.sha256'
+    pd.record_checksums(['A'], path=str(table))
+    assert len(table.read_text().splitlines()) == 2  # train and -val
+    assert pd.verify_checksums(['A', 'B'], path=str(table)) == [('a.npz', 'same'), ('a-val.npz', 'same'),
+                                                                ('b.npz', 'unrecorded')]
+    a.write_bytes(b'first filf')
+    assert pd.verify_checksums(['A'], path=str(table))[0] == ('a.npz', 'differs')
+    with pytest.raises(SystemExit, match='not a dataset of the paper'):
+        pd.verify_checksums(['C'], path=str(table))

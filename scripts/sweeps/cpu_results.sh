@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The CPU-preset results of results/cpu/, end to end and resumable: every step skips what is done,
 # so the same command continues after a stop, on this machine or on a fresh clone.
-#   data    make the PointMaze datasets that are missing, two at a time (data_gen/paper_datasets.py --missing)
+#   data    make the datasets of TASKS that are missing, two at a time (data_gen/paper_datasets.py --missing; the
+#           ant files with the committed expert), then check them against results/datasets/checksums.sha256
 #   import  put the committed runs (results/cpu/runs/<group>/<run>/) into the sweep layout under
 #           SAVE_DIR, so that the sweeps skip them (finished runs only; existing run dirs are left alone)
 #   table3  Table 3 on TASKS: HIQL merged, and Table 1's HIQL and DreamHIQL cells
@@ -40,6 +41,7 @@ data() {  # each task's D_high and its D_low twin, named by the sweep's own rule
   names=$("$PY" -c 'import sys; from tools.sweep import noisy_dataset, normalize_task
 for t in dict.fromkeys(map(normalize_task, sys.argv[1:])): print(t, noisy_dataset(t))' $TASKS $FIG_TASK)
   "$PY" data_gen/paper_datasets.py --missing $names | xargs -r -P 2 -I{} sh -c {}
+  "$PY" data_gen/paper_datasets.py --verify $names  # same bytes as the committed runs' files? (warns if not)
 }
 
 import_runs() {
