@@ -291,6 +291,16 @@ def save_figure(fig, path, dpi):
         fig.savefig(tmp, dpi=dpi, format='png')
 
 
+def write_figure(ctx, fig, file_name, dpi):
+    """Lay out ``fig``, write it to ``<out_dir>/<file_name>`` (atomically), close it; returns the path."""
+    fig.tight_layout()
+    path = os.path.join(ctx.out_dir, file_name)
+    os.makedirs(ctx.out_dir, exist_ok=True)
+    save_figure(fig, path, dpi=dpi)
+    _pyplot().close(fig)
+    return path
+
+
 def read_table_csv(path):
     """Rows of a CSV written here (the leading ``# `` lines skipped), as dicts of strings."""
     with open(path, newline='') as f:
@@ -429,15 +439,11 @@ def _profile_figure(ctx, name, columns, presets):
         ax.set_ylabel('share of runs x tasks with success > tau')
         ax.set_title(f'{len(tasks)} task(s), {preset}', fontsize=9)
         ax.legend(fontsize=6)
-    path = None
-    if drawn:
-        fig.suptitle(f'{name}: performance profiles (bands: 95 % bootstrap)', fontsize=10)
-        fig.tight_layout()
-        path = os.path.join(ctx.out_dir, f'{name}_profile.png')
-        os.makedirs(ctx.out_dir, exist_ok=True)
-        save_figure(fig, path, dpi=110)
-    plt.close(fig)
-    return path
+    if not drawn:
+        plt.close(fig)
+        return None
+    fig.suptitle(f'{name}: performance profiles (bands: 95 % bootstrap)', fontsize=10)
+    return write_figure(ctx, fig, f'{name}_profile.png', dpi=110)
 
 
 def interval_sections(ctx, name, columns, comparisons=()):
@@ -636,12 +642,7 @@ def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, ba
         ax.set_ylabel('success rate (%), bars: 95 % bootstrap CI')
         ax.set_title(title)
         ax.legend(fontsize=7)
-        fig.tight_layout()
-        path = os.path.join(ctx.out_dir, f'{name}.png')
-        os.makedirs(ctx.out_dir, exist_ok=True)
-        save_figure(fig, path, dpi=120)
-        plt.close(fig)
-        images.append(path)
+        images.append(write_figure(ctx, fig, f'{name}.png', dpi=120))
     columns = collections.defaultdict(dict)
     for (task, preset), points in series.items():
         for x, g in points:
@@ -755,12 +756,7 @@ def figs45(ctx):
             ax.set_ylabel('DreamHIQL - HIQL on D_high (points of %)')
             ax.set_title(f'{body}: improvement vs maze size')
             ax.legend(fontsize=7)
-            fig.tight_layout()
-            path = os.path.join(ctx.out_dir, f'figs45_{body}.png')
-            os.makedirs(ctx.out_dir, exist_ok=True)
-            save_figure(fig, path, dpi=120)
-            plt.close(fig)
-            images.append(path)
+            images.append(write_figure(ctx, fig, f'figs45_{body}.png', dpi=120))
     caption = (rule_caption(used) + ' Improvement = mean of DreamHIQL (defaults) - mean of HIQL on D_high; its '
                'std combines the two std in quadrature (independent seeds). x: free cells (medium 26, large 46, '
                'giant 86, teleport 45; teleport drawn apart, its layout differs). Paper reference: the paper\'s '
@@ -805,12 +801,7 @@ def curves(ctx):
             ax.legend(fontsize=6)
         axes[0][0].set_ylabel('overall success (%)')
         fig.suptitle(f'{task} ({preset})', fontsize=10)
-        fig.tight_layout()
-        path = os.path.join(ctx.out_dir, f'curves_{task}_{preset}.png')
-        os.makedirs(ctx.out_dir, exist_ok=True)
-        save_figure(fig, path, dpi=100)
-        plt.close(fig)
-        images.append(path)
+        images.append(write_figure(ctx, fig, f'curves_{task}_{preset}.png', dpi=100))
     caption = ('Overall success vs training step: mean ± std (ddof=0) over the seeds of each group, at the steps '
                'every seed evaluated at; finished runs only. Table: the last point of each curve.')
     write_outputs(ctx, 'curves', 'Learning curves', caption, ['task', 'preset', 'agent', 'setting', 'n', 'final'],
