@@ -28,6 +28,21 @@ Where the paper is silent we chose: R's MLP has ``novelty_hidden_dims`` (default
 every other loss; the D_low batch has the D_high batch size unless ``suboptimal_batch_size`` is set;
 the warm-up counter is the update counter (``TrainState.step``), so a restored run continues it.
 
+Mechanism switches (beyond the paper; the defaults are the paper's method, and each alternative
+answers one question about where its effect comes from):
+  ``mix``: ``value`` (default, Eqs. 16-18) mixes the values, so A_mix contains the cross term
+    (R(s_{t+1}) - R(s_t)) (V_explore - V_exploit); ``advantage`` mixes the advantages with one weight
+    per transition, (1 - R(s_t)) A_exploit + R(s_t) A_explore, with no cross term.
+  ``novelty``: ``learned`` (default, Eq. 15's network) or ``constant``: R(s) = ``novelty_constant`` for
+    every state in the mix. The network still trains and is logged (``novelty/*``), so the runs say
+    what R would have been.
+  ``novelty_input``: ``state`` (default, the whole observation) or ``xy``: R reads only the agent's
+    maze position, the observation's first two entries (x, y) in every locomotion maze (PointMaze,
+    AntMaze, HumanoidMaze), so it cannot tell a noisy gait from an expert one at the same place.
+  ``low_actor_data``: ``high`` (default: D_high transitions only) or ``both``: the low-level policy
+    also trains on the D_low batch's transitions (subgoals s_{t+k} inside D_low), with the same
+    mixed advantage; the D_low sampler then adds HIQL's actor goals to its batch.
+
 Logged metrics (besides HIQL's ``value/*``, ``low_actor/*``, ``high_actor/*``, which refer to
 V_exploit and the two policies):
   ``explore_value/*``: V_explore's loss and value statistics on D_low batches;
@@ -38,6 +53,8 @@ V_exploit and the two policies):
   ``low_actor/v_explore_mean``, ``low_actor/adv_exploit``, ``low_actor/adv_mix``, and
   ``low_actor/in_warmup`` (1 while the low-level advantage is V_exploit's).
 """
+
+from typing import Optional
 
 import flax.linen as nn
 import jax
@@ -52,13 +69,16 @@ EXPLORE = 'explore_'
 
 
 class NoveltyNetwork(nn.Module):
-    """R(s) in [0, 1]: sigmoid of an MLP on the state alone."""
+    """R(s) in [0, 1]: sigmoid of an MLP on the state alone (its first ``input_dims`` entries, if set)."""
 
     hidden_dims: tuple
     layer_norm: bool = True
+    input_dims: Optional[int] = None
 
     @nn.compact
     def __call__(self, observations):
+        if self.input_dims is not None:
+            observations = observations[..., :self.input_dims]
         logits = MLP((*self.hidden_dims, 1), activate_final=False, layer_norm=self.layer_norm)(observations)
         return jax.nn.sigmoid(logits.squeeze(-1))
 
@@ -73,13 +93,45 @@ def mix_values(r, v_exploit, v_explore):
     return (1 - r) * v_exploit + r * v_explore
 
 
+SWITCHES = dict(mix=('value', 'advantage'), novelty=('learned', 'constant'), novelty_input=('state', 'xy'),
+                low_actor_data=('high', 'both'))
+LOW_ACTOR_KEYS = ('observations', 'next_observations', 'actions', 'low_actor_goals')
+XY = 2  # entries of the observation that hold the agent's (x, y) position in every locomotion maze
+
+
+def check_config(config):
+    """Raise ValueError naming the entry and the fix for a config DreamHIQL cannot train with."""
+    if config.get('warmup_steps') is None:
+        raise ValueError('warmup_steps is unset: main.py fills it from the dataset size '
+                         '(one pass over D_high); pass --agent.warmup_steps=N when building the agent by hand.')
+    if not config['a_plus'] > config['a_minus']:
+        raise ValueError(f"a_plus ({config['a_plus']}) must be greater than a_minus ({config['a_minus']}).")
+    for key, allowed in SWITCHES.items():
+        if config[key] not in allowed:
+            raise ValueError(f"--agent.{key}={config[key]!r} is not one of {', '.join(allowed)}.")
+    if config['novelty'] == 'constant' and not 0 <= config['novelty_constant'] <= 1:
+        raise ValueError(f"--agent.novelty_constant must be in [0, 1] (got {config['novelty_constant']}).")
+
+
+def low_actor_batch(batch):
+    """The low actor's transitions with the D_low batch's appended (``low_actor_data='both'``)."""
+    return {k: jnp.concatenate([batch[k], batch['suboptimal'][k]]) for k in LOW_ACTOR_KEYS}
+
+
 class DreamHIQLAgent(HIQLAgent):
     """HIQL with decoupled exploit/explore values mixed by a learned novelty ratio (OGBench interface)."""
 
     # --- losses --------------------------------------------------------------------------------
 
     def novelty(self, observations, params=None):
+        """R(s) of the novelty network (on the whole state, or its maze position with ``novelty_input='xy'``)."""
         return self.network.select('novelty')(observations, params=params)
+
+    def mixing_weight(self, observations):
+        """The R(s) the low-level advantage uses: the network's, or ``novelty_constant`` everywhere."""
+        if self.config['novelty'] == 'constant':
+            return jnp.full(observations.shape[:-1], self.config['novelty_constant'], jnp.float32)
+        return self.novelty(observations)
 
     def novelty_loss(self, batch, grad_params):
         r_high = self.novelty(batch['observations'], params=grad_params)
@@ -96,8 +148,10 @@ class DreamHIQLAgent(HIQLAgent):
         s_t, s_tp1, w = batch['observations'], batch['next_observations'], batch['low_actor_goals']
         exploit_t, exploit_tp1 = self.mean_value(s_t, w), self.mean_value(s_tp1, w)
         explore_t, explore_tp1 = self.mean_value(s_t, w, prefix=EXPLORE), self.mean_value(s_tp1, w, prefix=EXPLORE)
-        r_t, r_tp1 = self.novelty(s_t), self.novelty(s_tp1)
+        r_t, r_tp1 = self.mixing_weight(s_t), self.mixing_weight(s_tp1)
         adv_exploit = exploit_tp1 - exploit_t
+        if self.config['mix'] == 'advantage':  # one weight per transition: no cross term
+            r_tp1 = r_t
         adv_mix = mix_values(r_tp1, exploit_tp1, explore_tp1) - mix_values(r_t, exploit_t, explore_t)
         warm = self.in_warmup()
         adv = jnp.where(warm, adv_exploit, adv_mix)
@@ -107,6 +161,11 @@ class DreamHIQLAgent(HIQLAgent):
                 'v_exploit_mean': exploit_t.mean(), 'v_explore_mean': explore_t.mean(),
                 'adv_exploit': adv_exploit.mean(), 'adv_mix': adv_mix.mean(), 'in_warmup': warm.astype(jnp.float32)}
         return jax.lax.stop_gradient(adv), info
+
+    def low_actor_loss(self, batch, grad_params):
+        if self.config['low_actor_data'] == 'both':
+            batch = low_actor_batch(batch)
+        return super().low_actor_loss(batch, grad_params)
 
     @jax.jit
     def total_loss(self, batch, grad_params, rng=None):
@@ -134,7 +193,8 @@ class DreamHIQLAgent(HIQLAgent):
             f'{EXPLORE}goal_rep': goal_rep_module(config),
             f'{EXPLORE}value': explore_value,
             f'target_{EXPLORE}value': explore_value.clone(),
-            'novelty': NoveltyNetwork(hidden_dims=tuple(config['novelty_hidden_dims']), layer_norm=config['layer_norm']),
+            'novelty': NoveltyNetwork(hidden_dims=tuple(config['novelty_hidden_dims']), layer_norm=config['layer_norm'],
+                                      input_dims=XY if config['novelty_input'] == 'xy' else None),
         })
         return defs
 
@@ -151,11 +211,7 @@ class DreamHIQLAgent(HIQLAgent):
 
     @classmethod
     def create(cls, seed, ex_observations, ex_actions, config):
-        if config.get('warmup_steps') is None:
-            raise ValueError('warmup_steps is unset: main.py fills it from the dataset size '
-                             '(one pass over D_high); pass --agent.warmup_steps=N when building the agent by hand.')
-        if not config['a_plus'] > config['a_minus']:
-            raise ValueError(f"a_plus ({config['a_plus']}) must be greater than a_minus ({config['a_minus']}).")
+        check_config(config)
         return super().create(seed, ex_observations, ex_actions, config)
 
 
@@ -169,4 +225,10 @@ def get_config():
     # Updates during which V_mix = V_exploit; None = one pass over D_high (ceil(|D_high| / batch_size)); 0 = off.
     config.warmup_steps = ml_collections.config_dict.placeholder(int)
     config.suboptimal_batch_size = ml_collections.config_dict.placeholder(int)  # D_low batch size (None = batch_size).
+    # Mechanism switches (module docstring); the defaults are the paper's method.
+    config.mix = 'value'  # value: mix V_exploit and V_explore (Eqs. 16-18); advantage: mix the two advantages.
+    config.novelty = 'learned'  # learned: R(s) from the novelty network; constant: R(s) = novelty_constant.
+    config.novelty_constant = 0.5  # The fixed R of novelty='constant', in [0, 1].
+    config.novelty_input = 'state'  # state: R reads the whole observation; xy: only its first two entries (x, y).
+    config.low_actor_data = 'high'  # high: low actor on D_high transitions; both: on D_high and D_low.
     return config

@@ -6,6 +6,7 @@ values chosen so that the means and standard deviations can be checked by hand.
 """
 
 import csv
+import dataclasses
 import json
 import math
 import os
@@ -653,3 +654,19 @@ def test_mechanism_table_hand_computed(tmp_path):
     write_train_csv(str(tmp_path / 'hiql'), [{'step': 1, 'training/value/value_loss': 1.0}])
     with pytest.raises(SystemExit, match='only DreamHIQL runs'):
         mechanism.main([str(tmp_path / 'hiql')])
+
+
+def test_added_entries_are_the_agents_defaults(runs_root):
+    """A DreamHIQL run logged before the mechanism switches existed groups with one logged after them."""
+    from agents.dream_hiql import get_config
+    config = get_config()
+    for key, value in aggregate.ADDED_ENTRIES['dream_hiql'].items():
+        assert config[key] == value, key
+    runs = [load_run(p) for p in find_run_dirs([runs_root])]
+    old = [r for r in runs if r.agent.get('agent_name') == 'dream_hiql'][0]
+    assert 'mix' not in old.agent  # the hand-made runs predate the switches
+
+    def with_agent(**entries):
+        return dataclasses.replace(old, meta={**old.meta, 'agent': {**old.agent, **entries}})
+    assert aggregate.signature(with_agent(**aggregate.ADDED_ENTRIES['dream_hiql'])) == aggregate.signature(old)
+    assert aggregate.signature(with_agent(mix='advantage')) != aggregate.signature(old)

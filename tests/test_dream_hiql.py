@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from agents.dream_hiql import DreamHIQLAgent, get_config, mix_values
+from agents.dream_hiql import low_actor_batch as dreamhiql_low_actor_batch
 from envs.env_utils import to_layout
 from utils.data_setup import suboptimal_request
 from utils.datasets import Dataset, DualDataset, JaxDualSampler, device_arrays, take_episodes
@@ -169,3 +170,104 @@ def test_size_flags():
                 dict(suboptimal_transitions=10, suboptimal_ratio=1.0)):
         with pytest.raises(ValueError):
             suboptimal_request(types.SimpleNamespace(**bad), high)
+
+
+# --- mechanism switches (beyond the paper; the defaults above are the paper's method) ------------
+
+
+def padded(dataset, extra, seed):
+    """``dataset`` with ``extra`` random observation entries after (x, y), as a locomotion maze's joints."""
+    rng = np.random.default_rng(seed)
+    obs = dataset['observations']
+    more = rng.normal(size=(len(obs), extra)).astype(np.float32)
+    terminals = np.zeros(len(obs), bool)
+    terminals[dataset.traj_ends] = True
+    return Dataset(to_layout(dict(observations=np.concatenate([obs, more], 1), actions=dataset['actions'],
+                                  terminals=terminals)))
+
+
+def parts(agent, batch):
+    """The four values and the network's R at s_t and s_{t+1} of the low actor's batch, as numpy arrays."""
+    s, s1, w = batch['observations'], batch['next_observations'], batch['low_actor_goals']
+    e, e1 = np.asarray(agent.mean_value(s, w)), np.asarray(agent.mean_value(s1, w))
+    x, x1 = np.asarray(agent.mean_value(s, w, prefix='explore_')), np.asarray(agent.mean_value(s1, w, prefix='explore_'))
+    return e, e1, x, x1, np.asarray(agent.novelty(s)), np.asarray(agent.novelty(s1))
+
+
+def test_mix_advantage_is_one_weight_per_transition(two_regions):
+    """mix='advantage': (1 - R(s_t)) (E' - E) + R(s_t) (X' - X), computed by hand from the four values."""
+    high, low = two_regions
+    for mix in ('value', 'advantage'):
+        config = tiny_config(warmup_steps=0, mix=mix)
+        agent = make_agent(high, config)
+        batch = numpy_batch(high, low, config)
+        adv, _ = agent.low_actor_advantage(batch)
+        e, e1, x, x1, r, r1 = parts(agent, batch)
+        by_hand = ((1 - r) * (e1 - e) + r * (x1 - x) if mix == 'advantage'
+                   else (1 - r1) * e1 + r1 * x1 - ((1 - r) * e + r * x))
+        np.testing.assert_allclose(np.asarray(adv), by_hand, rtol=1e-5, atol=1e-6)
+    # the two forms differ by the cross term (R(s_{t+1}) - R(s_t)) (X' - E'), which is not zero here
+    cross = (r1 - r) * (x1 - e1)
+    assert np.abs(cross).max() > 1e-4
+
+
+def test_constant_novelty_is_the_fixed_weight_mix(two_regions):
+    high, low = two_regions
+    config = tiny_config(warmup_steps=0, novelty='constant', novelty_constant=0.3)
+    agent = make_agent(high, config)
+    batch = numpy_batch(high, low, config)
+    adv, info = agent.low_actor_advantage(batch)
+    e, e1, x, x1, r, _ = parts(agent, batch)
+    np.testing.assert_allclose(np.asarray(adv), 0.7 * (e1 - e) + 0.3 * (x1 - x), rtol=1e-5, atol=1e-6)
+    assert float(info['r_mean']) == pytest.approx(0.3)
+    assert not np.allclose(r, 0.3)  # the network itself still exists (and trains) beside the constant
+    with pytest.raises(ValueError, match='novelty_constant'):
+        make_agent(high, tiny_config(novelty='constant', novelty_constant=1.5))
+
+
+def test_novelty_input_xy_reads_only_the_position(two_regions):
+    high, low = (padded(d, 3, seed) for d, seed in zip(two_regions, (1, 2)))
+    obs = jnp.asarray(high['observations'][:64])
+    moved = obs.at[:, 2:].add(5.0)  # same (x, y), other "joints"
+    xy = make_agent(high, tiny_config(novelty_input='xy'))
+    np.testing.assert_array_equal(xy.novelty(obs), xy.novelty(moved))
+    assert xy.network.params['modules_novelty']['MLP_0']['Dense_0']['kernel'].shape[0] == 2
+    state = make_agent(high, tiny_config())
+    assert state.network.params['modules_novelty']['MLP_0']['Dense_0']['kernel'].shape[0] == 5
+    assert not np.allclose(state.novelty(obs), state.novelty(moved))
+    _, info = xy.update(numpy_batch(high, low, tiny_config(novelty_input='xy')))
+    assert np.isfinite(float(info['novelty/loss']))
+
+
+def test_low_actor_data_both_trains_on_d_low_rows(two_regions):
+    high, low = two_regions
+    config = tiny_config(warmup_steps=0, low_actor_data='both')
+    agent = make_agent(high, config)
+    batch = numpy_batch(high, low, config)
+    sub = batch['suboptimal']
+    assert 'low_actor_goals' in sub  # the D_low sampler adds the actor goals under 'both'
+    merged = dreamhiql_low_actor_batch(batch)
+    n = config.batch_size
+    assert merged['observations'].shape[0] == 2 * n
+    np.testing.assert_array_equal(merged['observations'][n:], sub['observations'])
+    assert float(jnp.max(merged['observations'][n:, 0])) > 2.0  # D_low's own region (x in [1, 3))
+    # the low actor's loss now moves with the D_low actions, and with the default it does not
+    other = dict(batch, suboptimal=dict(sub, actions=sub['actions'][::-1]))
+    params = agent.network.params
+    assert not np.allclose(agent.low_actor_loss(batch, params)[0], agent.low_actor_loss(other, params)[0])
+    default = make_agent(high, tiny_config(warmup_steps=0))
+    np.testing.assert_array_equal(default.low_actor_loss(batch, default.network.params)[0],
+                                  default.low_actor_loss(other, default.network.params)[0])
+    # the device sampler agrees on the keys
+    data = jax.device_put(dict(high=device_arrays(high), low=device_arrays(low)))
+    jax_batch = JaxDualSampler(config).sample(jax.random.PRNGKey(0), data, n)
+    assert set(jax_batch['suboptimal']) == set(sub)
+    _, info = agent.update(batch)
+    assert np.isfinite(float(info['low_actor/actor_loss']))
+
+
+def test_unknown_switch_value_is_refused(two_regions):
+    high, _ = two_regions
+    for key, value in (('mix', 'values'), ('novelty', 'fixed'), ('novelty_input', 'pos'), ('low_actor_data', 'all')):
+        with pytest.raises(ValueError, match=f'--agent.{key}=.*is not one of'):
+            make_agent(high, tiny_config(**{key: value}))

@@ -70,6 +70,10 @@ TASK_ORDER = [f'{body}maze-{maze}-navigate-v0' for body in ('point', 'ant', 'hum
 SHORT = {'suboptimal_transitions': 'n_low', 'suboptimal_ratio': 'ratio', 'agent.warmup_steps': 'warmup_steps'}
 NO_RUNS = '(no finished runs for this table)'  # in place of a table without a finished run
 DREAM_DEFAULTS = {'agent.a_plus': 0.5, 'agent.a_minus': 0.0}
+# Config entries added to an agent after runs of it were committed, with the default that reproduces
+# those runs (tests/test_aggregate.py checks them against the agent's get_config()).
+ADDED_ENTRIES = dict(dream_hiql=dict(mix='value', novelty='learned', novelty_constant=0.5, novelty_input='state',
+                                     low_actor_data='high'))
 BOOTSTRAP = dict(reps=stats.REPS, seed=0)  # every interval's resamples and seed (--reps, --bootstrap_seed)
 GROUP_CSV = ('mean', 'std', 'n', 'ci_lo', 'ci_hi')  # a group's CSV columns (ci: 95 % bootstrap interval of the mean)
 
@@ -101,6 +105,8 @@ def signature(run):
         suboptimal_transitions=f.get('suboptimal_transitions'), suboptimal_ratio=f.get('suboptimal_ratio'),
         suboptimal_seed=f.get('suboptimal_seed') if low else None)
     sig.update({f'agent.{k}': _hashable(v) for k, v in run.agent.items() if k != 'agent_name'})
+    for key, value in ADDED_ENTRIES.get(run.agent.get('agent_name'), {}).items():
+        sig.setdefault(f'agent.{key}', value)  # a run logged before the entry existed ran as its default
     return sig
 
 

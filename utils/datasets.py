@@ -280,18 +280,25 @@ class JaxHGCSampler(JaxGCSampler):
 # --- two datasets (DreamHIQL) ------------------------------------------------------------------
 
 
+def low_actor_on_low(config):
+    """Whether the agent's low-level actor also trains on D_low (DreamHIQL's ``low_actor_data='both'``)."""
+    return config.get('low_actor_data') == 'both'
+
+
 class JaxDualSampler:
     """D_high and D_low sampled side by side for agents whose config sets ``decoupled_datasets``.
 
     ``data`` is ``{'high': device_arrays(D_high), 'low': device_arrays(D_low)}``. The batch is the
     primary sampler's batch from D_high (all of its usual keys) plus ``batch['suboptimal']``: a
-    GCDataset batch from D_low (goals relabelled inside D_low) of ``suboptimal_batch_size`` rows.
+    GCDataset batch from D_low (goals relabelled inside D_low) of ``suboptimal_batch_size`` rows,
+    with the primary sampler's actor goals too when the agent's low actor trains on D_low
+    (``low_actor_data='both'``).
     """
 
     def __init__(self, config):
         self.config = config
         self.high = JAX_SAMPLERS[config['dataset_class']](config)
-        self.low = JaxGCSampler(config)
+        self.low = JAX_SAMPLERS[config['dataset_class']](config) if low_actor_on_low(config) else JaxGCSampler(config)
         self.hierarchical = self.high.hierarchical
 
     def low_batch_size(self, batch_size):
@@ -310,7 +317,8 @@ class DualDataset:
     def __init__(self, high, low, config):
         self.config = config
         self.high = NUMPY_SAMPLERS[config['dataset_class']](high, config)
-        self.low = GCDataset(low, config)
+        low_class = NUMPY_SAMPLERS[config['dataset_class']] if low_actor_on_low(config) else GCDataset
+        self.low = low_class(low, config)
 
     def sample(self, batch_size, rng):
         batch = self.high.sample(batch_size, rng)
