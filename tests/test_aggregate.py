@@ -670,3 +670,13 @@ def test_added_entries_are_the_agents_defaults(runs_root):
         return dataclasses.replace(old, meta={**old.meta, 'agent': {**old.agent, **entries}})
     assert aggregate.signature(with_agent(**aggregate.ADDED_ENTRIES['dream_hiql'])) == aggregate.signature(old)
     assert aggregate.signature(with_agent(mix='advantage')) != aggregate.signature(old)
+
+
+def test_over_tasks_rows_use_only_the_tasks_every_column_has():
+    """A column with an extra task (HIQL on an ant maze, before DreamHIQL ran there) must not change the
+    task set its 'over tasks' estimate is taken on."""
+    a, b, c = ('pointmaze-medium-navigate-v0', 'cpu'), ('pointmaze-large-navigate-v0', 'cpu'), ('antmaze-medium-navigate-v0', 'cpu')
+    g = object()
+    columns = [('HIQL', {a: g, b: g, c: g}), ('DreamHIQL', {a: g, b: g, c: None})]
+    assert aggregate.shared_tasks(columns, 'cpu') == [a, b]
+    assert aggregate.shared_tasks(columns, 'none') == []

@@ -374,12 +374,19 @@ def _per_task_rows(columns):
     return rows
 
 
+def shared_tasks(columns, preset):
+    """(task, preset) keys of ``preset`` where every column has a group, in table order: what the columns share."""
+    keys = set.intersection(*({k for k, g in cells.items() if g is not None and k[1] == preset} for _, cells in columns))
+    return sorted(keys, key=lambda k: task_sort_key(k[0]))
+
+
 def _aggregate_rows(columns, presets):
+    """Mean and IQM over the tasks every column has (so the rows compare like with like)."""
     md, out = [], []
     for preset in presets:
+        keys = shared_tasks(columns, preset)
         for label, cells in columns:
-            groups = [g for (t, p), g in sorted(cells.items(), key=lambda kv: task_sort_key(kv[0][0]))
-                      if p == preset and g is not None]
+            groups = [cells[k] for k in keys]
             matrix, seeds = common_seed_matrix(groups)
             if matrix is None:
                 continue
@@ -424,15 +431,14 @@ def _improvement_rows(columns, comparisons, presets):
 
 def _profile_figure(ctx, name, columns, presets):
     """Performance profiles (share of runs x tasks above each success threshold) over the tasks every column has."""
-    keys = set.intersection(*(set(k for k, g in cells.items() if g is not None) for _, cells in columns))
-    if not keys:
+    if not any(shared_tasks(columns, p) for p in presets):
         return None
     plt = _pyplot()
     taus = np.linspace(0, 1, 51)
     fig, axes = plt.subplots(1, len(presets), figsize=(5.5 * len(presets), 3.8), squeeze=False)
     drawn = False
     for ax, preset in zip(axes[0], presets):
-        tasks = sorted((k for k in keys if k[1] == preset), key=lambda k: task_sort_key(k[0]))
+        tasks = shared_tasks(columns, preset)
         for label, cells in columns:
             matrix, seeds = common_seed_matrix([cells[k] for k in tasks])
             if matrix is None:
@@ -467,8 +473,8 @@ def interval_sections(ctx, name, columns, comparisons=()):
         sections.append(('Interval estimates over tasks', (
             'Mean and interquartile mean (IQM: the 25 % trimmed mean) over runs x tasks, with 95 % percentile '
             f'intervals of rliable\'s stratified bootstrap ({BOOTSTRAP["reps"]} resamples, runs resampled within '
-            'each task; seed fixed, so a rebuild gives the same digits). Only the seeds every task of a row has '
-            'are used. Per-task estimates are in the cells above and in ' f'`{name}_stats.csv`.\n\n'
+            'each task; seed fixed, so a rebuild gives the same digits), over the tasks where every column has '
+            'runs, and the seeds every one of those tasks has. Per-task estimates are in the cells above and in ' f'`{name}_stats.csv`.\n\n'
             + md_table(['column', 'preset', 'tasks', 'seeds', 'mean [95 % CI]', 'IQM [95 % CI]'], agg_md))))
     if imp_md:
         sections.append(('Probability of improvement', (
