@@ -148,10 +148,10 @@ class DreamHIQLAgent(HIQLAgent):
         s_t, s_tp1, w = batch['observations'], batch['next_observations'], batch['low_actor_goals']
         exploit_t, exploit_tp1 = self.mean_value(s_t, w), self.mean_value(s_tp1, w)
         explore_t, explore_tp1 = self.mean_value(s_t, w, prefix=EXPLORE), self.mean_value(s_tp1, w, prefix=EXPLORE)
-        r_t, r_tp1 = self.mixing_weight(s_t), self.mixing_weight(s_tp1)
+        r_t = self.mixing_weight(s_t)
+        # mix='advantage': one weight per transition (R at s_t on both sides), so no cross term
+        r_tp1 = r_t if self.config['mix'] == 'advantage' else self.mixing_weight(s_tp1)
         adv_exploit = exploit_tp1 - exploit_t
-        if self.config['mix'] == 'advantage':  # one weight per transition: no cross term
-            r_tp1 = r_t
         adv_mix = mix_values(r_tp1, exploit_tp1, explore_tp1) - mix_values(r_t, exploit_t, explore_t)
         warm = self.in_warmup()
         adv = jnp.where(warm, adv_exploit, adv_mix)

@@ -33,6 +33,7 @@ from agents.hiql import get_config as hiql_config  # noqa: E402
 from envs.env_utils import make_env, to_layout  # noqa: E402
 from utils.datasets import (Dataset, DualDataset, HGCDataset, JaxDualSampler, JaxHGCSampler,  # noqa: E402
                             device_arrays)
+from tools.runs import atomic_output  # noqa: E402
 from utils.evaluation import evaluate  # noqa: E402
 from utils.presets import apply_agent_preset  # noqa: E402
 from utils.train_loop import fused_updates, fused_updates_seeds, host_update_steps  # noqa: E402
@@ -156,14 +157,12 @@ def write_csv(path, rows, peak, eval_rates):
     """One line per (agent, scale) with the figures of the table; the evaluation timing as two extra columns."""
     import csv
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    tmp = path + '.tmp'
-    with open(tmp, 'w', newline='') as f:
+    with atomic_output(path) as tmp, open(tmp, 'w', newline='') as f:
         writer = csv.DictWriter(f, fieldnames=CSV_FIELDS + ('eval_seq_eps', 'eval_lockstep_eps'))
         writer.writeheader()
         for r in rows:
             writer.writerow({**{k: r[k] for k in CSV_FIELDS if k in r}, 'matmul_gflops': peak,
                              'eval_seq_eps': eval_rates[0], 'eval_lockstep_eps': eval_rates[1]})
-    os.replace(tmp, path)
 
 
 def main(_):

@@ -31,7 +31,7 @@ from absl import app, flags
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from tools.runs import atomic_output, checkout_commit, write_text_atomic  # noqa: E402
+from tools.runs import atomic_output, checkout_commit, read_eval_csv, write_text_atomic  # noqa: E402
 
 FLAGS = flags.FLAGS
 flags.DEFINE_bool('smoke', False, 'Tiny sizes on whatever device there is (CPU here): checks the plumbing, measures nothing.')
@@ -54,6 +54,7 @@ flags.DEFINE_string('commit', None, "The code's commit for the report (default: 
 ENV = 'pointmaze-medium-navigate-v0'
 NOISY = 'pointmaze-medium-navigate_noise30-v0'
 DATASETS = ((ENV, 0.5, 0), (NOISY, 30, 1))  # (file name, noise, seed): the quickstart's seeds
+PYTHON = sys.executable  # every step runs under the interpreter that runs this script
 
 
 class Report:
@@ -86,10 +87,6 @@ def sizes():
                 bench_steps=FLAGS.bench_steps or (20 if smoke else 10_000))
 
 
-def python():
-    return sys.executable
-
-
 def quoted(cmd):
     return ' '.join(shlex.quote(c) for c in cmd)
 
@@ -108,10 +105,10 @@ def tail(path, n=15):
 
 
 def device_info():
-    """(markdown lines, dict) of the accelerator, JAX and the host, read in a fresh process."""
+    """The accelerator, JAX and the host as a dict (JAX read in a fresh process, so this one never holds the GPU)."""
     probe = ('import jax, json, os; d = jax.devices()[0]; print(json.dumps(dict(platform=d.platform, '
              'kind=d.device_kind, count=jax.device_count(), jax=jax.__version__)))')
-    out = subprocess.run([python(), '-c', probe], cwd=ROOT, capture_output=True, text=True)
+    out = subprocess.run([PYTHON, '-c', probe], cwd=ROOT, capture_output=True, text=True)
     info = json.loads(out.stdout.strip().splitlines()[-1]) if out.returncode == 0 else dict(error=out.stderr[-500:])
     try:
         smi = subprocess.run(['nvidia-smi', '--query-gpu=name,memory.total,driver_version', '--format=csv,noheader'],
@@ -152,7 +149,7 @@ def start_datasets(data_dir, episodes, log_dir):
         path = os.path.join(data_dir, f'{name}.npz')
         if os.path.exists(path):
             continue
-        cmd = [python(), 'data_gen/generate_locomaze.py', '--env_name=pointmaze-medium-v0', '--dataset_type=navigate',
+        cmd = [PYTHON, 'data_gen/generate_locomaze.py', '--env_name=pointmaze-medium-v0', '--dataset_type=navigate',
                f'--noise={noise}', f'--num_episodes={episodes}', '--max_episode_steps=1001', f'--seed={seed}',
                f'--save_path={path}']
         jobs.append(Background(cmd, os.path.join(log_dir, f'data_{name}.log'), env))
@@ -163,7 +160,7 @@ def bench_step(report, s, log_dir):
     """Step 2: bench.py; returns its CSV rows keyed by agent."""
     csv_path = os.path.join(log_dir, 'bench.csv')
     scale = 'tiny' if FLAGS.smoke else 'paper'
-    cmd = [python(), 'bench/bench.py', f'--scales={scale}', f'--agents={",".join(FLAGS.agents)}',
+    cmd = [PYTHON, 'bench/bench.py', f'--scales={scale}', f'--agents={",".join(FLAGS.agents)}',
            f'--steps={s["bench_steps"]}', f'--num_seeds={s["num_seeds"]}', f'--csv_path={csv_path}']
     cmd += ['--eval_episodes=2', '--eval_envs=2', '--matmul_size=256'] if FLAGS.smoke else ['--matmul_size=8192']
     log = os.path.join(log_dir, 'bench.log')
@@ -218,15 +215,10 @@ def train_steps_for(bench_row, num_seeds, seconds):
     return max(1000, min(FLAGS.max_train_steps, steps))
 
 
-def read_csv(path):
-    with open(path) as f:
-        return list(csv.DictReader(f))
-
-
 def train_step(report, section, agent, bench_row, s, data_dir, log_dir, seconds):
     """Step 3 for one agent: ``main.py --num_seeds=N`` at paper scale with evaluation."""
     n, steps = s['num_seeds'], train_steps_for(bench_row, s['num_seeds'], seconds)
-    cmd = [python(), 'main.py', f'--env_name={ENV}', f'--agent=agents/{agent}.py', f'--dataset_dir={data_dir}',
+    cmd = [PYTHON, 'main.py', f'--env_name={ENV}', f'--agent=agents/{agent}.py', f'--dataset_dir={data_dir}',
            f'--num_seeds={n}', f'--train_steps={steps}', f'--log_interval={max(1, steps // 5)}',
            f'--eval_interval={steps}', f'--save_interval={steps}', f'--eval_episodes={FLAGS.eval_episodes}',
            f'--eval_num_envs={FLAGS.eval_episodes}', f'--save_dir={FLAGS.work_dir}/runs', '--run_group=device_check',
@@ -242,8 +234,8 @@ def train_step(report, section, agent, bench_row, s, data_dir, log_dir, seconds)
         report.add(section, f'{title}: FAILED (exit {rc}, {wall:.0f} s)\n\n`{quoted(cmd)}`\n\n```\n{tail(log)}```')
         return False
     run_dirs = [os.path.join(FLAGS.work_dir, 'runs', 'device_check', f'{agent}_sd{seed:03d}') for seed in range(n)]
-    train = [read_csv(os.path.join(d, 'train.csv'))[-1] for d in run_dirs]
-    evals = [read_csv(os.path.join(d, 'eval.csv')) for d in run_dirs]
+    train = [read_eval_csv(os.path.join(d, 'train.csv'))[-1] for d in run_dirs]  # the shared log reader
+    evals = [read_eval_csv(os.path.join(d, 'eval.csv')) for d in run_dirs]
     final = [100 * float(e[-1]['evaluation/overall_success']) for e in evals]
     rate = float(train[0]['time/updates_per_sec'])  # vmapped steps per second over the last log interval
     train_time = float(train[0]['time/train_time'])  # all updates, the first compilation included

@@ -167,11 +167,8 @@ def record_checksums(names, path=CHECKSUMS):
     """Add (or replace) the sha256 of the named datasets' files in ``results/datasets/checksums.sha256``."""
     table = read_checksums(path)
     table.update({name: sha256(p) for name, p in _files(names)})
-    text = ''.join(f'{digest}  {name}\n' for name, digest in sorted(table.items()))
-    tmp = path + '.tmp'
-    with open(tmp, 'w') as f:
-        f.write(text)
-    os.replace(tmp, path)
+    from tools.runs import write_text_atomic
+    write_text_atomic(path, ''.join(f'{digest}  {name}\n' for name, digest in sorted(table.items())))
 
 
 def verify_checksums(names, path=CHECKSUMS):
