@@ -19,7 +19,7 @@ the paper's open points, is restated here:
     conditioned on phi_exploit(s_t, s_{t+k}).
   * High-level policy: unchanged HIQL, on D_high with V_exploit's advantage, predicting phi_exploit.
   * Warm-up (Sec. 5.3, Table 2): for the first ``warmup_steps`` updates V_mix = V_exploit. Default
-    (``None``): one pass over D_high, ceil(|D_high| / batch_size), filled in by ``utils/data_setup.py``
+    (``None``): one pass over D_high, ceil(|D_high| / batch_size), filled in by :meth:`complete_config`
     and written to ``flags.json``; 0 turns warm-up off. Values and R train from step 1 throughout.
 
 Differences from the paper: none intended beyond HIQL's own OGBench details (see agents/hiql.py).
@@ -60,6 +60,7 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 import ml_collections
+import numpy as np
 
 from agents.hiql import HIQLAgent, goal_rep_module
 from agents.hiql import get_config as hiql_config
@@ -100,12 +101,17 @@ XY = 2  # entries of the observation that hold the agent's (x, y) position in ev
 
 
 def check_config(config):
-    """Raise ValueError naming the entry and the fix for a config DreamHIQL cannot train with."""
-    if config.get('warmup_steps') is None:
-        raise ValueError('warmup_steps is unset: main.py fills it from the dataset size '
-                         '(one pass over D_high); pass --agent.warmup_steps=N when building the agent by hand.')
+    """Raise ValueError naming the entry and the fix for a config DreamHIQL cannot train with.
+
+    ``warmup_steps=None`` passes: it means one pass over D_high, filled in by :meth:`complete_config`
+    once the data is known (``create`` refuses it unfilled). main.py calls this before reading data.
+    """
+    warmup = config.get('warmup_steps')
+    if warmup is not None and warmup < 0:
+        raise ValueError(f'--agent.warmup_steps must be >= 0 (got {warmup}).')
     if not config['a_plus'] > config['a_minus']:
-        raise ValueError(f"a_plus ({config['a_plus']}) must be greater than a_minus ({config['a_minus']}).")
+        raise ValueError(f"--agent.a_plus ({config['a_plus']}) must be greater than --agent.a_minus "
+                         f"({config['a_minus']}).")
     for key, allowed in SWITCHES.items():
         if config[key] not in allowed:
             raise ValueError(f"--agent.{key}={config[key]!r} is not one of {', '.join(allowed)}.")
@@ -209,9 +215,22 @@ class DreamHIQLAgent(HIQLAgent):
         })
         return inputs
 
+    check_config = staticmethod(check_config)
+
+    @staticmethod
+    def complete_config(config, high):
+        """The data-derived default: warm-up of one pass over D_high, ceil(|D_high| / batch_size)."""
+        if config.get('warmup_steps') is None:
+            config.warmup_steps = int(np.ceil(high.num_transitions() / config.batch_size))
+        return config
+
     @classmethod
     def create(cls, seed, ex_observations, ex_actions, config):
         check_config(config)
+        if config.get('warmup_steps') is None:
+            raise ValueError('warmup_steps is unset: main.py fills it from the dataset size (one pass over D_high, '
+                             'DreamHIQLAgent.complete_config); pass --agent.warmup_steps=N when building the agent '
+                             'by hand.')
         return super().create(seed, ex_observations, ex_actions, config)
 
 

@@ -50,31 +50,6 @@ def goal_rep_module(config):
     ])
 
 
-def hiql_network_defs(config, action_dim, prefix=''):
-    """HIQL's modules goal_rep, value, target_value, low_actor, high_actor (``prefix`` goes before ``value``...)."""
-    value = GCValue(hidden_dims=config['value_hidden_dims'], layer_norm=config['layer_norm'], ensemble=True)
-    return {
-        f'{prefix}goal_rep': goal_rep_module(config),
-        f'{prefix}value': value,
-        f'target_{prefix}value': value.clone(),
-        f'{prefix}low_actor': GCActor(hidden_dims=config['actor_hidden_dims'], action_dim=action_dim,
-                                      state_dependent_std=False, const_std=config['const_std']),
-        f'{prefix}high_actor': GCActor(hidden_dims=config['actor_hidden_dims'], action_dim=config['rep_dim'],
-                                       state_dependent_std=False, const_std=config['const_std']),
-    }
-
-
-def hiql_example_inputs(ex_observations, ex_goal_reps, prefix=''):
-    ex_concat = jnp.concatenate([ex_observations, ex_observations], axis=-1)
-    return {
-        f'{prefix}goal_rep': (ex_concat,),
-        f'{prefix}value': (ex_observations, ex_goal_reps),
-        f'target_{prefix}value': (ex_observations, ex_goal_reps),
-        f'{prefix}low_actor': (ex_observations, ex_goal_reps),
-        f'{prefix}high_actor': (ex_observations, ex_observations),
-    }
-
-
 class HIQLAgent(flax.struct.PyTreeNode):
     """Hierarchical implicit Q-learning agent (OGBench interface)."""
 
@@ -181,11 +156,29 @@ class HIQLAgent(flax.struct.PyTreeNode):
 
     @classmethod
     def network_defs(cls, config, action_dim):
-        return hiql_network_defs(config, action_dim)
+        """HIQL's modules by name (DreamHIQL adds its own to these)."""
+        value = GCValue(hidden_dims=config['value_hidden_dims'], layer_norm=config['layer_norm'], ensemble=True)
+        return {
+            'goal_rep': goal_rep_module(config),
+            'value': value,
+            'target_value': value.clone(),
+            'low_actor': GCActor(hidden_dims=config['actor_hidden_dims'], action_dim=action_dim,
+                                 state_dependent_std=False, const_std=config['const_std']),
+            'high_actor': GCActor(hidden_dims=config['actor_hidden_dims'], action_dim=config['rep_dim'],
+                                  state_dependent_std=False, const_std=config['const_std']),
+        }
 
     @classmethod
     def example_inputs(cls, ex_observations, ex_goal_reps):
-        return hiql_example_inputs(ex_observations, ex_goal_reps)
+        """One example input per module of :meth:`network_defs`, for ``init``."""
+        ex_concat = jnp.concatenate([ex_observations, ex_observations], axis=-1)
+        return {
+            'goal_rep': (ex_concat,),
+            'value': (ex_observations, ex_goal_reps),
+            'target_value': (ex_observations, ex_goal_reps),
+            'low_actor': (ex_observations, ex_goal_reps),
+            'high_actor': (ex_observations, ex_observations),
+        }
 
     @classmethod
     def create(cls, seed, ex_observations, ex_actions, config):

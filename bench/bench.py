@@ -30,13 +30,13 @@ from absl import app, flags  # noqa: E402
 from agents import agents  # noqa: E402
 from agents.dream_hiql import get_config as dream_config  # noqa: E402
 from agents.hiql import get_config as hiql_config  # noqa: E402
-from envs.env_utils import make_env, to_layout  # noqa: E402
-from utils.datasets import (Dataset, DualDataset, HGCDataset, JaxDualSampler, JaxHGCSampler,  # noqa: E402
-                            device_arrays)
+from envs.env_utils import make_env  # noqa: E402
 from tools.runs import atomic_output  # noqa: E402
+from utils.data_setup import assemble  # noqa: E402
+from utils.datasets import Dataset, to_layout  # noqa: E402
 from utils.evaluation import evaluate  # noqa: E402
 from utils.presets import apply_agent_preset  # noqa: E402
-from utils.train_loop import fused_updates, fused_updates_seeds, host_update_steps  # noqa: E402
+from utils.train_loop import fused_updates, fused_updates_seeds, host_update_steps, stack_seeds  # noqa: E402
 
 FLAGS = flags.FLAGS
 flags.DEFINE_list('scales', ['cpu', 'paper'], 'cpu (the CPU preset), paper (batch 1024, 3x512) and/or tiny (the '
@@ -65,12 +65,15 @@ def synthetic_dataset(num_episodes=200, length=501, obs_dim=2, seed=0):
     return Dataset(to_layout(dict(observations=obs, actions=actions, terminals=terminals)))
 
 
+CONFIGS = dict(hiql=hiql_config, dream_hiql=dream_config)  # the agents this benchmark times
+
+
 def make_config(agent, scale):
-    config = dream_config() if agent == 'dream_hiql' else hiql_config()
+    config = CONFIGS[agent]()
     if scale != 'paper':
         apply_agent_preset(scale, config)
-    if agent == 'dream_hiql':
-        config.warmup_steps = 10
+    if 'warmup_steps' in config:
+        config.warmup_steps = 10  # past the warm-up within the timed steps, so the mixed value is timed
     return config
 
 
@@ -96,26 +99,22 @@ def update_flops(agent, batch):
 
 
 def training_setup(agent_name, scale, high, low):
-    """(config, JAX sampler, numpy sampler, device data, agent) for one agent at one scale."""
+    """(config, JAX sampler, numpy sampler, device data, agent) for one agent at one scale, assembled as
+    main.py assembles them (D_low is used only by an agent whose config asks for two datasets)."""
     config = make_config(agent_name, scale)
-    if agent_name == 'dream_hiql':
-        sampler, host = JaxDualSampler(config), DualDataset(high, low, config)
-        data = jax.device_put(dict(high=device_arrays(high), low=device_arrays(low)))
-    else:
-        sampler, host = JaxHGCSampler(config), HGCDataset(high, config)
-        data = jax.device_put(device_arrays(high))
-    agent = agents[agent_name].create(0, high['observations'][:1], high['actions'][:1], config)
-    return config, sampler, host, data, agent
+    agent_class = agents[agent_name]
+    two = config.get('decoupled_datasets', False)
+    td = assemble(config, high, low if two else None, complete_config=getattr(agent_class, 'complete_config', None))
+    agent = agent_class.create(0, high['observations'][:1], high['actions'][:1], td.agent_config)
+    return td.agent_config, td.jax_sampler, td.numpy_sampler, td.data, agent
 
 
-def stack_seeds(agent_name, high, config, num_seeds):
+def seed_stack(agent_name, high, config, num_seeds):
     """``num_seeds`` freshly created agents stacked on a leading axis, and one batch key per seed."""
     seeds = [agents[agent_name].create(s, high['observations'][:1], high['actions'][:1], config)
              for s in range(num_seeds)]
-    treedef = jax.tree_util.tree_structure(seeds[0])
-    leaves = [np.stack(x) for x in zip(*[jax.tree_util.tree_leaves(a) for a in seeds])]
     keys = np.stack([jax.random.PRNGKey(100 + s) for s in range(num_seeds)])
-    return jax.tree_util.tree_unflatten(treedef, leaves), keys
+    return stack_seeds(seeds), keys
 
 
 def bench_training(agent_name, scale, high, low):
@@ -130,7 +129,7 @@ def bench_training(agent_name, scale, high, low):
     fused_updates(agent, data, key, 0, 1, sampler, bs)  # compile (one program for every length)
     _, t_fused = timed(lambda: fused_updates(agent, data, key, 0, steps, sampler, bs)[0])
 
-    stacked, keys = stack_seeds(agent_name, high, config, FLAGS.num_seeds)
+    stacked, keys = seed_stack(agent_name, high, config, FLAGS.num_seeds)
     fused_updates_seeds(stacked, data, keys, 0, 1, sampler, bs)  # compile
     vsteps = max(2, steps // 4)
     _, t_vmap = timed(lambda: fused_updates_seeds(stacked, data, keys, 0, vsteps, sampler, bs)[0])

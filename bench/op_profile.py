@@ -33,7 +33,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from absl import app, flags  # noqa: E402
 
-from bench.bench import matmul_gflops, stack_seeds, synthetic_dataset, timed, training_setup, update_flops  # noqa: E402
+from bench.bench import matmul_gflops, seed_stack, synthetic_dataset, timed, training_setup, update_flops  # noqa: E402
 from utils.train_loop import all_finite, fused_updates, fused_updates_seeds  # noqa: E402
 
 FLAGS = flags.FLAGS
@@ -166,7 +166,7 @@ def fused_parts(agent, data, sampler, bs, steps):
     @jax.jit
     def sample_only(key):
         def body(i, acc):
-            batch = sampler.sample(jax.random.fold_in(key, i), data, bs)
+            batch = sampler.sample(bs, jax.random.fold_in(key, i), data)
             return acc + sum(jnp.sum(v).astype(jnp.float32) for v in jax.tree_util.tree_leaves(batch))
         return jax.lax.fori_loop(0, steps, body, jnp.zeros((), jnp.float32))
 
@@ -186,7 +186,7 @@ def profile_agent(name, high, low):
     n1 = FLAGS.trace_steps
     labels1 = hlo_op_labels(fused_updates.lower(agent, data, key, 0, n1, sampler, bs).compile().as_text())
     single, wall1, ops1 = trace_ops(lambda: fused_updates(agent, data, key, 0, n1, sampler, bs)[0])
-    stacked, keys = stack_seeds(name, high, config, FLAGS.num_seeds)
+    stacked, keys = seed_stack(name, high, config, FLAGS.num_seeds)
     nv = max(2, n1 // 3)
     fused_updates_seeds(stacked, data, keys, 0, 1, sampler, bs)  # compile
     labelsv = hlo_op_labels(fused_updates_seeds.lower(stacked, data, keys, 0, nv, sampler, bs).compile().as_text())

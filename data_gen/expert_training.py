@@ -1,8 +1,12 @@
 """The SAC expert training loop behind ``data_gen/train_expert.py`` (no absl flags here, so tests call it in-process).
 
 :func:`train` takes the run settings (``train_expert.py``'s flags, as attributes of ``args``) and the
-SAC agent config, and writes ``flags.json``, ``train.csv``, ``eval.csv``, ``params_<step>.pkl`` and
+SAC agent config, and writes ``flags.json``, ``train.csv``, ``eval.csv``, ``params_<step>.msgpack`` and
 ``resume.pkl`` into ``args.save_dir``. See ``train_expert.py`` for what each setting means.
+
+``resume.pkl`` is a pickle (agent state, replay buffer, MuJoCo state, numpy RNG state) that only this
+loop writes and only ``--resume`` reads back from the same ``save_dir``; expert parameters meant to be
+shared are the msgpack ``params_<step>.msgpack`` files, which cannot run code when opened.
 """
 
 import os

@@ -2,7 +2,8 @@
 
 * :class:`ReplayBuffer`: a numpy ring buffer of transitions, sampled with an explicit Generator.
 * :func:`create_expert` / :func:`load_expert`: a SAC agent from a config, or from a checkpoint
-  directory (its ``flags.json`` gives the agent config, ``params_<step>.pkl`` the parameters).
+  directory (its ``flags.json`` gives the agent config, ``params_<step>.msgpack`` the parameters; an
+  older ``params_<step>.pkl`` only with ``allow_pickle=True``).
 * :func:`expert_input`: the expert's input ``[state_ob[2:]; d]`` (body state without x-y, then the
   commanded or oracle unit direction), identical in training and in maze collection.
 * :func:`evaluate_expert`: deterministic (temperature 0) episodes on the online task, run in lockstep.
@@ -113,8 +114,12 @@ def read_flags_json(restore_path):
         return json.load(f)
 
 
-def load_expert(restore_path, restore_epoch):
-    """(agent, flags dict) from ``<restore_path>/flags.json`` and ``<restore_path>/params_<restore_epoch>.pkl``."""
+def load_expert(restore_path, restore_epoch, allow_pickle=False):
+    """(agent, flags dict) from ``<restore_path>/flags.json`` and ``<restore_path>/params_<restore_epoch>.msgpack``.
+
+    A pickle ``params_<restore_epoch>.pkl`` (older runs, OGBench) is read only with ``allow_pickle=True``
+    (see ``utils.flax_utils.restore_agent``): opening a pickle can run code.
+    """
     flags = read_flags_json(restore_path)
     config = sac_config(flags['agent'])
     env_name = flags['flags']['env_name']
@@ -122,7 +127,7 @@ def load_expert(restore_path, restore_epoch):
     if obs_dim is None:
         obs_dim, act_dim = BODY_DIMS[env_name]
     agent = create_expert(config, obs_dim, act_dim, seed=0)
-    agent = restore_agent(agent, os.path.expanduser(restore_path), restore_epoch)
+    agent = restore_agent(agent, os.path.expanduser(restore_path), restore_epoch, allow_pickle=allow_pickle)
     return agent, flags
 
 

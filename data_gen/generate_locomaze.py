@@ -10,7 +10,8 @@ Collection, per episode (OGBench ``data_gen_scripts/generate_locomaze.py``):
   * each step the oracle direction d is the unit vector towards the BFS subgoal cell's centre
     (explore: a random unit vector redrawn every 10 steps); the point body acts with a = d, ant and
     humanoid with a = expert([state obs without x-y; d]), the deterministic (temperature 0) action
-    of a SAC expert trained by ``data_gen/train_expert.py`` (``--restore_path``, ``--restore_epoch``);
+    of a SAC expert trained by ``data_gen/train_expert.py`` (``--restore_path``, ``--restore_epoch``;
+    its ``params_<step>.msgpack``, or a pickle ``params_<step>.pkl`` only with ``--allow_pickle``);
   * noise: a <- clip(a + N(0, noise^2), -1, 1), per dimension;
   * navigate: each time the goal is reached a new vertex goal is drawn;
   * exactly ``max_episode_steps`` rows per episode, ``terminals`` True on the last one.
@@ -36,7 +37,7 @@ from absl import app, flags
 
 from envs.env_utils import make_env
 from envs.maze_utils import MazeOracle, ScopedNumpyRNG, bfs_distances, free_cells, vertex_cells
-from utils.flax_utils import atomic_write_bytes
+from utils.flax_utils import CheckpointError, atomic_write_bytes
 
 DATASET_TYPES = ('navigate', 'stitch', 'explore', 'path')
 EXPLORE_RESAMPLE_STEPS = 10
@@ -56,11 +57,26 @@ def point_policy(ob, direction):
     return direction
 
 
+CHECKPOINT_SUFFIXES = ('.msgpack', '.pkl')  # what utils.flax_utils.restore_agent reads, in its order
+
+
 def latest_epoch(restore_path):
-    """The largest N of the ``params_<N>.pkl`` files in ``restore_path`` (None if there are none)."""
-    steps = [int(f[len('params_'):-len('.pkl')]) for f in os.listdir(restore_path)
-             if f.startswith('params_') and f.endswith('.pkl') and f[len('params_'):-len('.pkl')].isdigit()]
+    """The largest N of the ``params_<N>.msgpack`` (or pickle ``params_<N>.pkl``) files in ``restore_path``.
+
+    None if there are none.
+    """
+    steps = []
+    for f in os.listdir(restore_path):
+        for suffix in CHECKPOINT_SUFFIXES:
+            if f.startswith('params_') and f.endswith(suffix) and f[len('params_'):-len(suffix)].isdigit():
+                steps.append(int(f[len('params_'):-len(suffix)]))
     return max(steps) if steps else None
+
+
+def checkpoint_file(restore_path, epoch):
+    """The file ``restore_agent`` reads for ``epoch``: the msgpack one if it is there, else the pickle one."""
+    msgpack_file = os.path.join(restore_path, f'params_{epoch}.msgpack')
+    return msgpack_file if os.path.exists(msgpack_file) else os.path.join(restore_path, f'params_{epoch}.pkl')
 
 
 class ExpertPolicy:
@@ -85,12 +101,13 @@ class ExpertPolicy:
         return np.asarray(self.agent.sample_actions(x, seed=self.key, temperature=0.0))
 
 
-def make_body_policy(env_name, restore_path=None, restore_epoch=None, env=None):
+def make_body_policy(env_name, restore_path=None, restore_epoch=None, env=None, allow_pickle=False):
     """Map (observation, oracle direction) -> action before noise, for the env's body.
 
     Point: the direction itself. Ant / humanoid: the SAC expert in ``restore_path`` (its config from
-    ``flags.json``, parameters from ``params_<restore_epoch>.pkl``; the latest one if the epoch is None),
+    ``flags.json``, parameters from ``params_<restore_epoch>.msgpack``; the latest one if the epoch is None),
     which must have been trained on the matching online task (``online-ant-xy-v0`` / ``online-humanoid-xy-v0``).
+    A pickle ``params_<restore_epoch>.pkl`` is opened only with ``allow_pickle=True`` (pickles can run code).
     """
     if env_name.startswith('pointmaze'):
         return point_policy
@@ -114,11 +131,11 @@ def make_body_policy(env_name, restore_path=None, restore_epoch=None, env=None):
     if restore_epoch is None:
         restore_epoch = latest_epoch(restore_path)
         if restore_epoch is None:
-            raise SystemExit(f'No params_<step>.pkl in {restore_path}.')
-        print(f'Using the latest expert checkpoint: {restore_path}/params_{restore_epoch}.pkl')
+            raise SystemExit(f'No params_<step>.msgpack in {restore_path}.')
+        print(f'Using the latest expert checkpoint: {checkpoint_file(restore_path, restore_epoch)}')
     try:
-        agent, expert_flags = load_expert(restore_path, restore_epoch)
-    except FileNotFoundError as e:
+        agent, expert_flags = load_expert(restore_path, restore_epoch, allow_pickle=allow_pickle)
+    except (FileNotFoundError, CheckpointError) as e:
         raise SystemExit(str(e)) from None
     if expert_flags['flags']['env_name'] != task:
         raise SystemExit(f"The expert in {restore_path} was trained on {expert_flags['flags']['env_name']}, but "
@@ -214,12 +231,13 @@ def resume_partial(path, settings, rng, env_rng, env):
 
 
 def generate(env_name, dataset_type, noise, num_episodes, max_episode_steps, seed, save_path,
-             restore_path=None, restore_epoch=None, progress=True, checkpoint_every=100):
+             restore_path=None, restore_epoch=None, progress=True, checkpoint_every=100, allow_pickle=False):
     """Collect and save train and val files; returns a summary dict.
 
     Every ``checkpoint_every`` episodes the collection so far and all RNG states are saved to
     ``<save_path>.partial.pkl``; running the same command again continues from there and writes the
-    same files as an uninterrupted run.
+    same files as an uninterrupted run. ``allow_pickle`` lets a pickle expert checkpoint be opened
+    (it changes which files may be read, never the collected data).
     """
     if dataset_type not in DATASET_TYPES:
         raise SystemExit(f'--dataset_type must be one of {DATASET_TYPES}, got {dataset_type!r}.')
@@ -232,7 +250,7 @@ def generate(env_name, dataset_type, noise, num_episodes, max_episode_steps, see
 
     env = make_env(env_name, terminate_at_goal=False, max_episode_steps=max_episode_steps)
     oracle = MazeOracle.from_env(env)
-    policy = make_body_policy(env_name, restore_path, restore_epoch, env=env)
+    policy = make_body_policy(env_name, restore_path, restore_epoch, env=env, allow_pickle=allow_pickle)
     maze_map = env.unwrapped.maze_map
     free, vertices = free_cells(maze_map), vertex_cells(maze_map)
 
@@ -282,8 +300,11 @@ flags.DEFINE_string('env_name', 'pointmaze-medium-v0', 'Environment id, e.g. poi
 flags.DEFINE_string('dataset_type', 'navigate', 'navigate, stitch, explore or path.')
 flags.DEFINE_string('restore_path', None, 'Expert directory written by data_gen/train_expert.py (ant: experts/ant, '
                     'humanoid: experts/humanoid); unused for pointmaze.')
-flags.DEFINE_integer('restore_epoch', None, 'Expert checkpoint step (params_<step>.pkl; ant 400000, humanoid '
+flags.DEFINE_integer('restore_epoch', None, 'Expert checkpoint step (params_<step>.msgpack; ant 400000, humanoid '
                      '40000000); default: the latest in --restore_path.')
+flags.DEFINE_bool('allow_pickle', False, 'Also open an expert saved as a pickle (params_<step>.pkl, from older runs '
+                  'or OGBench) when there is no params_<step>.msgpack. Opening a pickle can run arbitrary code: '
+                  'pass this only for files you trust.')
 flags.DEFINE_string('save_path', None, 'Output .npz path (the val file goes beside it as <name>-val.npz).')
 flags.DEFINE_float('noise', 0.2, 'Std of the Gaussian action noise (0.5 point / 0.2 ant for near-expert data).')
 flags.DEFINE_integer('num_episodes', 1000, 'Number of training episodes (10% more are collected for val).')
@@ -298,7 +319,7 @@ def main(_):
         raise SystemExit('--save_path is required, e.g. --save_path=~/.ogbench/data/pointmaze-medium-navigate-v0.npz')
     s = generate(FLAGS.env_name, FLAGS.dataset_type, FLAGS.noise, FLAGS.num_episodes, FLAGS.max_episode_steps,
                  FLAGS.seed, FLAGS.save_path, FLAGS.restore_path, FLAGS.restore_epoch,
-                 checkpoint_every=FLAGS.checkpoint_every)
+                 checkpoint_every=FLAGS.checkpoint_every, allow_pickle=FLAGS.allow_pickle)
     print(f"Wrote {s['save_path']}: {s['episodes']} episodes, {s['rows']} rows, {s['transitions']} transitions; "
           f"episodes reaching a goal: {100 * s['success_share']:.1f}%, goals reached per episode: "
           f"{s['goals_per_episode']:.2f}")

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from agents import agents as REGISTRY
-from envs.env_utils import to_layout
+from utils.datasets import to_layout
 from tests.helpers import toy_rows
 from utils.datasets import Dataset, NUMPY_SAMPLERS
 from utils.losses import (awr_weights, binary_cross_entropy_with_logits, contrastive_bce_loss, contrastive_logits,

@@ -6,7 +6,7 @@ import ogbench
 import pytest
 
 from tests.helpers import toy_rows
-from envs.env_utils import load_dataset
+from utils.datasets import load_dataset
 from utils.datasets import (Dataset, GCDataset, HGCDataset, JaxGCSampler, JaxHGCSampler, device_arrays)
 
 
@@ -65,7 +65,7 @@ def test_dataset_without_final_terminal_is_rejected():
 
 def big_dataset(num_episodes=200, length=50):
     rows = toy_rows([length] * num_episodes)
-    from envs.env_utils import to_layout
+    from utils.datasets import to_layout
     return Dataset(to_layout(rows, compact_dataset=True))
 
 
@@ -76,7 +76,7 @@ def numpy_sample(dataset, config, n, hierarchical=False, seed=0):
 
 def jax_sample(dataset, config, n, hierarchical=False, seed=0):
     cls = JaxHGCSampler if hierarchical else JaxGCSampler
-    batch = jax.jit(cls(config).sample, static_argnums=2)(jax.random.PRNGKey(seed), device_arrays(dataset), n)
+    batch = jax.jit(cls(config).sample, static_argnums=0)(n, jax.random.PRNGKey(seed), device_arrays(dataset))
     return {k: np.asarray(v) for k, v in batch.items()}
 
 

@@ -6,6 +6,7 @@ import subprocess
 import sys
 import types
 
+import flax
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -15,15 +16,18 @@ import pytest
 from agents.sac import _network_and_optimizer, get_config, resolve_target_entropy
 from data_gen.expert_training import ExpertTrainingError, train
 from data_gen.expert_utils import ReplayBuffer, create_expert, expert_input, load_expert
-from data_gen.generate_locomaze import generate
+from data_gen.generate_locomaze import generate, make_body_policy
 from data_gen.online_envs import make_online_env
 from data_gen.paper_datasets import missing_commands, paper_datasets, render_commands_sh
 from data_gen.report import report
 from envs.env_utils import env_name_from_dataset, make_env, parse_dataset_type
+from envs.maze_utils import MazeOracle, ScopedNumpyRNG, bfs_distances, free_cells
 from utils.log_utils import read_csv
 from utils.networks import DiagGaussian
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ANT_EXPERT = os.path.join(ROOT, 'experts', 'ant')
+ANT_REFERENCE = os.path.join(ANT_EXPERT, 'reference_actions_400000.npz')
 TINY = dict(batch_size=8, actor_hidden_dims=(16, 16), value_hidden_dims=(16, 16))
 
 
@@ -230,7 +234,8 @@ def test_cli_maps_every_flag_and_fails_in_one_line(tmp_path):
 def test_training_writes_run_directory(expert_runs):
     root, _ = expert_runs
     files = set(os.listdir(root / 'a'))
-    assert {'flags.json', 'train.csv', 'eval.csv', 'params_50.pkl', 'params_100.pkl', 'resume.pkl'} <= files
+    assert {'flags.json', 'train.csv', 'eval.csv', 'params_50.msgpack', 'params_100.msgpack', 'resume.pkl'} <= files
+    assert not any(f.startswith('params_') and f.endswith('.pkl') for f in files)
     assert [r['step'] for r in read_csv(str(root / 'a' / 'train.csv'))] == [25, 50, 75, 100]
     evals = read_csv(str(root / 'a' / 'eval.csv'))
     assert [r['step'] for r in evals] == [100]
@@ -239,7 +244,7 @@ def test_training_writes_run_directory(expert_runs):
 
 def test_resume_continues_bit_for_bit(expert_runs):
     root, _ = expert_runs
-    params = [pickle.load(open(root / d / 'params_100.pkl', 'rb'))['agent'] for d in ('a', 'b')]
+    params = [flax.serialization.msgpack_restore((root / d / 'params_100.msgpack').read_bytes()) for d in ('a', 'b')]
     leaves = [jax.tree_util.tree_leaves(p) for p in params]
     assert len(leaves[0]) == len(leaves[1]) > 0
     for x, y in zip(*leaves):
@@ -281,22 +286,100 @@ def test_ant_collection_with_a_tiny_expert(expert_runs, tmp_path):
                  restore_path=str(root / 'a'), restore_epoch=100, progress=False)
 
 
-def test_ant_collection_with_the_committed_expert(tmp_path):
-    """The committed ant expert (experts/ant) collects a valid file and walks towards its goals.
+def reference_inputs():
+    """The 32 expert inputs of ``experts/ant/reference_actions_400000.npz``, as they were drawn.
 
-    Without noise, the oracle-steered expert must move the ant's torso more than 5 m in 100 steps
-    (10 s of simulated time): it moved 13.8 and 14.8 m in the two episodes when it was committed.
+    Body states of ``online-ant-xy-v0`` (seed 0, uniformly random actions from ``default_rng(0)``, one
+    state every 5 steps), with the commanded direction replaced by a random unit vector from the same
+    generator.
     """
-    expert = os.path.join(ROOT, 'experts', 'ant')
+    env = make_online_env('online-ant-xy-v0', seed=0)
+    ob, _ = env.reset()
+    rng = np.random.default_rng(0)
+    inputs = []
+    while len(inputs) < 32:
+        for _ in range(5):
+            ob, _, terminated, truncated, _ = env.step(rng.uniform(-1, 1, 8))
+            if terminated or truncated:
+                ob, _ = env.reset()
+        direction = rng.standard_normal(2)
+        inputs.append(np.concatenate([ob[:-2], direction / np.linalg.norm(direction)]))
+    return np.asarray(inputs, np.float32)
+
+
+def record_reference_actions(allow_pickle=False):
+    """Rewrite the reference file from the committed expert (its actions were recorded from the original
+    pickle ``params_400000.pkl`` before it became ``params_400000.msgpack``)."""
+    agent, _ = load_expert(ANT_EXPERT, 400000, allow_pickle=allow_pickle)
+    inputs = reference_inputs()
+    actions = np.asarray(agent.sample_actions(inputs, seed=jax.random.PRNGKey(0), temperature=0.0))
+    np.savez_compressed(ANT_REFERENCE, inputs=inputs, actions=actions)
+
+
+def test_committed_expert_gives_its_recorded_actions():
+    """The msgpack ant expert acts exactly as the pickle it was converted from did (no pickle is needed)."""
+    assert os.path.exists(os.path.join(ANT_EXPERT, 'params_400000.msgpack'))
+    assert not os.path.exists(os.path.join(ANT_EXPERT, 'params_400000.pkl'))
+    reference = np.load(ANT_REFERENCE)
+    assert reference['inputs'].shape == (32, 29) and reference['actions'].shape == (32, 8)
+    agent, _ = load_expert(ANT_EXPERT, 400000)
+    actions = agent.sample_actions(reference['inputs'], seed=jax.random.PRNGKey(0), temperature=0.0)
+    np.testing.assert_array_equal(np.asarray(actions), reference['actions'])
+
+
+def oracle_progress(env, oracle, policy, init_ij, goal_ij, steps):
+    """(metres moved along the oracle direction, BFS cells gained towards the goal) in ``steps`` steps.
+
+    Each step's torso displacement is projected on that step's oracle direction (towards the BFS
+    subgoal cell) and summed, so jitter and wandering cancel out and only progress along the oracle
+    path counts.
+    """
+    u = env.unwrapped
+    with ScopedNumpyRNG(0).active():
+        ob, _ = env.reset(seed=0, options=dict(task_info=dict(init_ij=init_ij, goal_ij=goal_ij)))
+        start, progress = u.get_xy().copy(), 0.0
+        for _ in range(steps):
+            xy = u.get_xy().copy()
+            direction = oracle.direction(xy, u.cur_goal_xy)
+            ob, *_ = env.step(np.asarray(policy(ob, direction), dtype=np.float64))
+            progress += float((u.get_xy() - xy) @ direction)
+    cells = bfs_distances(u.maze_map, goal_ij)
+    return progress, int(cells[oracle.xy_to_ij(start)] - cells[oracle.xy_to_ij(u.get_xy())])
+
+
+def test_ant_collection_with_the_committed_expert(tmp_path):
+    """The committed ant expert (experts/ant) collects a valid file and walks towards its oracle subgoals.
+
+    Progress is the torso's displacement along the oracle direction, summed over 100 noise-free steps
+    (10 s of simulated time), from start cells at least 5 BFS cells from their goal. When this test
+    was written the expert made 11.9-16.1 m of progress (4-5 cells closer to the goal) on the 6 pairs
+    below, and uniformly random actions -0.8 to 0.3 m (0 cells), although their torso path was 4.1-6.0 m
+    long: the earlier check (path length > 5 m in 100 steps) let random actions pass in 4 of the 6.
+    """
     path = str(tmp_path / 'antmaze-medium-navigate-v0.npz')
     summary = generate('antmaze-medium-v0', 'navigate', 0.0, 2, 101, seed=0, save_path=path,
-                       restore_path=expert, restore_epoch=400000, progress=False)
+                       restore_path=ANT_EXPERT, restore_epoch=400000, progress=False)
     data = ogbench.load_dataset(path, compact_dataset=True, add_info=True)
     assert data['observations'].shape == (202, 29) and summary['transitions'] == 200
     assert np.all(np.abs(data['actions']) <= 1) and np.all(np.isfinite(data['observations']))
-    for episode in (data['qpos'][:101], data['qpos'][101:]):
-        path_length = np.sum(np.linalg.norm(np.diff(episode[:, :2], axis=0), axis=1))
-        assert path_length > 5.0, path_length
+
+    env = make_env('antmaze-medium-v0', terminate_at_goal=False, max_episode_steps=1000)
+    oracle = MazeOracle.from_env(env)
+    free = free_cells(env.unwrapped.maze_map)
+    rng = np.random.default_rng(0)
+    pairs = []
+    while len(pairs) < 6:
+        init_ij, goal_ij = free[rng.integers(len(free))], free[rng.integers(len(free))]
+        if bfs_distances(env.unwrapped.maze_map, goal_ij)[init_ij] >= 5:
+            pairs.append((init_ij, goal_ij))
+    expert = make_body_policy('antmaze-medium-v0', ANT_EXPERT, 400000, env=env)
+    action_rng = np.random.default_rng(0)
+    for init_ij, goal_ij in pairs:
+        progress, cells = oracle_progress(env, oracle, expert, init_ij, goal_ij, 100)
+        assert progress > 6.0 and cells >= 2, (init_ij, goal_ij, progress, cells)
+        progress, cells = oracle_progress(env, oracle, lambda ob, d: action_rng.uniform(-1, 1, 8), init_ij, goal_ij,
+                                          100)
+        assert progress < 2.0 and cells <= 0, ('random actions', init_ij, goal_ij, progress, cells)
 
 
 # --- commands and report ------------------------------------------------------------------------------

@@ -1,8 +1,11 @@
 """From run flags and an agent config to an environment, samplers and device-resident data.
 
-One place decides how the datasets reach the agent, driven by the agent's config only (``main.py``
-never looks at the agent's name): ``config.dataset_class`` picks the sampler, and a suboptimal
-dataset (``--suboptimal_dataset_path`` or ``--suboptimal_dataset_name``) is used in one of two ways:
+Two steps. :func:`load_datasets` reads the files the flags name (D_high, its validation split,
+D_low) and checks them against the environment; :func:`assemble` is pure: from an agent config and
+those datasets to samplers and device arrays (``bench/`` and the tests call it on data they make).
+Both are driven by the agent's config only (``main.py`` never looks at the agent's name):
+``config.dataset_class`` picks the sampler, and a suboptimal dataset (``--suboptimal_dataset_path``
+or ``--suboptimal_dataset_name``) is used in one of two ways:
 
 * the agent config sets ``decoupled_datasets=True`` (DreamHIQL): D_high and D_low stay apart and
   each batch holds one sample of each (``utils.datasets.JaxDualSampler``);
@@ -21,27 +24,35 @@ episodes of D_low in an order seeded by ``--suboptimal_seed``.
 
 import dataclasses
 import os
-from typing import Any, Callable
+from typing import Any
 
 import jax
-import numpy as np
 
-from envs.env_utils import (DatasetError, dataset_paths, env_name_from_dataset, load_dataset, make_env,
-                            suboptimal_dataset_name)
+from envs.env_utils import DatasetError, dataset_paths, env_name_from_dataset, suboptimal_dataset_name
 from utils.datasets import (JAX_SAMPLERS, NUMPY_SAMPLERS, DualDataset, JaxDualSampler, concatenate_datasets,
-                            device_arrays, take_episodes)
+                            device_arrays, load_dataset, take_episodes)
+
+
+@dataclasses.dataclass
+class Datasets:
+    """What the flags name, read and checked: D_high, its validation split, and D_low (None when unused)."""
+    env_name: str  # the environment id, e.g. pointmaze-medium-v0
+    high: Any  # utils.datasets.Dataset, the main (near-expert) dataset
+    val: Any  # its -val split, or None
+    low: Any  # the suboptimal dataset D_low, or None
+    low_val: Any  # D_low's -val split, or None
+    summary: dict  # sizes and paths, written to flags.json
 
 
 @dataclasses.dataclass
 class TrainingData:
-    env: Any  # the first evaluation environment
-    make_env: Callable[[], Any]  # more instances of it (lockstep evaluation)
-    sampler: Any  # JAX sampler: sample(key, data, batch_size) -> batch
-    host_sampler: Any  # numpy sampler over the same data: sample(batch_size, rng) -> batch
-    data: Any  # device arrays for ``sampler``
+    """What the training loop needs: the twin samplers over the same data, its device arrays, the config."""
+    jax_sampler: Any  # sample(batch_size, key, data) -> batch, pure (the training path)
+    numpy_sampler: Any  # sample(batch_size, rng) -> batch over the same data (--sampler=host, the reference)
+    data: Any  # device arrays for ``jax_sampler``
     val_data: Any  # device arrays of the validation split, or None
-    agent_config: Any  # the agent config, possibly completed with data-derived values
-    summary: dict  # sizes and paths, written to flags.json
+    agent_config: Any  # the agent config, completed with data-derived values
+    summary: dict  # sizes, paths and how the datasets were combined, written to flags.json
 
 
 def check_env_shapes(env, dataset, what):
@@ -112,17 +123,11 @@ def load_suboptimal(flags, env, high, default_name=None):
     return low, low_val, summary
 
 
-def complete_config(config, high):
-    """Fill data-derived config entries; DreamHIQL's warm-up defaults to one pass over D_high."""
-    if 'warmup_steps' in config and config.warmup_steps is None:
-        config.warmup_steps = int(np.ceil(high.num_transitions() / config.batch_size))
-    return config
-
-
-def build_training_data(flags, config):
-    dataset_name = flags.env_name
-    env_name = env_name_from_dataset(dataset_name)
-    env = make_env(env_name)
+def load_datasets(flags, env, config):
+    """Read and check the datasets the run flags name, for the environment ``env``. An agent whose
+    config sets ``decoupled_datasets`` trains on D_high and D_low apart and reads its maze's default
+    noisy dataset when no flag names one."""
+    dataset_name, two_datasets = flags.env_name, bool(config.get('decoupled_datasets', False))
     train_path, val_path = dataset_paths(dataset_name, flags.dataset_dir, flags.dataset_path)
     high = load_dataset(train_path, dataset_name)
     check_env_shapes(env, high, train_path)
@@ -130,21 +135,34 @@ def build_training_data(flags, config):
         val = load_dataset(val_path, dataset_name)
     except DatasetError:
         val = None  # validation losses are optional, as in OGBench's use of the val split
-    decoupled = bool(config.get('decoupled_datasets', False))
     low, low_val, low_summary = load_suboptimal(flags, env, high,
-                                                suboptimal_dataset_name(dataset_name) if decoupled else None)
+                                                suboptimal_dataset_name(dataset_name) if two_datasets else None)
+    if two_datasets and low is None:
+        raise ValueError(f'{config.agent_name} trains on two datasets and {dataset_name} has no default noisy '
+                         'one: pass --suboptimal_dataset_name or --suboptimal_dataset_path.')
     summary = dict(train_path=train_path, val_path=val_path if val is not None else None,
                    train_transitions=int(high.num_transitions()), **low_summary)
+    return Datasets(env_name_from_dataset(dataset_name), high, val, low, low_val, summary)
 
-    if decoupled:
+
+def assemble(config, high, low=None, val=None, low_val=None, summary=None, complete_config=None):
+    """Samplers and device arrays for ``config`` (pure: no files, no flags).
+
+    ``config.decoupled_datasets`` keeps D_high and D_low apart (one batch of each per update);
+    otherwise D_low, when given, is appended to D_high. ``complete_config(config, high)`` is the
+    agent's hook for data-derived defaults (DreamHIQL's warm-up length), applied to the dataset
+    its high-level losses see.
+    """
+    summary = dict(summary or {})
+    complete = complete_config or (lambda c, _: c)
+    if config.get('decoupled_datasets', False):
         if low is None:
-            raise ValueError(f'{config.agent_name} trains on two datasets and {dataset_name} has no default noisy '
-                             'one: pass --suboptimal_dataset_name or --suboptimal_dataset_path.')
-        config = complete_config(config, high)
-        summary.update(mode='decoupled', warmup_steps=config.warmup_steps)
-        sampler = JaxDualSampler(config)
+            raise ValueError(f'{config.agent_name} trains on two datasets: pass D_low.')
+        config = complete(config, high)
+        summary.update(mode='decoupled', warmup_steps=config.get('warmup_steps'))
         data = dict(high=device_arrays(high), low=device_arrays(low))
-        host_sampler = DualDataset(high, low, config)
+        numpy_sampler = DualDataset(high, low, config)
+        jax_sampler = JaxDualSampler(config)
         # V_explore's validation loss uses D_low's own -val file when there is one.
         val_data = None if val is None else dict(high=device_arrays(val),
                                                  low=device_arrays(low if low_val is None else low_val))
@@ -154,13 +172,11 @@ def build_training_data(flags, config):
             summary.update(mode='merged', merged_transitions=int(high.num_transitions()))
         else:
             summary.update(mode='single')
-        config = complete_config(config, high)
-        sampler, host_sampler_class = make_samplers(config)
+        config = complete(config, high)
+        jax_sampler, numpy_class = make_samplers(config)
         data = device_arrays(high)
-        host_sampler = host_sampler_class(high, config)
+        numpy_sampler = numpy_class(high, config)
         val_data = None if val is None else device_arrays(val)
-
-    return TrainingData(
-        env=env, make_env=lambda: make_env(env_name), sampler=sampler, host_sampler=host_sampler,
-        data=jax.device_put(data), val_data=None if val_data is None else jax.device_put(val_data),
-        agent_config=config, summary=summary)
+    return TrainingData(jax_sampler=jax_sampler, numpy_sampler=numpy_sampler, data=jax.device_put(data),
+                        val_data=None if val_data is None else jax.device_put(val_data), agent_config=config,
+                        summary=summary)

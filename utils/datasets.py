@@ -1,7 +1,8 @@
-"""Datasets and goal-conditioned samplers (OGBench semantics), in numpy and in JAX.
+"""The data layer: dataset files, the :class:`Dataset` they load into, and goal-conditioned samplers
+(OGBench semantics), each sampler in numpy (the reference) and in JAX (its twin, used for training).
 
-Stored layout (what ``envs.env_utils.load_dataset`` returns)
----------------------------------------------------------------
+Stored layout (what :func:`load_dataset` returns)
+-------------------------------------------------
 Episodes are concatenated row by row. Two layouts, as in OGBench:
 
 * **compact** (used for training): every stored row is kept; ``valids[i] = 0`` on the final stored
@@ -46,17 +47,28 @@ Config keys read by the samplers: ``discount``, ``value_p_curgoal``, ``value_p_t
 ``actor_p_randomgoal``, ``actor_geom_sample``, ``gc_negative``, and ``subgoal_steps``
 (HGCDataset). Like OGBench, HGCDataset reads only ``actor_p_randomgoal`` of the actor mixture.
 
-Randomness: the numpy samplers take an explicit ``np.random.Generator``; the JAX samplers are
-pure functions of ``(key, data)`` and run inside the jitted training loop with the data on the device.
-The two use different random streams, so they agree in distribution, not sample by sample.
+Twin samplers, one argument order: the numpy reference (OGBench's names ``GCDataset``,
+``HGCDataset``, and ``DualDataset`` for two datasets) holds its dataset and samples with
+``sample(batch_size, rng)`` from an explicit ``np.random.Generator``; its JAX twin (``JaxGCSampler``,
+``JaxHGCSampler``, ``JaxDualSampler``) is pure, ``sample(batch_size, key, data)`` with ``data`` the
+device arrays (:func:`device_arrays`), and runs inside the jitted training loop. The two use
+different random streams, so they agree in distribution, not sample by sample.
 """
+
+import os
+import zipfile
+import zlib
 
 import numpy as np
 
 import jax
 import jax.numpy as jnp
 
+from envs.env_utils import (DEFAULT_DATASET_DIR, DatasetError, dataset_paths, env_name_from_dataset,  # noqa: F401
+                            generate_command, make_env)
+
 GOAL_MIXTURE_TOL = 1e-6
+REQUIRED_KEYS = ('observations', 'actions', 'terminals')
 
 
 # --- stored arrays ----------------------------------------------------------------------------
@@ -85,6 +97,95 @@ class Dataset(dict):
 
     def num_transitions(self):
         return len(self.valid_idxs)
+
+
+# --- dataset files (OGBench's .npz layout; every problem is one DatasetError line) --------------
+
+
+def _read_npz(path, dataset_name):
+    if not os.path.exists(path):
+        raise DatasetError(f'Dataset file {path} does not exist; make it with: {generate_command(dataset_name, path)}')
+    try:
+        with np.load(path) as f:
+            missing = [k for k in REQUIRED_KEYS if k not in f.files]
+            if missing:
+                raise DatasetError(f'Dataset file {path} lacks keys {missing}; regenerate it with: '
+                                   f'{generate_command(dataset_name, path)}')
+            return {k: f[k] for k in f.files}
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, KeyError) as e:
+        if isinstance(e, DatasetError):
+            raise
+        raise DatasetError(f'Dataset file {path} is corrupted or truncated ({type(e).__name__}: {e}); '
+                           f'regenerate it with: {generate_command(dataset_name, path)}') from None
+
+
+def to_layout(raw, compact_dataset=True, add_info=False, ob_dtype=np.float32):
+    """OGBench's ``load_dataset`` transform from the stored rows to the compact or regular layout."""
+    out = dict(
+        observations=raw['observations'].astype(ob_dtype, copy=False),
+        actions=raw['actions'].astype(np.float32, copy=False),
+    )
+    file_terminals = raw['terminals'].astype(np.float32)
+    info_keys = [k for k in ('qpos', 'qvel') if add_info and k in raw]
+    for k in info_keys:
+        out[k] = raw[k].astype(np.float32, copy=False)
+    if compact_dataset:
+        out['valids'] = 1.0 - file_terminals
+        terminals = np.concatenate([file_terminals[1:], [1.0]]).astype(np.float32)
+        out['terminals'] = np.minimum(file_terminals + terminals, 1.0)
+        return out
+    keep = file_terminals == 0
+    regular = {k: v[keep] for k, v in out.items()}
+    # Next observation of kept row i is row i + 1; the terminal moves onto the last transition.
+    regular['next_observations'] = out['observations'][np.nonzero(keep)[0] + 1]
+    regular['terminals'] = np.concatenate([file_terminals[1:], [1.0]])[keep].astype(np.float32)
+    return regular
+
+
+def check_arrays(raw, path, dataset_name):
+    """Shapes, dtypes and values of the stored arrays; every problem is one DatasetError line."""
+    fix = f'regenerate it with: {generate_command(dataset_name, path)}'
+    obs, actions, terminals = raw['observations'], raw['actions'], raw['terminals']
+    if len(obs) == 0:
+        raise DatasetError(f'Dataset file {path} is empty; {fix}')
+    if obs.ndim < 2 or actions.ndim != 2 or terminals.ndim != 1:
+        raise DatasetError(f'Dataset file {path} has observations of shape {obs.shape}, actions {actions.shape} '
+                           f'and terminals {terminals.shape}; expected (N, obs_dim), (N, act_dim) and (N,). {fix}')
+    if not (len(obs) == len(actions) == len(terminals)):
+        raise DatasetError(f'Dataset file {path} has {len(obs)} observations, {len(actions)} actions and '
+                           f'{len(terminals)} terminals; they must have the same length. {fix}')
+    for key, array in (('observations', obs), ('actions', actions)):
+        if not (np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)):
+            raise DatasetError(f'Dataset file {path}: {key} has dtype {array.dtype}, expected a numeric type. {fix}')
+        if np.issubdtype(array.dtype, np.floating) and not np.all(np.isfinite(array)):
+            bad = int(np.argmax(~np.all(np.isfinite(array.reshape(len(array), -1)), axis=1)))
+            raise DatasetError(f'Dataset file {path}: {key} contains NaN or inf (first at row {bad}). {fix}')
+    if not (terminals.dtype == bool or np.issubdtype(terminals.dtype, np.number)):
+        raise DatasetError(f'Dataset file {path}: terminals has dtype {terminals.dtype}, expected bool. {fix}')
+    if not terminals[-1]:
+        raise DatasetError(f'Dataset file {path} does not end with a terminal (the last episode is cut); {fix}')
+
+
+def load_dataset(path, dataset_name='pointmaze-medium-navigate-v0', compact_dataset=True, add_info=False):
+    """Read one ``.npz`` file into a :class:`Dataset` (compact layout by default)."""
+    raw = _read_npz(path, dataset_name)
+    check_arrays(raw, path, dataset_name)
+    return Dataset(to_layout(raw, compact_dataset=compact_dataset, add_info=add_info))
+
+
+def make_env_and_datasets(dataset_name, dataset_dir=DEFAULT_DATASET_DIR, dataset_path=None, compact_dataset=True,
+                          env_only=False, add_info=False, **env_kwargs):
+    """OGBench-style ``(env, train_dataset, val_dataset)``; ``val_dataset`` is None if no ``-val`` file exists."""
+    env = make_env(env_name_from_dataset(dataset_name), **env_kwargs)
+    if env_only:
+        return env
+    train_path, val_path = dataset_paths(dataset_name, dataset_dir, dataset_path)
+    train = load_dataset(train_path, dataset_name, compact_dataset, add_info)
+    val = load_dataset(val_path, dataset_name, compact_dataset, add_info) if os.path.exists(val_path) else None
+    return env, train, val
+
+
+# --- samplers' configuration ------------------------------------------------------------------
 
 
 def check_goal_mixture(config, prefix):
@@ -177,7 +278,7 @@ class HGCDataset(GCDataset):
         return batch
 
 
-# --- JAX samplers (pure functions of (key, data); run on the device inside the jitted loop) -
+# --- JAX samplers (pure functions of (key, data); run on the device inside the jitted loop) ---
 
 
 def device_arrays(dataset):
@@ -195,7 +296,7 @@ def device_arrays(dataset):
 
 
 class JaxGCSampler:
-    """JAX twin of :class:`GCDataset`: ``sample(key, data, batch_size)`` is pure and jittable.
+    """JAX twin of :class:`GCDataset`: ``sample(batch_size, key, data)`` is pure and jittable.
 
     ``data`` is :func:`device_arrays` of the dataset (an argument, not a closure, so a 1M-row
     dataset is not baked into the compiled program as a constant).
@@ -245,7 +346,7 @@ class JaxGCSampler:
         batch['rewards'] = success - 1.0 if self.config['gc_negative'] else success
         return idxs, batch
 
-    def sample(self, key, data, batch_size):
+    def sample(self, batch_size, key, data):
         k_base, k_actor = jax.random.split(key)
         idxs, batch = self._base_batch(k_base, data, batch_size)
         batch['actor_goals'] = data['observations'][self._goals(k_actor, data, idxs, 'actor')]
@@ -257,7 +358,7 @@ class JaxHGCSampler(JaxGCSampler):
 
     hierarchical = True
 
-    def sample(self, key, data, batch_size):
+    def sample(self, batch_size, key, data):
         c = self.config
         k_base, k_geo, k_uni, k_pick, k_rand = jax.random.split(key, 5)
         idxs, batch = self._base_batch(k_base, data, batch_size)
@@ -304,10 +405,10 @@ class JaxDualSampler:
     def low_batch_size(self, batch_size):
         return self.config.get('suboptimal_batch_size') or batch_size
 
-    def sample(self, key, data, batch_size):
+    def sample(self, batch_size, key, data):
         k_high, k_low = jax.random.split(key)
-        batch = self.high.sample(k_high, data['high'], batch_size)
-        batch['suboptimal'] = self.low.sample(k_low, data['low'], self.low_batch_size(batch_size))
+        batch = self.high.sample(batch_size, k_high, data['high'])
+        batch['suboptimal'] = self.low.sample(self.low_batch_size(batch_size), k_low, data['low'])
         return batch
 
 

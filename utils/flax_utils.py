@@ -12,6 +12,8 @@ The conventions are OGBench's (so agent files port between the two projects):
 """
 
 import functools
+import hashlib
+import json
 import os
 import pickle
 from typing import Any
@@ -20,6 +22,7 @@ import flax
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optax
 
 nonpytree_field = functools.partial(flax.struct.field, pytree_node=False)
@@ -107,7 +110,12 @@ def target_update(network, module_name, tau):
     return {f'modules_target_{module_name}': new_target}
 
 
-# --- checkpoints (do not change: file format shared with restore and resume) ---------------------
+# --- checkpoints ---------------------------------------------------------------------------------
+#
+# Parameters are stored with msgpack (``flax.serialization``), which holds arrays and plain values
+# only, so opening a file cannot run code. Pickle files (OGBench's ``params_<epoch>.pkl``, this
+# project's older ``checkpoint.pkl``) stay readable, but only when the caller passes
+# ``allow_pickle=True``: unpickling a file can execute arbitrary code.
 
 
 def atomic_write_bytes(path, data):
@@ -120,22 +128,222 @@ def atomic_write_bytes(path, data):
     os.replace(tmp, path)
 
 
+PICKLE_FLAG = '--allow_pickle'
+CHECKPOINT_FORMAT = 'agent-checkpoint'
+CHECKPOINT_VERSION = 1
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be used: unreadable, corrupt, truncated, refused or of another agent's shape.
+
+    The message is always one line naming the file.
+    """
+
+
+class CheckpointNotFoundError(CheckpointError, FileNotFoundError):
+    """No checkpoint at the given path (also a FileNotFoundError)."""
+
+
+class PickleRefusedError(CheckpointError):
+    """Only a pickle checkpoint is there, and the caller did not opt in with ``allow_pickle=True``."""
+
+
+def _one_line(error):
+    """``TypeName: first line of the message`` of an exception, for one-line error messages."""
+    text = str(error).strip().splitlines()
+    return f'{type(error).__name__}: {text[0]}' if text else type(error).__name__
+
+
+def _pickle_refusal(path):
+    return PickleRefusedError(f'{path} is a pickle checkpoint, and opening a pickle file can run arbitrary code; '
+                              f'pass {PICKLE_FLAG} (allow_pickle=True) only if you trust where it came from.')
+
+
+def _read_bytes(path):
+    try:
+        with open(path, 'rb') as f:
+            return f.read()
+    except FileNotFoundError:
+        raise CheckpointNotFoundError(f'No checkpoint at {path}.') from None
+    except OSError as e:
+        raise CheckpointError(f'{path} is unreadable ({_one_line(e)}).') from None
+
+
+def _looks_like_pickle(data):
+    """Pickle protocols 2-5 start with PROTO (0x80) and the protocol number; msgpack's 0x80 is an empty map."""
+    return len(data) > 1 and data[0] == 0x80 and 2 <= data[1] <= 5
+
+
+def _agent_state(agent):
+    return flax.serialization.to_state_dict(jax.device_get(agent))
+
+
+def _mismatch(target, state, path=''):
+    """Where ``state`` (from a file) does not fit ``target`` (the agent's state dict), in words; None if it fits."""
+    where = path or '/'
+    if isinstance(target, dict):
+        if not isinstance(state, dict):
+            return f'{where} is a {type(state).__name__} in the file but a dict in the agent'
+        extra, missing = sorted(set(state) - set(map(str, target))), sorted(set(map(str, target)) - set(state))
+        if extra or missing:
+            return f'{where} has keys {extra} only in the file and {missing} only in the agent'
+        for key, value in target.items():
+            found = _mismatch(value, state[str(key)], f'{path}/{key}')
+            if found:
+                return found
+        return None
+    if (target is None) != (state is None) or isinstance(state, dict):
+        return f'{where} is {type(state).__name__} in the file but {type(target).__name__} in the agent'
+    if target is not None and np.shape(target) != np.shape(state):
+        return f'{where} has shape {np.shape(state)} in the file but {np.shape(target)} in the agent'
+    return None
+
+
+def _into_agent(agent, state, path):
+    """``from_state_dict`` with one-line errors; arrays are copied so the restored agent owns writable arrays."""
+    found = _mismatch(_agent_state(agent), state)
+    if found:
+        raise CheckpointError(f'{path} does not fit this agent: {found}; check that the agent config matches the '
+                              'one the checkpoint was trained with.')
+    state = jax.tree_util.tree_map(lambda x: np.array(x) if isinstance(x, np.ndarray) else x, state)
+    try:
+        return flax.serialization.from_state_dict(agent, state)
+    except (KeyError, TypeError, ValueError) as e:
+        raise CheckpointError(f'{path} does not fit this agent ({_one_line(e)}).') from None
+
+
+def _unpickle(path, data):
+    try:
+        return pickle.loads(data)
+    except Exception as e:  # a broken pickle can raise nearly anything
+        raise CheckpointError(f'{path} is unreadable: a corrupt or truncated pickle ({_one_line(e)}).') from None
+
+
 def save_agent(agent, save_dir, epoch):
-    """Save the agent's full state (parameters, optimiser, rng) as ``params_<epoch>.pkl``."""
-    path = os.path.join(save_dir, f'params_{epoch}.pkl')
-    state = flax.serialization.to_state_dict(jax.device_get(agent))
-    atomic_write_bytes(path, pickle.dumps({'agent': state}))
+    """Save the agent's full state (parameters, optimiser, rng) as ``params_<epoch>.msgpack``; returns the path.
+
+    The file is ``flax.serialization.msgpack_serialize`` of the agent's state dict, so
+    ``flax.serialization.msgpack_restore`` reads it without this project.
+    """
+    path = os.path.join(save_dir, f'params_{epoch}.msgpack')
+    atomic_write_bytes(path, flax.serialization.msgpack_serialize(_agent_state(agent)))
     return path
 
 
-def restore_agent(agent, restore_path, restore_epoch):
-    """Load ``params_<epoch>.pkl`` from the directory ``restore_path`` into an agent of the same shape."""
-    path = os.path.join(restore_path, f'params_{restore_epoch}.pkl')
+def restore_agent(agent, restore_path, restore_epoch, allow_pickle=False):
+    """Load ``params_<epoch>.msgpack`` from the directory ``restore_path`` into an agent of the same shape.
+
+    Without a ``.msgpack`` file, an OGBench-style ``params_<epoch>.pkl`` (a pickled ``{'agent': state
+    dict}``) is loaded only with ``allow_pickle=True``; otherwise :class:`PickleRefusedError`. No file:
+    :class:`CheckpointNotFoundError` (a FileNotFoundError); a corrupt file or one of another agent's
+    shape: :class:`CheckpointError`.
+    """
+    path = os.path.join(restore_path, f'params_{restore_epoch}.msgpack')
+    legacy = os.path.join(restore_path, f'params_{restore_epoch}.pkl')
+    if not os.path.exists(path) and os.path.exists(legacy):
+        if not allow_pickle:
+            raise _pickle_refusal(legacy)
+        state = _unpickle(legacy, _read_bytes(legacy))
+        if not isinstance(state, dict) or 'agent' not in state:
+            raise CheckpointError(f"{legacy} is not an agent checkpoint (no 'agent' entry).")
+        return _into_agent(agent, state['agent'], legacy)
     if not os.path.exists(path):
-        raise FileNotFoundError(f'No checkpoint at {path}; check --restore_path and --restore_epoch.')
-    with open(path, 'rb') as f:
-        state = pickle.load(f)['agent']
-    return flax.serialization.from_state_dict(agent, state)
+        raise CheckpointNotFoundError(f'No checkpoint at {path} (nor params_{restore_epoch}.pkl); check '
+                                      '--restore_path and --restore_epoch.')
+    data = _read_bytes(path)
+    if _looks_like_pickle(data):
+        raise CheckpointError(f'{path} holds a pickle, not msgpack; rename it to params_{restore_epoch}.pkl and '
+                              f'pass {PICKLE_FLAG} if you trust it.')
+    try:
+        state = flax.serialization.msgpack_restore(data)
+    except Exception as e:  # msgpack raises ValueError, ExtraData, FormatError, StackError, ...
+        raise CheckpointError(f'{path} is unreadable: corrupt or truncated ({_one_line(e)}).') from None
+    if not isinstance(state, dict):
+        raise CheckpointError(f'{path} is not an agent checkpoint (it holds a {type(state).__name__}).')
+    return _into_agent(agent, state, path)
+
+
+def _json_default(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f'checkpoint meta must be JSON-able; got a {type(value).__name__}')
+
+
+def _digest(meta_json, agent_bytes):
+    return hashlib.sha256(meta_json.encode() + b'\0' + agent_bytes).hexdigest()
+
+
+def save_checkpoint(path, agent, meta):
+    """Write a resumable training checkpoint (agent state + ``meta``) to ``path`` atomically.
+
+    ``meta`` is any JSON-able dict (numpy scalars are accepted and come back as Python numbers; tuples come
+    back as lists). It is stored as a JSON string, so arbitrarily large integers, e.g. a numpy PCG64
+    ``bit_generator.state``, survive exactly. The file is one msgpack map: ``format``, ``version``,
+    ``meta`` (the JSON), ``agent`` (``msgpack_serialize`` of the agent's state dict, as bytes) and
+    ``sha256`` (of the meta and agent bytes, so corruption is detected on load).
+    """
+    meta_json = json.dumps(meta, default=_json_default)
+    agent_bytes = flax.serialization.msgpack_serialize(_agent_state(agent))
+    payload = dict(format=CHECKPOINT_FORMAT, version=CHECKPOINT_VERSION, meta=meta_json, agent=agent_bytes,
+                   sha256=_digest(meta_json, agent_bytes))
+    atomic_write_bytes(path, flax.serialization.msgpack_serialize(payload))
+    return path
+
+
+def load_checkpoint(path, agent, allow_pickle=False):
+    """``(agent, meta)`` from a file written by :func:`save_checkpoint`; parameters bit-identical, meta equal.
+
+    A pickle file (the older ``checkpoint.pkl``) is read by :func:`load_legacy_checkpoint` when
+    ``allow_pickle=True`` and refused otherwise. Every other problem (missing, unreadable, corrupt,
+    truncated, another agent's shape) raises :class:`CheckpointError` with a one-line message.
+    """
+    data = _read_bytes(path)
+    if _looks_like_pickle(data):
+        if not allow_pickle:
+            raise _pickle_refusal(path)
+        return _legacy_checkpoint(path, data, agent)
+    try:
+        payload = flax.serialization.msgpack_restore(data)
+    except Exception as e:  # msgpack raises ValueError, ExtraData, FormatError, StackError, ...
+        raise CheckpointError(f'{path} is unreadable: corrupt or truncated ({_one_line(e)}).') from None
+    if not isinstance(payload, dict) or payload.get('format') != CHECKPOINT_FORMAT:
+        raise CheckpointError(f'{path} is not a training checkpoint written by save_checkpoint.')
+    if payload.get('version') != CHECKPOINT_VERSION:
+        raise CheckpointError(f"{path} has checkpoint version {payload.get('version')!r}; this code reads version "
+                              f'{CHECKPOINT_VERSION}.')
+    meta_json, agent_bytes = payload.get('meta'), payload.get('agent')
+    if not isinstance(meta_json, str) or not isinstance(agent_bytes, bytes):
+        raise CheckpointError(f'{path} is corrupt: its meta or agent entry is missing.')
+    if payload.get('sha256') != _digest(meta_json, agent_bytes):
+        raise CheckpointError(f'{path} is corrupt: its checksum does not match its contents.')
+    try:
+        state = flax.serialization.msgpack_restore(agent_bytes)
+        meta = json.loads(meta_json)
+    except Exception as e:
+        raise CheckpointError(f'{path} is corrupt ({_one_line(e)}).') from None
+    if not isinstance(state, dict):
+        raise CheckpointError(f'{path} is corrupt: its agent entry is not a state dict.')
+    return _into_agent(agent, state, path), meta
+
+
+def _legacy_checkpoint(path, data, agent):
+    state = _unpickle(path, data)
+    if not isinstance(state, dict) or 'agent' not in state:
+        raise CheckpointError(f"{path} is not a training checkpoint (no 'agent' entry).")
+    meta = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in state.items() if k != 'agent'}
+    return _into_agent(agent, state['agent'], path), meta
+
+
+def load_legacy_checkpoint(path, agent, allow_pickle=False):
+    """``(agent, meta)`` from an older rolling ``checkpoint.pkl`` (a pickled dict with keys ``agent``,
+    ``step``, ``host_rng`` and ``train_time``); ``meta`` holds every entry but ``agent``.
+
+    Needs ``allow_pickle=True`` (else :class:`PickleRefusedError`); other problems: :class:`CheckpointError`.
+    """
+    data = _read_bytes(path)
+    if not allow_pickle:
+        raise _pickle_refusal(path)
+    return _legacy_checkpoint(path, data, agent)
 
 
 # --- the update plumbing every agent shares ------------------------------------------------------

@@ -66,3 +66,30 @@ def write_json(path, obj):
 def read_csv(path):
     with open(path, newline='') as f:
         return [{k: _parse(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+class WandbLogger:
+    """Weights & Biases mirror of the CSV logs (``--enable_wandb``); a no-op when disabled."""
+
+    def __init__(self, enabled, run_dir, config, group):
+        self.run = None
+        if enabled:
+            try:
+                import wandb
+            except ImportError:
+                raise ImportError('--enable_wandb needs the wandb package: pip install wandb') from None
+            self.run = wandb.init(project='dreamhiql', group=group, name=os.path.basename(run_dir), config=config,
+                                  dir=run_dir)
+
+    def log(self, metrics, step):
+        if self.run is not None:
+            self.run.log(metrics, step=step)
+
+
+def print_eval_table(run_dir, metrics, step, episodes):
+    """Success rate per task and overall, as main.py prints it after the last evaluation."""
+    rows = sorted(k for k in metrics if k.endswith('_success') and 'overall' not in k)
+    print(f'\n{run_dir}: evaluation at step {step} (success rate, {episodes} episodes per task)')
+    for k in rows:
+        print(f"  {k.split('/')[1].replace('_success', ''):<8} {100 * metrics[k]:6.1f}%")
+    print(f"  {'overall':<8} {100 * metrics['evaluation/overall_success']:6.1f}%")

@@ -33,7 +33,7 @@ def all_finite(info):
 
 def _fused_updates(agent, data, key, start_step, num_steps, sampler, batch_size):
     def one_step(agent, step):
-        batch = sampler.sample(step_key(key, step), data, batch_size)
+        batch = sampler.sample(batch_size, step_key(key, step), data)
         return agent.update(batch)
 
     info_shape = jax.eval_shape(one_step, agent, start_step)[1]
@@ -75,7 +75,7 @@ def fused_updates_seeds(agents, data, keys, start_step, num_steps, sampler, batc
 @functools.partial(jax.jit, static_argnames=('sampler', 'batch_size'))
 def sample_batch(key, data, sampler, batch_size):
     """One jitted batch (validation batches, example inputs)."""
-    return sampler.sample(key, data, batch_size)
+    return sampler.sample(batch_size, key, data)
 
 
 def host_update_steps(agent, numpy_sampler, batch_size, rng, start_step, num_steps):
@@ -87,6 +87,18 @@ def host_update_steps(agent, numpy_sampler, batch_size, rng, start_step, num_ste
         if bad == 0 and not bool(all_finite(info)):
             bad = start_step + 1 + i
     return agent, info, bad
+
+
+def stack_seeds(seed_agents):
+    """One agent whose leaves carry a leading seed axis (static fields such as the optimiser come from the first)."""
+    treedef = jax.tree_util.tree_structure(seed_agents[0])
+    leaves = [jax.tree_util.tree_leaves(a) for a in seed_agents]
+    return jax.tree_util.tree_unflatten(treedef, [np.stack(x) for x in zip(*leaves)])
+
+
+def seed_slice(tree, i):
+    """Seed ``i``'s slice of a tree stacked by :func:`stack_seeds`."""
+    return jax.tree_util.tree_map(lambda x: x[i], tree)
 
 
 def to_host_metrics(info):
