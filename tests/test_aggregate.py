@@ -1,4 +1,5 @@
-"""tools.aggregate and tools.sweep on hand-made run directories and fake cells (no training).
+"""tools.aggregate (tools.tables, tools.paper_tables) and tools.sweep on hand-made run directories and
+fake cells (no training); what the cells are (tools.cells) is tests/test_sweep_cells.py.
 
 The run directories mimic what main.py writes (flags.json with 'flags', 'agent', 'agent_file',
 'preset_changes', 'data'; eval.csv with 'step' and 'evaluation/overall_success'), with success
@@ -17,8 +18,8 @@ import time
 
 import pytest
 
-from tools import aggregate, export_runs, sweep
-from tools.runs import find_run_dirs, load_run, run_status, seed_score
+from tools import aggregate, cells, export_runs, sweep, tables
+from tools.runs import ROLLING_CHECKPOINTS, find_run_dirs, has_rolling_checkpoint, load_run, run_status, seed_score
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TASK = 'antmaze-teleport-navigate-v0'
@@ -163,7 +164,7 @@ def test_export_runs_back_into_a_sweep_layout(runs_root, tmp_path):
 
 def test_groups_hand_computed(runs_root):
     runs = [load_run(p) for p in find_run_dirs([runs_root])]
-    groups = aggregate.build_groups(runs)
+    groups = tables.build_groups(runs)
     by = {(g.agent, g.label): g for g in groups}
     hiql = next(g for g in groups if g.agent == 'hiql')
     assert hiql.n == 3 and hiql.rules == ['last3'] * 3
@@ -204,7 +205,7 @@ def test_table1_markdown_and_csv(aggregated):
     assert by_agent[0] == ['agent', TASK.replace('-navigate-v0', '')]
     assert [r[0] for r in by_agent[1:]] == ['GCBC', 'GCIVL', 'GCIQL', 'QRL', 'CRL', 'HIQL', 'DreamHIQL (Ours)']
     assert [r[1] for r in by_agent[1:]] == rows[1][2:]
-    table = aggregate.read_table_csv(os.path.join(aggregated, 'table1.csv'))
+    table = tables.read_table_csv(os.path.join(aggregated, 'table1.csv'))
     assert len(table) == 1
     row = table[0]
     assert (row['task'], row['preset'], row['hiql_n']) == (TASK, 'tiny', '3')
@@ -243,7 +244,7 @@ def test_table2_and_table3(aggregated):
                            'Ours: DreamHIQL']
     assert rows[1][2:] == ['40.0 [40.0, 40.0] (n=1) · paper 48.8', '56.7 [50.0, 60.0] (n=3) · paper 47.15',
                            '80.0 [70.0, 90.0] (n=3) · paper 51.65']
-    table = aggregate.read_table_csv(os.path.join(aggregated, 'table3.csv'))
+    table = tables.read_table_csv(os.path.join(aggregated, 'table3.csv'))
     assert list(table[0])[:8] == ['task', 'preset', 'hiql_merged_mean', 'hiql_merged_std', 'hiql_merged_n',
                                   'hiql_merged_ci_lo', 'hiql_merged_ci_hi', 'hiql_merged_paper']
 
@@ -262,22 +263,22 @@ def test_table3_probability_of_improvement(aggregated):
     over = md_rows(text.split('## Interval estimates over tasks', 1)[1].split('\n## ', 1)[0])
     assert over[2] == ['HIQL on D_high', 'tiny', '1', '0,1,2', '56.7 [50.0, 60.0]', '56.7 [50.0, 60.0]']  # IQM of 3 trims none
     assert os.path.getsize(os.path.join(aggregated, 'table3_profile.png')) > 1000
-    stats_rows = aggregate.read_table_csv(os.path.join(aggregated, 'table3_stats.csv'))
+    stats_rows = tables.read_table_csv(os.path.join(aggregated, 'table3_stats.csv'))
     imp = [r for r in stats_rows if r['kind'] == 'improvement' and r['versus'] == 'HIQL on D_high']
     assert len(imp) == 1 and (imp[0]['point'], imp[0]['lo'], imp[0]['hi']) == ('1', '1', '1')
 
 
 def test_figures_written(aggregated):
-    fig3 = aggregate.read_table_csv(os.path.join(aggregated, 'fig3.csv'))
+    fig3 = tables.read_table_csv(os.path.join(aggregated, 'fig3.csv'))
     assert [(r['agent.a_plus'], r['mean'], r['n']) for r in fig3] == [('0.3', '30', '1'), ('0.5', '80', '3')]
-    figs45 = aggregate.read_table_csv(os.path.join(aggregated, 'figs45.csv'))
+    figs45 = tables.read_table_csv(os.path.join(aggregated, 'figs45.csv'))
     assert len(figs45) == 1 and figs45[0]['free_cells'] == '45'
     assert float(figs45[0]['improvement_mean']) == pytest.approx(80 - 170 / 3, abs=1e-3)
     assert float(figs45[0]['improvement_std']) == pytest.approx(math.hypot(8.165, 4.714), abs=1e-2)
     for png in ('fig3.png', 'figs45_antmaze.png', f'curves_{TASK}_tiny.png'):
         assert os.path.getsize(os.path.join(aggregated, png)) > 1000
     assert os.path.exists(os.path.join(aggregated, 'fig6.md'))  # no ratio runs: an empty table, still written
-    curves = aggregate.read_table_csv(os.path.join(aggregated, 'curves.csv'))
+    curves = tables.read_table_csv(os.path.join(aggregated, 'curves.csv'))
     hiql = [r for r in curves if r['agent'] == 'hiql']
     assert [r['step'] for r in hiql] == [str(s) for s in STEPS5]
     assert float(hiql[-1]['mean']) == pytest.approx(220 / 3, abs=1e-3)  # (0.8 + 0.7 + 0.7) / 3
@@ -294,14 +295,14 @@ def test_fig3_shows_only_swept_tasks_with_hiql_line(tmp_path):
              env_name=other)
     make_run(root, f'{TASK}__hiql__sd0', 0, [0.0, 0.4], [1, 400])
     aggregate.main([root, f'--out_dir={tmp_path}', '--table=fig3', '--groups_csv='])
-    rows = aggregate.read_table_csv(str(tmp_path / 'fig3.csv'))
+    rows = tables.read_table_csv(str(tmp_path / 'fig3.csv'))
     assert [(r['task'], r['agent.a_plus'], r['mean']) for r in rows] == [(TASK, '0.3', '30'), (TASK, '0.5', '60')]
     assert 'dashed: HIQL on D_high only' in read_md(str(tmp_path), 'fig3')
 
 
 def test_seeds_flag_keeps_only_those_seeds(runs_root, tmp_path):
     aggregate.main([runs_root, f'--out_dir={tmp_path}', '--table=fig3', '--groups_csv=', '--seeds=0,1'])
-    rows = aggregate.read_table_csv(str(tmp_path / 'fig3.csv'))
+    rows = tables.read_table_csv(str(tmp_path / 'fig3.csv'))
     assert [(r['agent.a_plus'], r['mean'], r['n']) for r in rows] == [('0.3', '30', '1'), ('0.5', '85', '2')]
     with pytest.raises(SystemExit, match='--seeds must be comma-separated integers'):
         aggregate.main([runs_root, f'--out_dir={tmp_path}', '--seeds=zero'])
@@ -315,7 +316,7 @@ def test_groups_csv_can_be_renamed_or_left_out(runs_root, tmp_path):
     aggregate.main([runs_root, f'--out_dir={tmp_path}', '--table=fig3', '--groups_csv='])
     assert (tmp_path / 'groups.csv').read_text() == before and (tmp_path / 'fig3.md').exists()
     aggregate.main([runs_root, f'--out_dir={tmp_path}', '--table=fig3', '--groups_csv=groups_fig3.csv'])
-    assert aggregate.read_table_csv(str(tmp_path / 'groups_fig3.csv'))[0].keys() >= {'task', 'agent', 'n', 'mean'}
+    assert tables.read_table_csv(str(tmp_path / 'groups_fig3.csv'))[0].keys() >= {'task', 'agent', 'n', 'mean'}
 
 
 def test_paper_numbers_mapping():
@@ -341,73 +342,14 @@ def clean_sweep_env(monkeypatch):
         monkeypatch.delenv(name, raising=False)
 
 
-VARIANTS = [sweep.parse_cell('hiql --agent=agents/hiql.py'),
-            sweep.parse_cell('group=table1 dream --agent=agents/dream_hiql.py --suboptimal_dataset_name={noisy}')]
+VARIANTS = [cells.parse_cell('hiql --agent=agents/hiql.py'),
+            cells.parse_cell('group=table1 dream --agent=agents/dream_hiql.py --suboptimal_dataset_name={noisy}')]
 TASKS = ['pointmaze-medium-navigate-v0', 'antmaze-giant-navigate-v0']
 
 
-def test_cell_enumeration():
-    cells = sweep.enumerate_cells('table3', VARIANTS, TASKS, [0, 1], 'cpu', save_dir='out', python='py')
-    assert len(cells) == 8 and [c.index for c in cells] == list(range(8))
-    assert [(c.seed, c.task, c.variant) for c in cells[:4]] == [
-        (0, TASKS[0], 'hiql'), (0, TASKS[0], 'dream'), (0, TASKS[1], 'hiql'), (0, TASKS[1], 'dream')]
-    assert cells[4].seed == 1
-    c = cells[3]
-    assert c.run_group == 'table1_cpu' and cells[2].run_group == 'table3_cpu'
-    assert c.run_name == 'antmaze-giant-navigate-v0__dream__sd0'
-    assert c.run_dir == os.path.join('out', 'table1_cpu', c.run_name)
-    assert c.cmd == ['py', 'main.py', '--env_name=antmaze-giant-navigate-v0', '--agent=agents/dream_hiql.py',
-                     '--suboptimal_dataset_name=antmaze-giant-navigate_noise2-v0', '--agent.high_alpha=3.0',
-                     '--agent.low_alpha=3.0', '--agent.discount=0.995', '--preset=cpu', '--seed=0',
-                     '--save_dir=out', '--run_group=table1_cpu', f'--run_name={c.run_name}', '--progress=False']
-    paper = sweep.enumerate_cells('t', VARIANTS[:1], TASKS[:1], [0], 'paper')[0].cmd
-    assert '--eval_episodes=50' in paper and '--preset=cpu' not in paper
-    with pytest.raises(ValueError, match='same run directory'):
-        sweep.enumerate_cells('t', VARIANTS[:1] * 2, TASKS, [0], 'cpu')
-    with pytest.raises(ValueError, match='no "__"'):
-        sweep.parse_cell('a__b --agent=agents/hiql.py')
-
-
-def test_task_overrides_and_names():
-    assert sweep.task_overrides('gcbc', 'humanoidmaze-giant-navigate-v0') == []
-    assert sweep.task_overrides('gciql', 'pointmaze-medium-navigate-v0') == ['--agent.alpha=0.003']
-    assert sweep.task_overrides('hiql', 'humanoidmaze-medium-navigate-v0') == [
-        '--agent.high_alpha=3.0', '--agent.low_alpha=3.0', '--agent.discount=0.995', '--agent.subgoal_steps=100']
-    cmd = sweep.build_command('py', sweep.parse_cell('v --agent=agents/qrl.py --agent.alpha=1'),
-                              'antmaze-giant-navigate-v0', 0, 'cpu', 'exp', 'g', 'r', [])
-    assert [a for a in cmd if a.startswith('--agent.')] == ['--agent.alpha=1', '--agent.discount=0.995']
-    from envs.env_utils import dataset_name_for, suboptimal_dataset_name
-    for task, noise in (('pointmaze-teleport-navigate-v0', 30), ('humanoidmaze-large-navigate-v0', 2)):
-        env = sweep.parse_task(task)[3]
-        assert sweep.noisy_dataset(task) == dataset_name_for(env, 'navigate', noise)
-    for task in ('pointmaze-teleport-navigate-v0', 'antmaze-giant-navigate-v0', 'humanoidmaze-medium-navigate-v0'):
-        # the sweep's own (standard-library) noise table and the data layer's agree
-        assert sweep.noisy_dataset(task) == suboptimal_dataset_name(task)
-    assert sweep.normalize_task('antmaze-large') == 'antmaze-large-navigate-v0'
-
-
-def test_overrides_match_hyperparameters_sh():
-    """tools/sweep.py's override table says what scripts/hyperparameters.sh says (when that script exists)."""
-    script = os.path.join(REPO, 'scripts', 'hyperparameters.sh')
-    if not os.path.exists(script):
-        pytest.skip('scripts/hyperparameters.sh is not in this checkout')
-    out = subprocess.run(['bash', script, '0'], env=dict(os.environ, DRY_RUN='1'), capture_output=True, text=True,
-                         check=True, cwd=REPO).stdout
-    checked = 0
-    for line in out.splitlines():
-        args = shlex.split(line)
-        env = next(a.split('=', 1)[1] for a in args if a.startswith('--env_name='))
-        agent = sweep.agent_of(args)
-        theirs = {a.split('=')[0]: float(a.split('=')[1]) for a in args if a.startswith('--agent.')}
-        ours = {a.split('=')[0]: float(a.split('=')[1]) for a in sweep.task_overrides(agent, env)}
-        assert ours == theirs, line
-        checked += 1
-    assert checked > 0
-
-
 def test_shard():
-    cells = sweep.enumerate_cells('t', VARIANTS, TASKS, [0, 1, 2], 'cpu')
-    parts = [sweep.shard(cells, i, 4) for i in range(4)]
+    all_cells = cells.enumerate_cells('t', VARIANTS, TASKS, [0, 1, 2], 'cpu')
+    parts = [sweep.shard(all_cells, i, 4) for i in range(4)]
     assert [c.index for c in parts[1]] == [1, 5, 9]
     assert sorted(c.index for p in parts for c in p) == list(range(12))
     assert sweep.parse_shard('2/5') == (2, 5)
@@ -461,6 +403,23 @@ def test_dry_run_skips_finished_and_restarts_unfinished(tmp_path):
     assert [line.split('--run_name=')[1].split()[0] for line in lines[1:]] == [
         'pointmaze-medium-navigate-v0__gcbc__sd0', 'antmaze-medium-navigate-v0__gcbc__sd0']
     assert not os.path.exists(os.path.join(save, 't_cpu', 'antmaze-medium-navigate-v0__hiql__sd0'))
+
+
+@pytest.mark.parametrize('name', ROLLING_CHECKPOINTS)
+def test_resume_accepts_every_rolling_checkpoint_name(tmp_path, name):
+    """--unfinished=resume continues a run under either name of main.py's rolling checkpoint."""
+    save = str(tmp_path / 'exp')
+    run_dir = os.path.join(save, 't_cpu', 'pointmaze-medium-navigate-v0__hiql__sd0')
+    write_finished(run_dir, 5)  # unfinished
+    lines = []
+    sweep.main(sweep_argv(save, '--dry_run', '--unfinished=resume', '--tasks=pointmaze-medium'), echo=lines.append)
+    assert lines[1].endswith('--overwrite')  # no checkpoint yet: restarted
+    open(os.path.join(run_dir, name), 'w').close()
+    os.utime(os.path.join(run_dir, name), (time.time() - 3600,) * 2)
+    lines = []
+    sweep.main(sweep_argv(save, '--dry_run', '--unfinished=resume', '--tasks=pointmaze-medium'), echo=lines.append)
+    assert lines[1].endswith('--progress=False --resume')
+    assert has_rolling_checkpoint(run_dir)
 
 
 def test_unfinished_but_active_run_is_left_alone(tmp_path, monkeypatch):
@@ -546,16 +505,16 @@ def test_failed_cell_fails_the_sweep(tmp_path):
     assert rc == 1 and 'FAILED (exit 3)' in '\n'.join(lines)
 
 
-@pytest.mark.parametrize('script,cells', [('table1.sh', 7), ('table2.sh', 20), ('table3.sh', 3), ('fig3.sh', 10),
+@pytest.mark.parametrize('script,n_cells', [('table1.sh', 7), ('table2.sh', 20), ('table3.sh', 3), ('fig3.sh', 10),
                                           ('fig6.sh', 3), ('figs45.sh', 2)])
-def test_sweep_scripts_dry_run(script, cells, tmp_path):
+def test_sweep_scripts_dry_run(script, n_cells, tmp_path):
     env = dict(os.environ, DRY_RUN='1', SEEDS='0', TASKS='pointmaze-teleport', SCALE='cpu',
                SAVE_DIR=str(tmp_path), PYTHON=sys.executable)
     out = subprocess.run(['bash', os.path.join(REPO, 'scripts', 'sweeps', script)], env=env, capture_output=True,
                          text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     commands = [line for line in out.stdout.splitlines() if not line.startswith('#')]
-    assert len(commands) == cells
+    assert len(commands) == n_cells
     assert all(' main.py --env_name=pointmaze-teleport-navigate-v0 ' in c and '--preset=cpu' in c for c in commands)
     assert os.listdir(tmp_path) == []  # a dry run creates nothing
 
@@ -595,12 +554,12 @@ def test_cpu_results_export_step_writes_every_table(tmp_path):
                  'mechanism_antmaze-teleport.md'):
         assert (out / name).exists(), name
     assert sorted(os.listdir(out / 'runs' / 'table1_cpu')) == sorted(os.listdir(save / 'table1_cpu'))
-    figs45 = aggregate.read_table_csv(str(out / 'figs45.csv'))
+    figs45 = tables.read_table_csv(str(out / 'figs45.csv'))
     assert float(figs45[0]['improvement_mean']) == pytest.approx(20.0)  # DreamHIQL 70 - HIQL 50
-    fig3 = aggregate.read_table_csv(str(out / 'fig3.csv'))
+    fig3 = tables.read_table_csv(str(out / 'fig3.csv'))
     assert [(r['agent.a_plus'], r['mean']) for r in fig3] == [('0.3', '30'), ('0.5', '70')]
     # groups.csv is the tables' (with Table 3's merged run), not overwritten by the figure's call
-    assert {r['agent'] for r in aggregate.read_table_csv(str(out / 'groups.csv'))} == {'hiql', 'dream_hiql',
+    assert {r['agent'] for r in tables.read_table_csv(str(out / 'groups.csv'))} == {'hiql', 'dream_hiql',
                                                                                          'hiql_merged'}
 
 
@@ -660,7 +619,7 @@ def test_added_entries_are_the_agents_defaults(runs_root):
     """A DreamHIQL run logged before the mechanism switches existed groups with one logged after them."""
     from agents.dream_hiql import get_config
     config = get_config()
-    for key, value in aggregate.ADDED_ENTRIES['dream_hiql'].items():
+    for key, value in tables.ADDED_ENTRIES['dream_hiql'].items():
         assert config[key] == value, key
     runs = [load_run(p) for p in find_run_dirs([runs_root])]
     old = [r for r in runs if r.agent.get('agent_name') == 'dream_hiql'][0]
@@ -668,8 +627,8 @@ def test_added_entries_are_the_agents_defaults(runs_root):
 
     def with_agent(**entries):
         return dataclasses.replace(old, meta={**old.meta, 'agent': {**old.agent, **entries}})
-    assert aggregate.signature(with_agent(**aggregate.ADDED_ENTRIES['dream_hiql'])) == aggregate.signature(old)
-    assert aggregate.signature(with_agent(mix='advantage')) != aggregate.signature(old)
+    assert tables.signature(with_agent(**tables.ADDED_ENTRIES['dream_hiql'])) == tables.signature(old)
+    assert tables.signature(with_agent(mix='advantage')) != tables.signature(old)
 
 
 def test_over_tasks_rows_use_only_the_tasks_every_column_has():
@@ -678,5 +637,5 @@ def test_over_tasks_rows_use_only_the_tasks_every_column_has():
     a, b, c = ('pointmaze-medium-navigate-v0', 'cpu'), ('pointmaze-large-navigate-v0', 'cpu'), ('antmaze-medium-navigate-v0', 'cpu')
     g = object()
     columns = [('HIQL', {a: g, b: g, c: g}), ('DreamHIQL', {a: g, b: g, c: None})]
-    assert aggregate.shared_tasks(columns, 'cpu') == [a, b]
-    assert aggregate.shared_tasks(columns, 'none') == []
+    assert tables.shared_tasks(columns, 'cpu') == [a, b]
+    assert tables.shared_tasks(columns, 'none') == []

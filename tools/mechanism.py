@@ -22,7 +22,7 @@ import sys
 
 import numpy as np
 
-from tools.aggregate import md_table
+from tools.tables import md_table
 from tools.runs import read_eval_csv, run_status, write_text_atomic
 
 METRICS = (  # (train.csv column, table header)

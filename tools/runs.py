@@ -27,6 +27,9 @@ from typing import Any, Optional
 
 OVERALL = 'evaluation/overall_success'
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# The rolling checkpoint main.py writes every log interval and ``--resume`` continues from, under
+# any of its names (the current one first): a run directory holding one can be resumed.
+ROLLING_CHECKPOINTS = ('checkpoint.pkl', 'checkpoint.msgpack')
 
 
 def checkout_commit(mark_dirty=False):
@@ -128,6 +131,11 @@ def run_status(path):
     if not os.path.exists(os.path.join(path, 'flags.json')):
         return 'absent'
     return load_run(path).status
+
+
+def has_rolling_checkpoint(path):
+    """Whether the run directory ``path`` holds main.py's rolling checkpoint (any of ``ROLLING_CHECKPOINTS``)."""
+    return any(os.path.exists(os.path.join(path, name)) for name in ROLLING_CHECKPOINTS)
 
 
 def find_run_dirs(roots):

@@ -7,33 +7,21 @@ The per-experiment scripts in ``scripts/sweeps/`` only list their variants and c
         --cell="hiql --agent=agents/hiql.py" \\
         --cell="dream_hiql --agent=agents/dream_hiql.py --suboptimal_dataset_name={noisy}"
 
-A cell is (seed, task, variant). ``--cell`` is ``[group=NAME] VARIANT ARG...``: ``VARIANT`` names the
-run, ``ARG...`` are ``main.py`` flags in which ``{task}`` (the dataset name), ``{noisy}`` (the
-noisy dataset of that maze: ``<body>maze-<maze>-navigate_noise<sigma>-v0``, sigma 30 for point,
-2 for ant and humanoid), ``{env}``, ``{body}`` and ``{maze}`` are filled in. ``group=table1`` files
-the cell under another experiment's run group, so experiments that share a configuration (Table 3
-and Figs. 4-5 reuse Table 1's HIQL and DreamHIQL runs) train it once.
-
-What the runner adds to every command (the one place these rules live):
-
-* OGBench's per-task overrides (OGBench's ``impls/hyperparameters.sh``, the same as
-  ``scripts/hyperparameters.sh``), from the agent file and the task: alpha per agent and body,
-  ``discount=0.995`` on giant and humanoid mazes, ``subgoal_steps=100`` for HIQL/DreamHIQL on
-  humanoid mazes; GCBC gets none; DreamHIQL takes HIQL's. A key the variant sets itself wins;
-* the scale: ``paper`` adds ``--eval_episodes=50`` (OGBench's benchmark commands; 1M updates);
-  ``cpu`` adds ``--preset=cpu`` (utils/presets.py: batch 256, 2x256 MLPs, 50k updates, 50 episodes);
-* ``--seed``, ``--save_dir``, ``--run_group=<experiment>_<scale>``, the deterministic
-  ``--run_name=<task>__<variant>__sd<seed>``, ``--progress=False``, then ``--extra_args``.
+What runs is ``tools.cells``'s: a cell is (seed, task, variant), ``--cell`` is ``[group=NAME] VARIANT
+ARG...`` with placeholders such as ``{noisy}``, and every ``main.py`` command gets OGBench's per-task
+overrides, the scale's flags (``paper``: ``--eval_episodes=50``; ``cpu``: ``--preset=cpu``), ``--seed``,
+``--save_dir``, ``--run_group=<experiment>_<scale>``, ``--run_name=<task>__<variant>__sd<seed>``,
+``--progress=False`` and ``--extra_args`` (see that module). This module decides how they run.
 
 Order and selection: cells are enumerated seed-major (all tasks and variants of seed 0 first, so a
 partial sweep already fills every cell), numbered from 0; ``--shard=i/n`` keeps cells i, i+n, i+2n, ...
 (before skipping, so a shard's cells do not depend on what has finished). A cell whose run directory
 finished (``tools.runs.run_status``: eval.csv reaches ``flags.train_steps``) is skipped; one that
 started but did not finish is restarted from scratch with ``--overwrite`` (``--unfinished=resume``:
-continued with main.py's ``--resume`` where the run left its rolling ``checkpoint.pkl``), unless a
-file in it changed in the last ``--active_grace_s`` seconds (600): then it is taken to be running in
-another worker or on another machine and skipped. ``--dry_run``
-prints the commands (finished ones as ``# skip`` comments) and runs nothing.
+continued with main.py's ``--resume`` where the run left its rolling checkpoint, any name of
+``tools.runs.ROLLING_CHECKPOINTS``), unless a file in it changed in the last ``--active_grace_s``
+seconds (600): then it is taken to be running in another worker or on another machine and skipped.
+``--dry_run`` prints the commands (finished ones as ``# skip`` comments) and runs nothing.
 
 Execution: ``--workers=N`` runs N cells at a time, each as its own ``main.py`` process, output to
 ``<save_dir>/<run_group>/_logs/<run_name>.log`` (with the git commit at the cell's start and the command at its
@@ -53,7 +41,6 @@ flag wins.
 
 import argparse
 import concurrent.futures
-import dataclasses
 import os
 import re
 import shlex
@@ -62,149 +49,8 @@ import sys
 import threading
 import time
 
-from tools.runs import REPO_ROOT, checkout_commit, run_status
-
-SCALES = ('paper', 'cpu')
-DEFAULT_SEEDS = dict(paper='0 1 2 3 4 5 6 7', cpu='0 1 2')  # the paper: 8 seeds per cell
-SCALE_ARGS = dict(paper=['--eval_episodes=50'], cpu=['--preset=cpu'])
-NOISE = dict(point=30, ant=2, humanoid=2)  # D_low's action noise (the paper: 2.0, point-maze 30)
-
-# OGBench's per-task overrides for navigate datasets (OGBench's impls/hyperparameters.sh).
-ALPHA = dict(
-    gcivl=dict(point=10.0, ant=10.0, humanoid=10.0),
-    gciql=dict(point=0.003, ant=0.3, humanoid=0.1),
-    qrl=dict(point=0.0003, ant=0.003, humanoid=0.001),
-    crl=dict(point=0.03, ant=0.1, humanoid=0.1),
-)
-HIERARCHICAL = ('hiql', 'dream_hiql')
-_VARIANT_RE = re.compile(r'^[A-Za-z0-9][A-Za-z0-9_.+-]*$')
-
-
-def parse_task(task):
-    """'antmaze-large-navigate-v0' -> (body 'ant', maze 'large', type 'navigate', env 'antmaze-large-v0')."""
-    parts = task.split('-')
-    if len(parts) != 4 or not parts[0].endswith('maze') or not parts[3].startswith('v'):
-        raise ValueError(f'task {task!r} is not <body>maze-<maze>-<type>-v<N> (e.g. antmaze-large-navigate-v0)')
-    body = parts[0][:-len('maze')]
-    return body, parts[1], parts[2], f'{parts[0]}-{parts[1]}-{parts[3]}'
-
-
-def normalize_task(task):
-    """Allow the shorthand 'antmaze-large' for 'antmaze-large-navigate-v0'."""
-    return f'{task}-navigate-v0' if task.count('-') == 1 else task
-
-
-def noisy_dataset(task):
-    """The noisy D_low of a task's maze: antmaze-large-navigate-v0 -> antmaze-large-navigate_noise2-v0."""
-    body, maze, dataset_type, _ = parse_task(task)
-    if body not in NOISE:
-        raise ValueError(f'no D_low noise level for body {body!r} (known: {sorted(NOISE)})')
-    return f'{body}maze-{maze}-{dataset_type}_noise{NOISE[body]}-v0'
-
-
-def agent_of(args):
-    """The agent file's stem in ``--agent=agents/X.py`` (main.py's default is HIQL)."""
-    for a in args:
-        if a.startswith('--agent='):
-            return os.path.splitext(os.path.basename(a.split('=', 1)[1]))[0]
-    return 'hiql'
-
-
-def task_overrides(agent, task):
-    """OGBench's per-task ``--agent.KEY=VALUE`` flags for ``agent`` on ``task`` (navigate datasets)."""
-    body, maze, dataset_type, _ = parse_task(task)
-    if agent == 'gcbc' or dataset_type != 'navigate':
-        return []  # GCBC never gets overrides; other dataset types are not part of these experiments
-    out = []
-    if agent in ALPHA:
-        out.append(f'--agent.alpha={ALPHA[agent][body]:g}')
-    elif agent in HIERARCHICAL:
-        out += ['--agent.high_alpha=3.0', '--agent.low_alpha=3.0']
-    if maze == 'giant' or body == 'humanoid':
-        out.append('--agent.discount=0.995')
-    if agent in HIERARCHICAL and body == 'humanoid':
-        out.append('--agent.subgoal_steps=100')
-    return out
-
-
-def _flag_key(arg):
-    return arg.split('=', 1)[0] if arg.startswith('--') else None
-
-
-@dataclasses.dataclass
-class Variant:
-    name: str
-    args: list
-    group: str = None  # another experiment whose run group holds this cell (None: this experiment)
-
-
-def parse_cell(spec):
-    tokens = shlex.split(spec)
-    group = None
-    while tokens and re.match(r'^group=\w+$', tokens[0]):
-        group = tokens.pop(0).split('=', 1)[1]
-    if not tokens:
-        raise ValueError(f'--cell {spec!r} has no variant name')
-    name, args = tokens[0], tokens[1:]
-    if not _VARIANT_RE.match(name) or '__' in name:
-        raise ValueError(f'variant name {name!r}: use letters, digits, _ . + - and no "__" (it separates '
-                         'the parts of a run name)')
-    return Variant(name, args, group)
-
-
-@dataclasses.dataclass
-class Cell:
-    index: int
-    seed: int
-    task: str
-    variant: str
-    run_group: str
-    run_name: str
-    run_dir: str
-    cmd: list  # the main.py command, without --overwrite
-
-    def log_path(self):
-        return os.path.join(os.path.dirname(self.run_dir), '_logs', f'{self.run_name}.log')
-
-
-def fill(arg, task):
-    body, maze, _, env = parse_task(task)
-    values = dict(task=task, body=body, maze=maze, env=env)
-    if '{noisy}' in arg:
-        values['noisy'] = noisy_dataset(task)
-    try:
-        return arg.format(**values)
-    except (KeyError, IndexError) as e:
-        raise ValueError(f'unknown placeholder {e} in {arg!r}; known: {{task}} {{noisy}} {{env}} {{body}} {{maze}}')
-
-
-def build_command(python, variant, task, seed, scale, save_dir, run_group, run_name, extra_args):
-    args = [fill(a, task) for a in variant.args]
-    given = {_flag_key(a) for a in args + list(extra_args)}
-    overrides = [a for a in task_overrides(agent_of(args), task) if _flag_key(a) not in given]
-    scale_args = [a for a in SCALE_ARGS[scale] if _flag_key(a) not in given]
-    return [python, 'main.py', f'--env_name={task}', *args, *overrides, *scale_args, f'--seed={seed}',
-            f'--save_dir={save_dir}', f'--run_group={run_group}', f'--run_name={run_name}', '--progress=False',
-            *extra_args]
-
-
-def enumerate_cells(experiment, variants, tasks, seeds, scale, save_dir='exp', python='python', extra_args=()):
-    """Every cell of the experiment in order: seed-major, then task, then variant."""
-    if scale not in SCALES:
-        raise ValueError(f'SCALE must be one of {SCALES} (got {scale!r})')
-    cells = []
-    for seed in seeds:
-        for task in tasks:
-            for variant in variants:
-                run_group = f'{variant.group or experiment}_{scale}'
-                run_name = f'{task}__{variant.name}__sd{seed}'
-                cmd = build_command(python, variant, task, seed, scale, save_dir, run_group, run_name, extra_args)
-                cells.append(Cell(len(cells), int(seed), task, variant.name, run_group, run_name,
-                                  os.path.join(save_dir, run_group, run_name), cmd))
-    names = [c.run_dir for c in cells]
-    if len(set(names)) != len(names):
-        raise ValueError('two cells map to the same run directory: variant names must be unique')
-    return cells
+from tools.cells import DEFAULT_SEEDS, SCALES, enumerate_cells, normalize_task, parse_cell
+from tools.runs import REPO_ROOT, checkout_commit, has_rolling_checkpoint, run_status
 
 
 def parse_shard(text):
@@ -233,9 +79,6 @@ def status_of(cell, active_grace_s=0.0, now=None):
     return 'active' if (now or time.time()) - newest < active_grace_s else status
 
 
-ROLLING_CHECKPOINT = 'checkpoint.pkl'  # what main.py's --resume continues from
-
-
 def _abs(path):
     return path if os.path.isabs(path) else os.path.join(REPO_ROOT, path)
 
@@ -252,7 +95,7 @@ def final_command(cell, status, dry_run_cmd=None, unfinished='overwrite'):
         return ['bash', '-c', dry_run_cmd.format(**{k: shlex.quote(v) for k, v in values.items()})]
     if status in ('absent', 'finished', 'active'):
         return list(cell.cmd)
-    if unfinished == 'resume' and os.path.exists(os.path.join(_abs(cell.run_dir), ROLLING_CHECKPOINT)):
+    if unfinished == 'resume' and has_rolling_checkpoint(_abs(cell.run_dir)):
         return cell.cmd + ['--resume']
     return cell.cmd + ['--overwrite']
 

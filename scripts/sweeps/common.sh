@@ -1,6 +1,7 @@
 # Sourced by every script in scripts/sweeps/: go to the repository root, pick the interpreter and
-# hand the experiment's cells to the one runner, tools/sweep.py (cell enumeration, OGBench's
-# per-task overrides, scale flags, SHARD, skip-finished, DRY_RUN, worker pool, Ray).
+# hand the experiment's cells to the one runner, tools/sweep.py (SHARD, skip-finished, DRY_RUN,
+# worker pool, Ray), which takes cell enumeration, OGBench's per-task overrides and scale flags from
+# tools/cells.py.
 #
 # Environment (all optional; `python -m tools.sweep --help` has the details):
 #   SEEDS="0 1 2"        seeds (default: 8 seeds 0..7 at SCALE=paper, as the paper; 0 1 2 at SCALE=cpu)

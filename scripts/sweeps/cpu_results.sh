@@ -38,7 +38,7 @@ GROUPS_ALL="table1_cpu table3_cpu fig3_cpu fig6_cpu"
 
 data() {  # each task's D_high and its D_low twin, named by the sweep's own rule
   local names
-  names=$("$PY" -c 'import sys; from tools.sweep import noisy_dataset, normalize_task
+  names=$("$PY" -c 'import sys; from tools.cells import noisy_dataset, normalize_task
 for t in dict.fromkeys(map(normalize_task, sys.argv[1:])): print(t, noisy_dataset(t))' $TASKS $FIG_TASK)
   "$PY" data_gen/paper_datasets.py --missing $names | xargs -r -P 2 -I{} sh -c {}
   "$PY" data_gen/paper_datasets.py --verify $names  # same bytes as the committed runs' files? (warns if not)

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Table 1: every agent on every task. GCBC, GCIVL, GCIQL, QRL, CRL and HIQL train on the near-expert
 # D_high (OGBench's benchmark column); DreamHIQL on D_high + all of the noisy D_low of the same maze.
-# OGBench's per-task overrides (alpha, discount, subgoal_steps) are added by tools/sweep.py.
+# OGBench's per-task overrides (alpha, discount, subgoal_steps) are added by tools/cells.py.
 # Environment: SEEDS, TASKS, SCALE, SHARD, DRY_RUN, WORKERS, RAY_ADDRESS (see common.sh).
 #   DRY_RUN=1 scripts/sweeps/table1.sh                  print the 8 tasks x 7 agents x 8 seeds commands
 #   SCALE=cpu SHARD=0/2 scripts/sweeps/table1.sh        half of the CPU-scale cells

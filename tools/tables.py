@@ -1,0 +1,511 @@
+"""Run directories grouped into cells, with their statistics, written as Markdown, CSV and PNG.
+
+The generic half of ``tools.aggregate`` (the paper's tables and figures are ``tools.paper_tables``):
+
+* grouping: finished runs (``tools.runs``) grouped by task (``flags.env_name``), agent
+  (``agent.agent_name``, ``hiql_merged`` for an agent that saw D_high and D_low merged, i.e.
+  ``data.mode == 'merged'``) and setting (:func:`signature`: everything but the seed that can change a
+  result), one run per seed, each group labelled by the keys that differ between groups of one
+  (task, agent, preset); :func:`select` and :func:`pick` find the group of a table cell;
+* per-cell statistics: a group's per-seed scores (``tools.runs.seed_score``), their mean, std
+  (``ddof=0``) and bootstrap interval, and :func:`interval_sections`, the estimates over tasks,
+  probabilities of improvement and performance profiles of a table's columns (``tools.stats``, rliable);
+* rendering: :func:`write_outputs` (a table's ``<name>.md`` and ``<name>.csv`` with the command and
+  commit that made them), :func:`write_figure`, :func:`write_groups_csv`, :func:`read_table_csv`.
+
+Every interval uses the resamples and seed of :data:`BOOTSTRAP` (``tools.aggregate --reps`` and
+``--bootstrap_seed`` set it).
+"""
+
+import collections
+import csv
+import dataclasses
+import functools
+import io
+import json
+import math
+import os
+
+import numpy as np
+
+from tools import stats
+from tools.runs import OVERALL, atomic_output, describe, seed_score, write_text_atomic
+
+TASK_ORDER = [f'{body}maze-{maze}-navigate-v0' for body in ('point', 'ant', 'humanoid')
+              for maze in ('medium', 'large', 'giant', 'teleport')]
+# Signature keys shown under a shorter name in labels.
+SHORT = {'suboptimal_transitions': 'n_low', 'suboptimal_ratio': 'ratio', 'agent.warmup_steps': 'warmup_steps'}
+NO_RUNS = '(no finished runs for this table)'  # in place of a table without a finished run
+# Config entries added to an agent after runs of it were committed, with the default that reproduces
+# those runs (tests/test_aggregate.py checks them against the agent's get_config()).
+ADDED_ENTRIES = dict(dream_hiql=dict(mix='value', novelty='learned', novelty_constant=0.5, novelty_input='state',
+                                     low_actor_data='high'))
+BOOTSTRAP = dict(reps=stats.REPS, seed=0)  # every interval's resamples and seed (--reps, --bootstrap_seed)
+GROUP_CSV = ('mean', 'std', 'n', 'ci_lo', 'ci_hi')  # a group's CSV columns (ci: 95 % bootstrap interval of the mean)
+
+
+# --- grouping -------------------------------------------------------------------------------------
+def _hashable(value):
+    if isinstance(value, list):
+        return tuple(_hashable(v) for v in value)
+    if isinstance(value, dict):
+        return tuple(sorted((k, _hashable(v)) for k, v in value.items()))
+    return value
+
+
+def agent_label(run):
+    name = run.agent.get('agent_name', 'unknown')
+    return f'{name}_merged' if run.data.get('mode') == 'merged' else name
+
+
+def signature(run):
+    """Everything except the seed (and where the run is stored) that defines a run's setting."""
+    f, d = run.flags, run.data
+    low = d.get('suboptimal_path')
+    sig = dict(
+        preset=f.get('preset', 'none'), train_steps=f.get('train_steps'), eval_episodes=f.get('eval_episodes'),
+        eval_tasks=f.get('eval_tasks'), eval_temperature=f.get('eval_temperature'),
+        eval_gaussian=f.get('eval_gaussian'), train_transitions=d.get('train_transitions'),
+        suboptimal_dataset=os.path.basename(low) if low else None,
+        suboptimal_available=d.get('suboptimal_available_transitions'),
+        suboptimal_transitions=f.get('suboptimal_transitions'), suboptimal_ratio=f.get('suboptimal_ratio'),
+        suboptimal_seed=f.get('suboptimal_seed') if low else None)
+    sig.update({f'agent.{k}': _hashable(v) for k, v in run.agent.items() if k != 'agent_name'})
+    for key, value in ADDED_ENTRIES.get(run.agent.get('agent_name'), {}).items():
+        sig.setdefault(f'agent.{key}', value)  # a run logged before the entry existed ran as its default
+    return sig
+
+
+@dataclasses.dataclass
+class Group:
+    task: str
+    agent: str
+    sig: dict
+    runs: list  # finished runs, one per seed
+    scores: list  # per-seed scores in [0, 1], same order as runs
+    rules: list  # per-seed rule ('last3' / 'final')
+    label: str = 'default'
+    dropped: list = dataclasses.field(default_factory=list)  # duplicate-seed runs left out
+
+    @property
+    def n(self):
+        return len(self.scores)
+
+    @property
+    def mean(self):
+        return float(np.mean(self.scores))
+
+    @property
+    def std(self):
+        return float(np.std(self.scores))  # ddof=0: numpy's default, the population std
+
+    @functools.cached_property
+    def interval(self):
+        """The mean over seeds with its 95 % bootstrap interval (``tools.stats``, rliable)."""
+        return stats.interval(self.scores, 'mean', **BOOTSTRAP)
+
+    def seed_scores(self):
+        return {r.flags.get('seed'): s for r, s in zip(self.runs, self.scores)}
+
+    @property
+    def preset(self):
+        return self.sig['preset']
+
+    @property
+    def warmup(self):
+        steps = self.sig.get('agent.warmup_steps', 'absent')
+        return None if steps == 'absent' else ('off' if steps == 0 else 'on')
+
+    def get(self, key):
+        return self.warmup if key == 'warmup' else self.sig.get(key)
+
+
+def build_groups(runs):
+    """Finished runs -> groups (one run per seed), each with its setting label."""
+    buckets = collections.OrderedDict()
+    for run in runs:
+        if run.status != 'finished':
+            continue
+        sig = signature(run)
+        key = (run.flags.get('env_name'), agent_label(run), json.dumps(sig, sort_keys=True, default=str))
+        buckets.setdefault(key, (sig, []))[1].append(run)
+    groups = []
+    for (task, agent, _), (sig, members) in buckets.items():
+        seen, kept, dropped = set(), [], []
+        for run in sorted(members, key=lambda r: r.path):
+            seed = run.flags.get('seed')
+            (dropped if seed in seen else kept).append(run)
+            seen.add(seed)
+        kept.sort(key=lambda r: (r.flags.get('seed'), r.path))
+        scored = [seed_score(r.evals) for r in kept]
+        groups.append(Group(task, agent, sig, kept, [s for s, _ in scored], [rule for _, rule in scored],
+                            dropped=dropped))
+    _label_groups(groups)
+    return groups
+
+
+def _label_groups(groups):
+    by_cell = collections.defaultdict(list)
+    for g in groups:
+        by_cell[(g.task, g.agent, g.preset)].append(g)  # the preset is shown beside every label
+    for members in by_cell.values():
+        keys = sorted({k for g in members for k in g.sig})
+        varying = [k for k in keys if len({json.dumps(g.sig.get(k), default=str) for g in members}) > 1]
+        for g in members:
+            parts = [f"{SHORT.get(k, k.removeprefix('agent.'))}={describe(g.sig.get(k))}" for k in varying]
+            g.label = ', '.join(parts) or 'default'
+
+
+def task_sort_key(task):
+    return (TASK_ORDER.index(task), task) if task in TASK_ORDER else (len(TASK_ORDER), task)
+
+
+def select(groups, task, preset, agent, **conditions):
+    """Groups of (task, preset, agent) matching ``conditions`` (signature keys, or 'warmup'), most seeds first."""
+    found = [g for g in groups if g.task == task and g.preset == preset and g.agent == agent
+             and all(g.get(k) == v for k, v in conditions.items())]
+    return sorted(found, key=lambda g: -g.n)
+
+
+def pick(ctx, notes, task, preset, agent, **conditions):
+    """The group of one table cell (:func:`select`'s first), a note in ``notes`` when several settings match."""
+    found = select(ctx.groups, task, preset, agent, **conditions)
+    if len(found) > 1:
+        notes.append(f'{task} ({preset}) {agent}: {len(found)} settings match; showing "{found[0].label}" '
+                     f'(most seeds), not: ' + '; '.join(f'"{g.label}"' for g in found[1:]) + '.')
+    return found[0] if found else None
+
+
+def rows_for(groups, agents):
+    """(task, preset) pairs that have a finished group of one of ``agents``, in table order."""
+    keys = {(g.task, g.preset) for g in groups if g.agent in agents}
+    return sorted(keys, key=lambda k: (task_sort_key(k[0]), k[1]))
+
+
+def one_per_x(groups, key):
+    """Keep, per (task, preset, x), the group with most seeds (others differ in another setting)."""
+    best = {}
+    for g in sorted(groups, key=lambda g: -g.n):
+        best.setdefault((g.task, g.preset, json.dumps(g.get(key))), g)
+    return list(best.values())
+
+
+def series_by_task(groups, key):
+    """{(task, preset): sorted [(x, group)]} of groups that differ in signature ``key``."""
+    out = collections.defaultdict(list)
+    for g in groups:
+        out[(g.task, g.preset)].append((g.get(key), g))
+    return {k: sorted(v, key=lambda p: p[0]) for k, v in sorted(out.items(), key=lambda kv: task_sort_key(kv[0][0]))}
+
+
+# --- formatting -------------------------------------------------------------------------------------
+def pct(x):
+    return f'{100 * x:.1f}'
+
+
+def cell_text(group):
+    return '—' if group is None else f'{group.interval.text()} (n={group.n})'
+
+
+def md_table(header, rows):
+    lines = ['| ' + ' | '.join(header) + ' |', '|' + '|'.join(' --- ' for _ in header) + '|']
+    lines += ['| ' + ' | '.join(str(c).replace('|', '\\|') for c in row) + ' |' for row in rows]
+    return '\n'.join(lines)
+
+
+@dataclasses.dataclass
+class Context:
+    command: str
+    commit: str
+    runs: list
+    groups: list
+    out_dir: str
+
+
+def rule_caption(groups):
+    rules = collections.Counter(rule for g in groups for rule in g.rules)
+    return (f"Per-seed score: mean overall success of the last three evaluations when a run has at least "
+            f"three evaluations after step 1 (OGBench's protocol; {rules.get('last3', 0)} runs here), else the "
+            f"final evaluation ({rules.get('final', 0)} runs here). Cells: mean over seeds [95 % percentile "
+            f"interval of rliable's stratified bootstrap, {BOOTSTRAP['reps']} resamples; n = 1 gives no interval], "
+            f"n = number of seeds; success rate in %. The CSV also holds the standard deviation (population std, "
+            f"ddof=0). Only finished runs are averaged.")
+
+
+def unfinished_section(runs):
+    bad = [r for r in runs if r.status != 'finished']
+    lines = ['## Unfinished or missing runs', '']
+    if not bad:
+        return '\n'.join(lines + ['None: every run under the given roots finished.'])
+    rows = [(r.path, r.status, r.flags.get('env_name', '?'), agent_label(r) if r.agent else '?',
+             r.flags.get('seed', '?'), r.reason) for r in bad]
+    lines.append(f'{len(bad)} run(s) not averaged:')
+    lines.append('')
+    return '\n'.join(lines + [md_table(['run directory', 'status', 'task', 'agent', 'seed', 'reason'], rows)])
+
+
+def notes_section(groups, extra=()):
+    notes = list(extra)
+    for g in groups:
+        for run in g.dropped:
+            notes.append(f'{run.path}: same seed and setting as a run already in the group '
+                         f'({g.task}, {g.agent}, {g.label}); left out.')
+    if not notes:
+        return ''
+    return '\n'.join(['## Notes', ''] + [f'* {n}' for n in notes])
+
+
+def write_outputs(ctx, name, title, caption, header, md_rows, csv_header, csv_rows, used_groups, notes=(),
+                  images=(), sections=()):
+    """``sections``: extra (heading, Markdown) pairs placed after the main table."""
+    os.makedirs(ctx.out_dir, exist_ok=True)
+    parts = [f'# {title}', '', f'Command: `{ctx.command}`', '', f'Commit: `{ctx.commit}`', '', caption, '']
+    parts += [f'![{os.path.basename(p)}]({os.path.basename(p)})' for p in images]
+    if images:
+        parts.append('')
+    parts += [md_table(header, md_rows) if md_rows else NO_RUNS, '']
+    for heading, body in sections:
+        parts += [f'## {heading}', '', body, '']
+    notes_md = notes_section(used_groups, notes)
+    if notes_md:
+        parts += [notes_md, '']
+    parts += [unfinished_section(ctx.runs), '']
+    write_text_atomic(os.path.join(ctx.out_dir, f'{name}.md'), '\n'.join(parts))
+    buf = io.StringIO()
+    buf.write(f'# command: {ctx.command}\n# commit: {ctx.commit}\n# {caption}\n')
+    writer = csv.writer(buf)
+    writer.writerow(csv_header)
+    writer.writerows(csv_rows)
+    write_text_atomic(os.path.join(ctx.out_dir, f'{name}.csv'), buf.getvalue(), newline='')
+
+
+def pyplot():
+    """matplotlib's pyplot on the file-only Agg backend (imported only when a figure is drawn)."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def save_figure(fig, path, dpi):
+    """A PNG written atomically, like every other output here."""
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format='png')
+
+
+def write_figure(ctx, fig, file_name, dpi):
+    """Lay out ``fig``, write it to ``<out_dir>/<file_name>`` (atomically), close it; returns the path."""
+    fig.tight_layout()
+    path = os.path.join(ctx.out_dir, file_name)
+    os.makedirs(ctx.out_dir, exist_ok=True)
+    save_figure(fig, path, dpi=dpi)
+    pyplot().close(fig)
+    return path
+
+
+def read_table_csv(path):
+    """Rows of a CSV written here (the leading ``# `` lines skipped), as dicts of strings."""
+    with open(path, newline='') as f:
+        return list(csv.DictReader(line for line in f if not line.startswith('#')))
+
+
+def csv_num(x, scale=100.0):
+    """A number of a CSV cell: ``x`` scaled (to %, by default), six significant digits; '' for None."""
+    return '' if x is None else f'{scale * x:.6g}'
+
+
+def group_csv_cells(g):
+    """A group's CSV cells, the columns of :data:`GROUP_CSV` (empty cells and n = 0 for no group)."""
+    if g is None:
+        return ['', '', 0, '', '']
+    return [csv_num(g.mean), csv_num(g.std), g.n, csv_num(g.interval.lo), csv_num(g.interval.hi)]
+
+
+def _cell_value(v):
+    return v if isinstance(v, str) else json.dumps(v, default=str)
+
+
+def write_groups_csv(ctx, name='groups.csv'):
+    """``<out_dir>/<name>``: every group, its scores and its whole setting, one row a group."""
+    keys = sorted({k for g in ctx.groups for k in g.sig})
+    rows = [[g.task, g.agent, g.label, g.n, csv_num(g.mean), csv_num(g.std), ' '.join(sorted(set(g.rules))),
+             ' '.join(str(r.flags.get('seed')) for r in g.runs)] + [_cell_value(g.sig.get(k)) for k in keys]
+            for g in sorted(ctx.groups, key=lambda g: (task_sort_key(g.task), g.agent, g.label))]
+    buf = io.StringIO()
+    buf.write(f'# command: {ctx.command}\n# commit: {ctx.commit}\n# {rule_caption(ctx.groups)}\n')
+    writer = csv.writer(buf)
+    writer.writerow(['task', 'agent', 'setting', 'n', 'mean', 'std', 'rules', 'seeds'] + keys)
+    writer.writerows(rows)
+    os.makedirs(ctx.out_dir, exist_ok=True)
+    write_text_atomic(os.path.join(ctx.out_dir, name), buf.getvalue(), newline='')
+
+
+# --- interval estimates (tools.stats, rliable) ------------------------------------------------------
+STATS_CSV = ['kind', 'column', 'versus', 'task', 'preset', 'seeds', 'n', 'n_versus', 'point', 'lo', 'hi',
+             'iqm', 'iqm_lo', 'iqm_hi', 'mean_difference', 'seeds_to_detect']
+
+
+def common_seed_matrix(groups):
+    """(runs x tasks score matrix over the seeds every group has, those seeds); (None, []) when none is shared."""
+    per_group = [g.seed_scores() for g in groups]
+    common = sorted(set.intersection(*(set(d) for d in per_group))) if per_group else []
+    if not common:
+        return None, []
+    return np.array([[d[s] for d in per_group] for s in common]), common
+
+
+def _seeds_text(seeds):
+    return ','.join(str(s) for s in seeds)
+
+
+def _detect_text(n):
+    return '—' if n is None else ('never (equal means)' if n == math.inf else f'{n}')
+
+
+def _per_task_rows(columns):
+    rows = []
+    for label, cells in columns:
+        for (task, preset), g in cells.items():
+            if g is None:
+                continue
+            iqm = stats.interval(g.scores, 'iqm', **BOOTSTRAP) if g.n >= 4 else g.interval  # IQM = mean for n <= 3
+            rows.append(['task', label, '', task, preset, _seeds_text(sorted(g.seed_scores())), g.n, '',
+                         *map(csv_num, (g.interval.point, g.interval.lo, g.interval.hi, iqm.point, iqm.lo, iqm.hi)),
+                         '', ''])
+    return rows
+
+
+def shared_tasks(columns, preset):
+    """(task, preset) keys of ``preset`` where every column has a group, in table order: what the columns share."""
+    keys = set.intersection(*({k for k, g in cells.items() if g is not None and k[1] == preset} for _, cells in columns))
+    return sorted(keys, key=lambda k: task_sort_key(k[0]))
+
+
+def _aggregate_rows(columns, presets):
+    """Mean and IQM over the tasks every column has (so the rows compare like with like)."""
+    md, out = [], []
+    for preset in presets:
+        keys = shared_tasks(columns, preset)
+        for label, cells in columns:
+            groups = [cells[k] for k in keys]
+            matrix, seeds = common_seed_matrix(groups)
+            if matrix is None:
+                continue
+            mean, iqm = stats.interval(matrix, 'mean', **BOOTSTRAP), stats.interval(matrix, 'iqm', **BOOTSTRAP)
+            md.append([label, preset, len(groups), _seeds_text(seeds), mean.text(), iqm.text()])
+            out.append(['all tasks', label, '', f'{len(groups)} tasks', preset, _seeds_text(seeds), len(seeds), '',
+                        *map(csv_num, (mean.point, mean.lo, mean.hi, iqm.point, iqm.lo, iqm.hi)), '', ''])
+    return md, out
+
+
+def _improvement_rows(columns, comparisons, presets):
+    cells = dict(columns)
+    md, out = [], []
+    for x_label, y_label in comparisons:
+        pairs = [(k, cells[x_label].get(k), cells[y_label].get(k)) for k in cells[x_label]]
+        pairs = [(k, gx, gy) for k, gx, gy in pairs if gx is not None and gy is not None]
+        for (task, preset), gx, gy in sorted(pairs, key=lambda p: (task_sort_key(p[0][0]), p[0][1])):
+            est = stats.improvement(gx.scores, gy.scores, **BOOTSTRAP)
+            need = stats.seeds_to_detect(gx.scores, gy.scores)
+            diff = gx.mean - gy.mean
+            md.append([f'{x_label} vs {y_label}', f'{task} ({preset})', f'{gx.n}, {gy.n}', f'{100 * diff:+.1f}',
+                       stats.improvement_text(est), _detect_text(need)])
+            out.append(['improvement', x_label, y_label, task, preset, '', gx.n, gy.n,
+                        *map(csv_num, (est.point, est.lo, est.hi), (1, 1, 1)), '', '', '', csv_num(diff),
+                        '' if need is None else need])
+        for preset in presets:
+            chosen = [(gx, gy) for (t, p), gx, gy in pairs if p == preset]
+            if len(chosen) < 2:
+                continue
+            mx, sx = common_seed_matrix([gx for gx, _ in chosen])
+            my, sy = common_seed_matrix([gy for _, gy in chosen])
+            if mx is None or my is None:
+                continue
+            est = stats.improvement(mx, my, **BOOTSTRAP)
+            diff = float(mx.mean() - my.mean())
+            md.append([f'{x_label} vs {y_label}', f'all {len(chosen)} tasks ({preset})', f'{len(sx)}, {len(sy)}',
+                       f'{100 * diff:+.1f}', stats.improvement_text(est), '—'])
+            out.append(['improvement', x_label, y_label, f'{len(chosen)} tasks', preset, '', len(sx), len(sy),
+                        *map(csv_num, (est.point, est.lo, est.hi), (1, 1, 1)), '', '', '', csv_num(diff), ''])
+    return md, out
+
+
+def _profile_figure(ctx, name, columns, presets):
+    """Performance profiles (share of runs x tasks above each success threshold) over the tasks every column has."""
+    if not any(shared_tasks(columns, p) for p in presets):
+        return None
+    plt = pyplot()
+    taus = np.linspace(0, 1, 51)
+    fig, axes = plt.subplots(1, len(presets), figsize=(5.5 * len(presets), 3.8), squeeze=False)
+    drawn = False
+    for ax, preset in zip(axes[0], presets):
+        tasks = shared_tasks(columns, preset)
+        for label, cells in columns:
+            matrix, seeds = common_seed_matrix([cells[k] for k in tasks])
+            if matrix is None:
+                continue
+            prof, lo, hi = stats.profile(matrix, taus, seed=BOOTSTRAP['seed'])
+            line, = ax.plot(100 * taus, prof, label=f'{label} (n={len(seeds)})')
+            ax.fill_between(100 * taus, lo, hi, alpha=0.15, color=line.get_color())
+            drawn = True
+        ax.set_xlabel('success threshold tau (%)')
+        ax.set_ylabel('share of runs x tasks with success > tau')
+        ax.set_title(f'{len(tasks)} task(s), {preset}', fontsize=9)
+        ax.legend(fontsize=6)
+    if not drawn:
+        plt.close(fig)
+        return None
+    fig.suptitle(f'{name}: performance profiles (bands: 95 % bootstrap)', fontsize=10)
+    return write_figure(ctx, fig, f'{name}_profile.png', dpi=110)
+
+
+def interval_sections(ctx, name, columns, comparisons=()):
+    """Interval estimates of a table's columns, and probabilities of improvement, with rliable.
+
+    ``columns``: [(label, {(task, preset): Group or None})] in display order; ``comparisons``:
+    [(label X, label Y)]. Returns (sections for :func:`write_outputs`, image paths) and writes
+    ``<name>_stats.csv`` (every estimate, per task and over tasks, with its interval and seeds).
+    """
+    presets = sorted({p for _, cells in columns for (_, p), g in cells.items() if g is not None})
+    agg_md, agg_csv = _aggregate_rows(columns, presets)
+    imp_md, imp_csv = _improvement_rows(columns, comparisons, presets) if comparisons else ([], [])
+    sections = []
+    if agg_md:
+        sections.append(('Interval estimates over tasks', (
+            'Mean and interquartile mean (IQM: the 25 % trimmed mean) over runs x tasks, with 95 % percentile '
+            f'intervals of rliable\'s stratified bootstrap ({BOOTSTRAP["reps"]} resamples, runs resampled within '
+            'each task; seed fixed, so a rebuild gives the same digits), over the tasks where every column has '
+            'runs, and the seeds every one of those tasks has. Per-task estimates are in the cells above and in ' f'`{name}_stats.csv`.\n\n'
+            + md_table(['column', 'preset', 'tasks', 'seeds', 'mean [95 % CI]', 'IQM [95 % CI]'], agg_md))))
+    if imp_md:
+        sections.append(('Probability of improvement', (
+            'P(X > Y): the chance that a run of X scores above a run of Y on the same task (Mann-Whitney U / '
+            '(n_X n_Y), ties one half), averaged over tasks, with its 95 % bootstrap interval (runs of X and of Y '
+            'resampled independently). 0.5 is no difference; "no detectable difference" when the interval holds '
+            '0.5. Seeds to detect: per arm, for a two-sided t-test at 5 % with 80 % power to detect the measured '
+            'mean difference (normal approximation with the pooled variance; a planning figure).\n\n'
+            + md_table(['comparison', 'task', 'n (X, Y)', 'mean difference (points)', 'P(X > Y) [95 % CI]',
+                        'seeds per arm to detect'], imp_md))))
+    image = _profile_figure(ctx, name, columns, presets)
+    if image:
+        sections.append(('Performance profile', f'![{os.path.basename(image)}]({os.path.basename(image)})'))
+    rows = _per_task_rows(columns) + agg_csv + imp_csv
+    buf = io.StringIO()
+    buf.write(f'# command: {ctx.command}\n# commit: {ctx.commit}\n# point/lo/hi: mean (kind task, all tasks) or '
+              f'P(X > Y) (kind improvement) with its 95 % bootstrap interval, success in %; iqm: interquartile mean\n')
+    writer = csv.writer(buf)
+    writer.writerow(STATS_CSV)
+    writer.writerows(rows)
+    os.makedirs(ctx.out_dir, exist_ok=True)
+    write_text_atomic(os.path.join(ctx.out_dir, f'{name}_stats.csv'), buf.getvalue(), newline='')
+    return sections
+
+
+# --- learning curves ------------------------------------------------------------------------------
+def curve(group):
+    """(steps, mean, std) of overall success over the steps every seed of the group evaluated at."""
+    common = set.intersection(*({int(r['step']) for r in run.evals} for run in group.runs))
+    steps = sorted(common)
+    values = np.array([[next(float(r[OVERALL]) for r in run.evals if int(r['step']) == s) for s in steps]
+                       for run in group.runs])
+    return steps, values.mean(axis=0), values.std(axis=0)
