@@ -111,9 +111,14 @@ def test_estimates_and_combination():
     rng = np.random.default_rng(1)
     n = 5
     positions, valid = rw.simulate_walks(rng, n, 200, 1.0)  # states 0..n, 200 visits each
-    est, counts = rw.estimate_values(rng, positions, valid, n, v_true=3.0, sigma=1.0)
+    est, counts = rw.estimate_values(np.random.default_rng(2), positions, valid, n, v_true=3.0, sigma=1.0)
+    np.testing.assert_array_equal(counts[0], [0] * n + [200] * (n + 1))
     assert np.all(np.abs(est[0, n:] - 3.0) < 4.0 / np.sqrt(200))   # means of observations
-    assert np.all(np.abs(est[0, :n] - 3.0) > 0.0)                 # noise-only guesses
+    # Unvisited states get noise-only guesses that do not see V: the same draws with V = 10 leave them
+    # unchanged and move every visited state's mean by exactly 10 - 3.
+    est10, _ = rw.estimate_values(np.random.default_rng(2), positions, valid, n, v_true=10.0, sigma=1.0)
+    np.testing.assert_array_equal(est10[0, :n], est[0, :n])
+    np.testing.assert_allclose(est10[0, n:] - est[0, n:], 7.0, rtol=1e-9)
     combined = rw.combine_estimates(np.array([1.0, 2.0, 3.0]), np.array([5, 0, 2]),
                                     np.array([9.0, 8.0, 7.0]), np.array([1, 4, 2]))
     np.testing.assert_array_equal(combined, [1.0, 8.0, 3.0])    # more visits wins, ties -> 1

@@ -9,10 +9,9 @@ import pytest
 
 from agents.dream_hiql import DreamHIQLAgent, get_config, mix_values
 from agents.dream_hiql import low_actor_batch as dreamhiql_low_actor_batch
-from envs.env_utils import to_layout
-from utils.data_setup import suboptimal_request
-from utils.datasets import Dataset, DualDataset, JaxDualSampler, device_arrays, take_episodes
-from utils.train_loop import fused_updates
+
+# The data and training-loop modules are imported inside the tests that use them, so that the closed-form
+# checks of Eqs. 16-18 at the end of this file (hand-made batches) do not depend on them.
 
 
 def tiny_config(**overrides):
@@ -31,6 +30,7 @@ def tiny_config(**overrides):
 
 def region_dataset(rng, low, high, num_episodes=40, length=11):
     """Episodes whose states are uniform on x in [low, high) (y = 0)."""
+    from utils.datasets import Dataset, to_layout
     n = num_episodes * length
     obs = np.zeros((n, 2), np.float32)
     obs[:, 0] = rng.uniform(low, high, n)
@@ -51,11 +51,14 @@ def make_agent(high, config, seed=0):
 
 
 def numpy_batch(high, low, config, seed=0):
+    from utils.datasets import DualDataset
     return jax.tree_util.tree_map(jnp.asarray, DualDataset(high, low, config).sample(config.batch_size,
                                                                                        np.random.default_rng(seed)))
 
 
 def test_novelty_ratio_converges_to_targets_and_density_ratio(two_regions):
+    from utils.datasets import JaxDualSampler, device_arrays
+    from utils.train_loop import fused_updates
     high, low = two_regions
     config = tiny_config(a_plus=0.5, a_minus=0.0)
     agent = make_agent(high, config)
@@ -142,6 +145,7 @@ def test_a_plus_must_exceed_a_minus(two_regions):
 
 
 def test_take_episodes_gives_whole_episodes_and_is_seeded():
+    from utils.datasets import take_episodes
     rng = np.random.default_rng(0)
     d = region_dataset(rng, 0, 1, num_episodes=30, length=11)  # 10 transitions per episode
     subset, chosen = take_episodes(d, 70, seed=3)
@@ -159,6 +163,7 @@ def test_take_episodes_gives_whole_episodes_and_is_seeded():
 
 
 def test_size_flags():
+    from utils.data_setup import suboptimal_request
     rng = np.random.default_rng(0)
     high = region_dataset(rng, 0, 1, num_episodes=10, length=11)  # 100 transitions
     flags = types.SimpleNamespace(suboptimal_transitions=None, suboptimal_ratio=0.5)
@@ -177,6 +182,7 @@ def test_size_flags():
 
 def padded(dataset, extra, seed):
     """``dataset`` with ``extra`` random observation entries after (x, y), as a locomotion maze's joints."""
+    from utils.datasets import Dataset, to_layout
     rng = np.random.default_rng(seed)
     obs = dataset['observations']
     more = rng.normal(size=(len(obs), extra)).astype(np.float32)
@@ -240,6 +246,7 @@ def test_novelty_input_xy_reads_only_the_position(two_regions):
 
 
 def test_low_actor_data_both_trains_on_d_low_rows(two_regions):
+    from utils.datasets import JaxDualSampler, device_arrays
     high, low = two_regions
     config = tiny_config(warmup_steps=0, low_actor_data='both')
     agent = make_agent(high, config)
@@ -260,7 +267,7 @@ def test_low_actor_data_both_trains_on_d_low_rows(two_regions):
                                   default.low_actor_loss(other, default.network.params)[0])
     # the device sampler agrees on the keys
     data = jax.device_put(dict(high=device_arrays(high), low=device_arrays(low)))
-    jax_batch = JaxDualSampler(config).sample(jax.random.PRNGKey(0), data, n)
+    jax_batch = JaxDualSampler(config).sample(n, jax.random.PRNGKey(0), data)
     assert set(jax_batch['suboptimal']) == set(sub)
     _, info = agent.update(batch)
     assert np.isfinite(float(info['low_actor/actor_loss']))
@@ -271,3 +278,126 @@ def test_unknown_switch_value_is_refused(two_regions):
     for key, value in (('mix', 'values'), ('novelty', 'fixed'), ('novelty_input', 'pos'), ('low_actor_data', 'all')):
         with pytest.raises(ValueError, match=f'--agent.{key}=.*is not one of'):
             make_agent(high, tiny_config(**{key: value}))
+
+
+# --- Eqs. 16-18 and explore_share against closed forms written in this file ------------------------
+
+
+def hand_low_batch(seed, batch_size=32, obs_dim=2):
+    """The keys the low-level advantage reads, drawn at random (no sampler involved)."""
+    rng = np.random.default_rng(seed)
+    draw = lambda: rng.normal(size=(batch_size, obs_dim)).astype(np.float32)  # noqa: E731
+    return dict(observations=draw(), next_observations=draw(), low_actor_goals=draw())
+
+
+@pytest.fixture(scope='module')
+def small_dream_agent():
+    c = tiny_config(warmup_steps=0)
+    c.actor_hidden_dims, c.value_hidden_dims, c.novelty_hidden_dims, c.rep_dim = (16, 16), (16, 16), (16, 16), 4
+    obs = hand_low_batch(0)['observations']
+    return DreamHIQLAgent.create(0, obs[:1], obs[:1, :2], c)
+
+
+def np_value_of(agent, s, g, explore):
+    """Mean over the ensemble of V(s, g) = MLP([s; phi(s, g)]), each value with its own phi, as float64."""
+    prefix = 'explore_' if explore else ''
+    rep = agent.network.select(f'{prefix}goal_rep')(jnp.concatenate([s, g], axis=-1))
+    return np.asarray(agent.network.select(f'{prefix}value')(s, rep), np.float64).mean(axis=0)
+
+
+def closed_form_terms(agent, batch):
+    s, s1, w = batch['observations'], batch['next_observations'], batch['low_actor_goals']
+    e, e1 = np_value_of(agent, s, w, False), np_value_of(agent, s1, w, False)
+    x, x1 = np_value_of(agent, s, w, True), np_value_of(agent, s1, w, True)
+    r = np.asarray(agent.network.select('novelty')(s), np.float64)
+    r1 = np.asarray(agent.network.select('novelty')(s1), np.float64)
+    return e, e1, x, x1, r, r1
+
+
+def eq_16_18(e, e1, x, x1, r, r1):
+    """A_l = V_mix(s_{t+1}, w) - V_mix(s_t, w), V_mix(s, g) = (1 - R(s)) V_exploit(s, g) + R(s) V_explore(s, g)."""
+    return ((1 - r1) * e1 + r1 * x1) - ((1 - r) * e + r * x)
+
+
+def share_of_explore(e, e1, x, x1, r, r1):
+    """The docstring's explore_share: mean |R' X' - R X| / (mean |(1-R') E' - (1-R) E| + mean |R' X' - R X|)."""
+    explore = np.mean(np.abs(r1 * x1 - r * x))
+    exploit = np.mean(np.abs((1 - r1) * e1 - (1 - r) * e))
+    return explore / (exploit + explore)
+
+
+def test_mixed_advantage_is_eq_16_18_in_closed_form(small_dream_agent):
+    agent, batch = small_dream_agent, hand_low_batch(1)
+    e, e1, x, x1, r, r1 = closed_form_terms(agent, batch)
+    # R spans most of (0, 1) and differs between s_t and s_{t+1}, so each slip below changes the result.
+    assert r.min() < 0.3 and r.max() > 0.7 and np.abs(r1 - r).mean() > 0.1, (r, r1)
+    adv, info = agent.low_actor_advantage(batch)
+    expected = eq_16_18(e, e1, x, x1, r, r1)
+    np.testing.assert_allclose(np.asarray(adv), expected, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(float(info['adv_mix']), expected.mean(), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(float(info['adv_exploit']), (e1 - e).mean(), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(float(info['r_mean']), r.mean(), rtol=1e-5)
+    np.testing.assert_allclose(float(info['explore_share']), share_of_explore(e, e1, x, x1, r, r1), rtol=1e-5)
+    assert float(info['in_warmup']) == 0.0
+    slips = {
+        'R and 1 - R swapped': eq_16_18(e, e1, x, x1, 1 - r, 1 - r1),
+        'R(s_t) on both sides': eq_16_18(e, e1, x, x1, r, r),
+        'R(s_{t+1}) on both sides': eq_16_18(e, e1, x, x1, r1, r1),
+        'R of the other state': eq_16_18(e, e1, x, x1, r1, r),
+        'exploit and explore swapped': eq_16_18(x, x1, e, e1, r, r1),
+    }
+    for name, wrong in slips.items():
+        assert np.abs(wrong - expected).max() > 1e-2, name
+
+
+class TableAgent(DreamHIQLAgent):
+    """DreamHIQL whose values and R are looked up by hand: state i (observation[0] = i) has
+    V_exploit = E[i] and R = R[i], and V_explore = X[i], for any goal."""
+
+    def mean_value(self, observations, goals, prefix=''):
+        table = jnp.asarray(HAND_X if prefix == 'explore_' else HAND_E, jnp.float32)
+        return table[observations[:, 0].astype(jnp.int32)]
+
+    def mixing_weight(self, observations):
+        return jnp.asarray(HAND_R, jnp.float32)[observations[:, 0].astype(jnp.int32)]
+
+
+# Two transitions, 0 -> 1 and 2 -> 3.
+HAND_E = [1.0, 2.0, 0.5, 0.5]
+HAND_X = [0.0, 4.0, 1.0, -1.0]
+HAND_R = [0.2, 0.6, 0.5, 0.9]
+
+
+def test_explore_share_and_advantage_on_a_hand_made_case(small_dream_agent):
+    agent = TableAgent(rng=small_dream_agent.rng, network=small_dream_agent.network, config=small_dream_agent.config)
+    obs = lambda ids: jnp.asarray([[i, 0.0] for i in ids], jnp.float32)  # noqa: E731
+    batch = dict(observations=obs([0, 2]), next_observations=obs([1, 3]), low_actor_goals=obs([0, 0]))
+    adv, info = agent.low_actor_advantage(batch)
+    # Transition 0 -> 1: V_mix(1) = 0.4 * 2 + 0.6 * 4 = 3.2, V_mix(0) = 0.8 * 1 + 0.2 * 0 = 0.8, A = 2.4.
+    # Transition 2 -> 3: V_mix(3) = 0.1 * 0.5 + 0.9 * (-1) = -0.85, V_mix(2) = 0.5 * 0.5 + 0.5 * 1 = 0.75, A = -1.6.
+    np.testing.assert_allclose(np.asarray(adv), [2.4, -1.6], rtol=1e-6)
+    # Exploit terms |(1-R')E' - (1-R)E|: |0.8 - 0.8| = 0 and |0.05 - 0.25| = 0.2, mean 0.1.
+    # Explore terms |R'X' - RX|: |2.4 - 0| = 2.4 and |-0.9 - 0.5| = 1.4, mean 1.9. Share 1.9 / 2.0.
+    assert float(info['explore_share']) == pytest.approx(0.95, rel=1e-6)
+    assert float(info['r_mean']) == pytest.approx(0.35, rel=1e-6)
+    assert float(info['adv_exploit']) == pytest.approx(np.mean([2.0 - 1.0, 0.5 - 0.5]), abs=1e-7)
+    # The closed forms of this file give the same numbers, and with R and 1 - R swapped they would give
+    # A = (2.6, -0.4) and a share of 1.1 / 1.7.
+    terms = [np.asarray(t, np.float64)[idx] for t in (HAND_E, HAND_X, HAND_R) for idx in ([0, 2], [1, 3])]
+    e, e1, x, x1, r, r1 = terms
+    np.testing.assert_allclose(eq_16_18(e, e1, x, x1, r, r1), [2.4, -1.6], rtol=1e-12)
+    assert share_of_explore(e, e1, x, x1, r, r1) == pytest.approx(0.95, rel=1e-12)
+    np.testing.assert_allclose(eq_16_18(e, e1, x, x1, 1 - r, 1 - r1), [2.6, -0.4], rtol=1e-12)
+    assert share_of_explore(e, e1, x, x1, 1 - r, 1 - r1) == pytest.approx(1.1 / 1.7, rel=1e-12)
+    # R = 0 everywhere: nothing comes from V_explore; R = 1 everywhere: everything does.
+    for r, share in ((0.0, 0.0), (1.0, 1.0)):
+        constant = agent.replace(config=agent.config.copy({'novelty': 'constant', 'novelty_constant': r}))
+        constant = TableConstantR(rng=constant.rng, network=constant.network, config=constant.config)
+        _, info = constant.low_actor_advantage(batch)
+        assert float(info['explore_share']) == pytest.approx(share, abs=1e-6)
+
+
+class TableConstantR(TableAgent):
+    """The table's values with the agent's own constant R (``novelty='constant'``)."""
+
+    mixing_weight = DreamHIQLAgent.mixing_weight

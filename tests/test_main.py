@@ -9,11 +9,14 @@ import numpy as np
 import pytest
 
 from data_gen.generate_locomaze import generate
-from tests.helpers import fast_subprocess_env
+from tests.helpers import default_xla_subprocess_env, fast_subprocess_env, run_files
 from utils.log_utils import read_csv
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-ENV = fast_subprocess_env(os.path.join(os.environ.get('TMPDIR', '/tmp'), 'dreamhiql-test-jax-cache'))
+CACHE_ROOT = os.environ.get('TMPDIR', '/tmp')
+ENV = fast_subprocess_env(os.path.join(CACHE_ROOT, 'dreamhiql-test-jax-cache'))
+# XLA's default optimisation level (the code real runs execute), for the determinism check.
+DEFAULT_XLA_ENV = default_xla_subprocess_env(os.path.join(CACHE_ROOT, 'dreamhiql-test-jax-cache-default-xla'))
 DATASET = 'pointmaze-medium-navigate-v0'
 
 
@@ -25,10 +28,10 @@ def dataset_dir(tmp_path_factory):
     return str(d)
 
 
-def run_main(*args, check=True):
+def run_main(*args, check=True, env=None):
     cmd = [sys.executable, os.path.join(ROOT, 'main.py'), '--preset=tiny', '--progress=false', '--eval_tasks=2',
            '--eval_episodes=2', *args]
-    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600, env=ENV)
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600, env=ENV if env is None else env)
     if check and proc.returncode != 0:
         raise AssertionError(f'main.py failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}')
     return proc
@@ -49,7 +52,8 @@ def two_runs(dataset_dir, tmp_path_factory):
 def test_end_to_end_writes_run_directory(two_runs):
     save_dir, outs = two_runs
     run_dir = os.path.join(save_dir, 'Debug', 'run0')
-    assert {'flags.json', 'train.csv', 'eval.csv', 'params_40.pkl'} <= set(os.listdir(run_dir))
+    assert {'flags.json', 'train.csv', 'eval.csv'} <= set(os.listdir(run_dir))
+    assert len(run_files(run_dir, 'params_40.*')) == 1  # the step-40 checkpoint, whatever its format
     flags = json.load(open(os.path.join(run_dir, 'flags.json')))
     assert flags['agent']['agent_name'] == 'hiql' and flags['agent']['batch_size'] == 32  # tiny preset applied
     assert flags['flags']['train_steps'] == 40 and flags['flags']['seed'] == 1
@@ -61,12 +65,24 @@ def test_end_to_end_writes_run_directory(two_runs):
     assert 'overall' in outs[0].stdout and 'task1' in outs[0].stdout
 
 
+def assert_identical_logs(save_dir, names):
+    logs = [read_csv(os.path.join(save_dir, 'Debug', name, 'train.csv')) for name in names]
+    assert len(logs[0]) > 0 and without_time_columns(logs[0]) == without_time_columns(logs[1])
+    evals = [read_csv(os.path.join(save_dir, 'Debug', name, 'eval.csv')) for name in names]
+    assert len(evals[0]) > 0 and without_time_columns(evals[0]) == without_time_columns(evals[1])
+
+
 def test_same_seed_gives_identical_logs(two_runs):
-    save_dir, _ = two_runs
-    logs = [read_csv(os.path.join(save_dir, 'Debug', f'run{i}', 'train.csv')) for i in range(2)]
-    assert without_time_columns(logs[0]) == without_time_columns(logs[1])
-    evals = [read_csv(os.path.join(save_dir, 'Debug', f'run{i}', 'eval.csv')) for i in range(2)]
-    assert without_time_columns(evals[0]) == without_time_columns(evals[1])
+    assert_identical_logs(two_runs[0], ['run0', 'run1'])
+
+
+def test_same_seed_gives_identical_logs_at_default_xla_optimisation(dataset_dir, tmp_path):
+    """The same check with XLA's default optimisation level (the other runs here use the cheapest one)."""
+    assert 'optimization_level' not in DEFAULT_XLA_ENV['XLA_FLAGS'] and 'optimization_level' in ENV['XLA_FLAGS']
+    for name in ('opt0', 'opt1'):
+        run_main(f'--dataset_dir={dataset_dir}', f'--save_dir={tmp_path}', f'--run_name={name}', '--seed=1',
+                 '--train_steps=20', '--eval_tasks=1', '--eval_episodes=1', env=DEFAULT_XLA_ENV)
+    assert_identical_logs(str(tmp_path), ['opt0', 'opt1'])
 
 
 def test_num_seeds_writes_one_run_dir_per_seed_matching_single_runs(two_runs, dataset_dir, tmp_path):
@@ -99,7 +115,7 @@ def test_missing_dataset_names_the_generate_command(tmp_path):
     proc = run_main(f'--dataset_dir={tmp_path}', f'--save_dir={tmp_path}', check=False)
     assert proc.returncode == 2
     err = proc.stderr.strip().splitlines()
-    assert len(err) == 1 and 'does not exist' in err[0]
+    assert len(err) == 1 and err[0].startswith('error: ') and 'does not exist' in err[0]
     assert 'python data_gen/generate_locomaze.py --env_name=pointmaze-medium-v0 --dataset_type=navigate' in err[0]
     assert 'Traceback' not in proc.stderr
 
@@ -108,7 +124,11 @@ def test_existing_run_directory_is_not_overwritten(two_runs, dataset_dir):
     save_dir, _ = two_runs
     proc = run_main(f'--dataset_dir={dataset_dir}', f'--save_dir={save_dir}', '--run_name=run0', '--seed=1',
                     check=False)
-    assert proc.returncode == 2 and '--overwrite' in proc.stderr
+    assert proc.returncode == 2 and 'Traceback' not in proc.stderr, proc.stderr
+    message = proc.stderr.strip().splitlines()[-1]
+    run_dir = os.path.join(save_dir, 'Debug', 'run0')
+    assert message == (f'error: Run directory {run_dir} already holds a run; pass --resume to continue it, '
+                       '--run_name=NEW_NAME for a new one, or --overwrite to restart it.'), message
 
 
 @pytest.fixture(scope='module')
@@ -146,22 +166,3 @@ def test_two_dataset_agent_reads_the_mazes_noisy_dataset_by_default(dataset_dir,
     data = json.load(open(tmp_path / 'Debug' / 'dd' / 'flags.json'))['data']
     assert data['mode'] == 'decoupled' and data['suboptimal_path'] == noisy_path
     assert data['suboptimal_dataset_name'] == 'pointmaze-medium-navigate_noise30-v0'
-
-
-def test_two_dataset_agent_without_its_noisy_file_names_the_command(tmp_path):
-    data_dir = tmp_path / 'only_high'
-    generate('pointmaze-medium-v0', 'navigate', 0.5, 4, 101, seed=0, save_path=str(data_dir / f'{DATASET}.npz'),
-             progress=False)
-    proc = run_main(f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', '--agent=agents/dream_hiql.py',
-                    check=False)
-    assert proc.returncode == 2 and 'Traceback' not in proc.stderr, proc.stderr
-    assert 'pointmaze-medium-navigate_noise30-v0.npz does not exist' in proc.stderr
-    assert 'generate_locomaze.py --env_name=pointmaze-medium-v0 --dataset_type=navigate --noise=30' in proc.stderr
-
-
-def test_mismatched_suboptimal_shapes_are_a_clear_error(dataset_dir, tmp_path):
-    from tests.helpers import toy_rows, write_npz
-    bad = write_npz(tmp_path / 'bad.npz', toy_rows([5, 5], obs_dim=3))
-    proc = run_main(f'--dataset_dir={dataset_dir}', f'--save_dir={tmp_path}', '--agent=agents/dream_hiql.py',
-                    f'--suboptimal_dataset_path={bad}', check=False)
-    assert proc.returncode == 2 and 'dim 3' in proc.stderr and 'Traceback' not in proc.stderr

@@ -1,7 +1,6 @@
 """Bad input gets one clear line and exit code 2; faults lose nothing; a killed run resumes exactly."""
 
 import os
-import pickle
 import signal
 import subprocess
 import sys
@@ -11,12 +10,16 @@ import numpy as np
 import pytest
 
 from data_gen.generate_locomaze import generate
-from tests.helpers import fast_subprocess_env, toy_rows
+from tests.helpers import (agent_params, checkpoint_state, default_xla_subprocess_env, fast_subprocess_env,
+                           read_run_file, run_files, toy_rows, write_npz)
 from utils.log_utils import read_csv
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 NAME = 'pointmaze-medium-navigate-v0'
-ENV = fast_subprocess_env(os.path.join(os.environ.get('TMPDIR', '/tmp'), 'dreamhiql-test-jax-cache'))
+CACHE_ROOT = os.environ.get('TMPDIR', '/tmp')
+ENV = fast_subprocess_env(os.path.join(CACHE_ROOT, 'dreamhiql-test-jax-cache'))
+# XLA's default optimisation level (the code real runs execute), for the determinism and resume checks.
+DEFAULT_XLA_ENV = default_xla_subprocess_env(os.path.join(CACHE_ROOT, 'dreamhiql-test-jax-cache-default-xla'))
 
 
 @pytest.fixture(scope='module')
@@ -31,15 +34,18 @@ def main_cmd(*args):
             '--eval_episodes=1', *args]
 
 
-def run(*args, timeout=600):
-    return subprocess.run(main_cmd(*args), cwd=ROOT, capture_output=True, text=True, timeout=timeout, env=ENV)
+def run(*args, timeout=600, env=None):
+    return subprocess.run(main_cmd(*args), cwd=ROOT, capture_output=True, text=True, timeout=timeout,
+                          env=ENV if env is None else env)
 
 
 def assert_user_error(proc, *fragments):
+    """docs/errors.md: exit code 2, no traceback, and the message is one line starting with 'error:'."""
     assert proc.returncode == 2, (proc.returncode, proc.stdout[-2000:], proc.stderr[-2000:])
     assert 'Traceback' not in proc.stderr, proc.stderr
     lines = [line for line in proc.stderr.strip().splitlines() if line.strip()]
     message = lines[-1]
+    assert message.startswith('error: ') and [line for line in lines if 'error:' in line] == [message], lines
     for fragment in fragments:
         assert fragment in message, (fragment, message)
 
@@ -101,12 +107,19 @@ FLAG_CASES = {
     'negative_ratio': (['--suboptimal_dataset_name=' + NAME, '--suboptimal_ratio=-0.5'],
                        '--suboptimal_ratio must be > 0'),
     'too_many': (['--suboptimal_dataset_name=' + NAME, '--suboptimal_transitions=999999'], 'holds only'),
+    'both_size_flags': (['--suboptimal_dataset_name=' + NAME, '--suboptimal_transitions=10', '--suboptimal_ratio=0.5'],
+                        'Pass only one of --suboptimal_transitions and --suboptimal_ratio.'),
     'preset': (['--preset=huge'], 'Unknown --preset'),
     'no_d_low': (['--agent=agents/dream_hiql.py'],
                  'pointmaze-medium-navigate_noise30-v0.npz does not exist; make it with: python '
                  'data_gen/generate_locomaze.py --env_name=pointmaze-medium-v0 --dataset_type=navigate --noise=30'),
     'warmup': (['--agent=agents/dream_hiql.py', '--agent.warmup_steps=-1', '--suboptimal_dataset_name=' + NAME],
                'warmup_steps must be >= 0'),
+    'discount': (['--agent.discount=1.5'], '--agent.discount must be in (0, 1] (got 1.5).'),
+    'expectile': (['--agent.expectile=1'], '--agent.expectile must be in (0, 1) (got 1'),
+    'resume_and_overwrite': (['--resume', '--overwrite'],
+                             '--resume continues a run and --overwrite restarts it: pass only one.'),
+    'num_seeds_on_host_sampler': (['--num_seeds=2', '--sampler=host'], '--num_seeds > 1 needs --sampler=device.'),
 }
 
 
@@ -117,17 +130,56 @@ def test_out_of_range_values(case, data_dir, tmp_path):
 
 
 def test_unknown_agent_file_and_config_key(data_dir, tmp_path):
-    for args, fragment in ((['--agent=agents/nope.py'], 'nope.py'), (['--agent.no_such_key=3'], 'no_such_key')):
-        proc = run(f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', *args)
-        assert proc.returncode != 0 and fragment in proc.stderr and 'Traceback' not in proc.stderr, proc.stderr
+    for args, fragments in ((['--agent=agents/nope.py'], ['--agent=agents/nope.py: no such agent config file']),
+                            (['--agent.no_such_key=3'],
+                             ['--agent.no_such_key: agents/hiql.py has no config entry', "'no_such_key'"])):
+        assert_user_error(run(f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', *args), *fragments)
+
+
+def test_unregistered_agent_name(data_dir, tmp_path):
+    config_file = tmp_path / 'unregistered_agent.py'
+    config_file.write_text('from agents.hiql import get_config as hiql_config\n\n\n'
+                           'def get_config():\n    config = hiql_config()\n'
+                           "    config.agent_name = 'not_an_agent'\n    return config\n")
+    proc = run(f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', f'--agent={config_file}')
+    assert_user_error(proc, f"Agent config {config_file} names agent_name='not_an_agent', which is not registered "
+                            'in agents/__init__.py')
+
+
+def test_two_dataset_agent_on_a_dataset_without_a_default_noisy_one(tmp_path):
+    # cube-single-v0 (a manipulation task, outside the maze bodies): 28-D observations, 5-D actions.
+    name = 'cube-single-play-v0'
+    path = write_npz(tmp_path / f'{name}.npz', toy_rows([50, 50], obs_dim=28, act_dim=5))
+    proc = run(f'--env_name={name}', f'--dataset_path={path}', f'--save_dir={tmp_path}', '--agent=agents/dream_hiql.py')
+    assert_user_error(proc, f'dream_hiql trains on two datasets and {name} has no default noisy one: pass '
+                            '--suboptimal_dataset_name or --suboptimal_dataset_path.')
+
+
+# The other entry points of docs/errors.md with a one-line error: (command, exit code, message).
+OTHER_ENTRY_POINTS = {
+    'bench_scale': ([os.path.join(ROOT, 'bench', 'bench.py'), '--scales=huge'], 2,
+                    "error: --scales=huge: unknown scale 'huge' (choose from cpu, paper, tiny)."),
+    'aggregate_reps': (['-m', 'tools.aggregate', '{tmp}/no_runs', '--out_dir={tmp}/out', '--reps=10'], 1,
+                       'error: --reps must be at least 100 (got 10); the default is 10000'),
+}
+
+
+@pytest.mark.parametrize('case', sorted(OTHER_ENTRY_POINTS))
+def test_other_entry_points_print_one_error_line(case, tmp_path):
+    args, code, message = OTHER_ENTRY_POINTS[case]
+    args = [arg.replace('{tmp}', str(tmp_path)) for arg in args]
+    proc = subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=300, env=ENV)
+    assert proc.returncode == code and 'Traceback' not in proc.stderr, (proc.returncode, proc.stderr[-2000:])
+    lines = [line for line in proc.stderr.strip().splitlines() if line.strip()]
+    assert lines[-1].startswith(message) and [line for line in lines if 'error:' in line] == [lines[-1]], lines
 
 
 # --- faults ------------------------------------------------------------------------------------
 
 
 def final_params(run_dir, step):
-    with open(os.path.join(run_dir, f'params_{step}.pkl'), 'rb') as f:
-        return pickle.load(f)['agent']['network']['params']
+    (path,) = run_files(run_dir, f'params_{step}.*')
+    return agent_params(read_run_file(path))
 
 
 def assert_same_tree(a, b):
@@ -139,16 +191,30 @@ def assert_same_tree(a, b):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
-LONG = ['--train_steps=400', '--log_interval=20', '--eval_interval=200', '--save_interval=400', '--seed=4']
+def long_run_flags(train_steps):
+    return [f'--train_steps={train_steps}', '--log_interval=20', f'--eval_interval={train_steps // 2}',
+            f'--save_interval={train_steps}', '--seed=4']
 
 
-def test_killed_run_resumes_to_identical_parameters(data_dir, tmp_path):
-    common = [f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', *LONG]
-    reference = run(*common, '--run_name=ref')
+LONG = long_run_flags(400)
+
+
+def checkpoint_step(run_dir):
+    return int(checkpoint_state(run_dir)['step'])
+
+
+# The cheap XLA level that the other subprocess tests use, and XLA's default level (fewer steps: it compiles
+# longer), at which real runs execute.
+@pytest.mark.parametrize('xla,train_steps', [('fast', 400), ('default', 200)])
+def test_killed_run_resumes_to_identical_parameters(data_dir, tmp_path, xla, train_steps):
+    env = ENV if xla == 'fast' else DEFAULT_XLA_ENV
+    assert ('--xla_backend_optimization_level=0' in env['XLA_FLAGS']) == (xla == 'fast')
+    common = [f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', *long_run_flags(train_steps)]
+    reference = run(*common, '--run_name=ref', env=env)
     assert reference.returncode == 0, reference.stderr[-3000:]
     run_dir = tmp_path / 'Debug' / 'killed'
     proc = subprocess.Popen(main_cmd(*common, '--run_name=killed'), cwd=ROOT, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, env=ENV)
+                            stderr=subprocess.DEVNULL, env=env)
     deadline = time.time() + 300
     while time.time() < deadline:  # wait until a few checkpoints exist, then kill between two of them
         if (run_dir / 'train.csv').exists() and len(read_csv(str(run_dir / 'train.csv'))) >= 3:
@@ -156,16 +222,16 @@ def test_killed_run_resumes_to_identical_parameters(data_dir, tmp_path):
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    stopped_at = pickle.load(open(run_dir / 'checkpoint.pkl', 'rb'))['step']
-    assert 0 < stopped_at < 400
-    resumed = run(*common, '--run_name=killed', '--resume')
+    stopped_at = checkpoint_step(run_dir)
+    assert 0 < stopped_at < train_steps
+    resumed = run(*common, '--run_name=killed', '--resume', env=env)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     assert f'Resuming from step {stopped_at}' in resumed.stdout
-    assert_same_tree(final_params(tmp_path / 'Debug' / 'ref', 400), final_params(run_dir, 400))
+    assert_same_tree(final_params(tmp_path / 'Debug' / 'ref', train_steps), final_params(run_dir, train_steps))
     steps = [r['step'] for r in read_csv(str(run_dir / 'eval.csv'))]
-    assert steps == [1, 200, 400]
-    train_steps = [r['step'] for r in read_csv(str(run_dir / 'train.csv'))]
-    assert train_steps == list(range(20, 401, 20))
+    assert steps == [1, train_steps // 2, train_steps]
+    train_steps_logged = [r['step'] for r in read_csv(str(run_dir / 'train.csv'))]
+    assert train_steps_logged == list(range(20, train_steps + 1, 20))
     times = [r['time/train_time'] for r in read_csv(str(run_dir / 'train.csv'))]
     assert all(a < b for a, b in zip(times, times[1:])), times  # counts on from the killed session's time
     ref_rows = read_csv(str(tmp_path / 'Debug' / 'ref' / 'eval.csv'))
@@ -186,7 +252,7 @@ def test_sigterm_saves_and_exits_cleanly(data_dir, tmp_path):
     out, err = proc.communicate(timeout=300)
     assert proc.returncode == 128 + signal.SIGTERM, err[-2000:]
     assert 'Traceback' not in err and '--resume' in err
-    step = pickle.load(open(run_dir / 'checkpoint.pkl', 'rb'))['step']
+    step = checkpoint_step(run_dir)
     assert step == read_csv(str(run_dir / 'train.csv'))[-1]['step']
 
 
@@ -198,5 +264,80 @@ def test_nan_loss_stops_with_step_and_loss_named(data_dir, tmp_path):
     assert 'non-finite loss at step' in message and 'training' not in message.split('(')[0]
     assert 'value_loss' in message or 'actor_loss' in message or 'grad' in message, message
     bad_step = int(message.split('non-finite loss at step ')[1].split()[0])
-    checkpoint = pickle.load(open(tmp_path / 'Debug' / 'nan' / 'checkpoint.pkl', 'rb'))  # intact and loadable
-    assert checkpoint['step'] < bad_step
+    assert checkpoint_step(tmp_path / 'Debug' / 'nan') < bad_step  # intact and loadable
+
+
+def test_unreadable_checkpoint_on_resume(data_dir, tmp_path):
+    common = [f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', '--run_name=broken', '--train_steps=10',
+              '--log_interval=10', '--eval_interval=10', '--save_interval=10']
+    first = run(*common)
+    assert first.returncode == 0, first.stderr[-3000:]
+    (path,) = run_files(tmp_path / 'Debug' / 'broken', 'checkpoint.*')  # the rolling checkpoint, whatever its format
+    data = open(path, 'rb').read()
+    for broken in (data[:len(data) // 2], b'\x00not a checkpoint\xff' * 50):  # truncated; not a checkpoint at all
+        with open(path, 'wb') as f:
+            f.write(broken)
+        assert_user_error(run(*common, '--resume'), path, 'unreadable', 'pass --overwrite to restart the run')
+
+
+def test_second_signal_exits_at_once_without_a_checkpoint(data_dir, tmp_path):
+    """docs/errors.md: a second SIGTERM exits as soon as Python sees it, without finishing the chunk or writing a
+    checkpoint. The signals arrive during the evaluation at step 20 (many short calls, so Python sees each one
+    promptly; five sequential episodes of up to 1000 steps take seconds): the train.csv row of step 20 is
+    written just before that evaluation starts, and the rolling checkpoint is then still the one of step 1."""
+    run_dir = tmp_path / 'Debug' / 'twice'
+    proc = subprocess.Popen(main_cmd(f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', '--run_name=twice',
+                                     '--train_steps=400', '--log_interval=20', '--eval_interval=20',
+                                     '--save_interval=400', '--eval_episodes=5', '--eval_num_envs=1'),
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    deadline = time.time() + 300
+    while time.time() < deadline and not ((run_dir / 'train.csv').exists()
+                                          and len(read_csv(str(run_dir / 'train.csv'))) >= 1):
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGTERM)
+    time.sleep(0.2)  # long enough for Python to run the first handler, so that the second is a second call
+    proc.send_signal(signal.SIGTERM)
+    sent = time.time()
+    _, err = proc.communicate(timeout=120)
+    waited = time.time() - sent
+    assert proc.returncode in (128 + signal.SIGTERM, -signal.SIGTERM), (proc.returncode, err[-2000:])
+    assert 'Traceback' not in err, err[-3000:]
+    assert 'checkpoint saved' not in err, err[-2000:]  # the first signal's orderly stop did not happen
+    assert [r['step'] for r in read_csv(str(run_dir / 'eval.csv'))] == [1]  # step 20's evaluation was cut short
+    assert checkpoint_step(run_dir) == 1  # nothing was written after the second signal; the last file loads
+    assert waited < 30, waited
+
+
+def test_resume_with_nothing_to_resume_starts_a_fresh_run(data_dir, tmp_path):
+    """--resume on a run directory that does not exist yet starts the run (sweeps pass --resume to every cell)."""
+    proc = run(f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', '--run_name=fresh', '--train_steps=2',
+               '--log_interval=1', '--eval_interval=2', '--save_interval=2', '--resume')
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert 'Resuming' not in proc.stdout
+    assert [r['step'] for r in read_csv(tmp_path / 'Debug' / 'fresh' / 'eval.csv')] == [1, 2]
+
+
+def test_a_legacy_pickle_checkpoint_resumes_only_with_allow_pickle(data_dir, tmp_path):
+    """An older run's rolling checkpoint.pkl is refused (pickle can run code) unless --allow_pickle says so."""
+    import json
+    import pickle
+
+    from flax.serialization import msgpack_restore
+
+    common = [f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', '--run_name=old', '--train_steps=4',
+              '--log_interval=2', '--eval_interval=4', '--save_interval=4']
+    first = run(*common[:-4], '--train_steps=2', '--log_interval=2', '--eval_interval=2', '--save_interval=2')
+    assert first.returncode == 0, first.stderr[-3000:]
+    run_dir = tmp_path / 'Debug' / 'old'
+    new_path = run_dir / 'checkpoint.msgpack'
+    # Rewrite the rolling checkpoint in the older pickle layout, as an earlier version left it.
+    payload = msgpack_restore(new_path.read_bytes())
+    meta = json.loads(payload['meta'])
+    legacy = dict(agent=msgpack_restore(payload['agent']), **meta)
+    (run_dir / 'checkpoint.pkl').write_bytes(pickle.dumps(legacy))
+    new_path.unlink()
+    assert_user_error(run(*common, '--resume'), 'checkpoint.pkl', 'pickle', '--allow_pickle')
+    resumed = run(*common, '--resume', '--allow_pickle')
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert 'Resuming from step 2' in resumed.stdout
+    assert [r['step'] for r in read_csv(run_dir / 'eval.csv')] == [1, 2, 4]

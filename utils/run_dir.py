@@ -38,6 +38,7 @@ def prepare(run_dir, overwrite, resume):
         if exists:
             raise UserError(f'Run directory {run_dir} has no {ROLLING_CHECKPOINT} to resume from; pass --overwrite '
                             'to restart it.')
+        os.makedirs(run_dir, exist_ok=True)
         return  # nothing to resume: start fresh
     os.makedirs(run_dir, exist_ok=True)
     if overwrite:
