@@ -240,14 +240,19 @@ def test_killed_run_resumes_to_identical_parameters(data_dir, tmp_path, xla, tra
     assert strip(ref_rows) == strip(got_rows)
 
 
+def wait_for_train_rows(run_dir, rows, poll_s, timeout_s=300):
+    """Until the run has logged ``rows`` train.csv rows (or ``timeout_s`` passed)."""
+    deadline = time.time() + timeout_s
+    while time.time() < deadline and not ((run_dir / 'train.csv').exists()
+                                          and len(read_csv(str(run_dir / 'train.csv'))) >= rows):
+        time.sleep(poll_s)
+
+
 def test_sigterm_saves_and_exits_cleanly(data_dir, tmp_path):
     run_dir = tmp_path / 'Debug' / 'term'
     proc = subprocess.Popen(main_cmd(f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', *LONG, '--run_name=term'),
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
-    deadline = time.time() + 300
-    while time.time() < deadline and not ((run_dir / 'train.csv').exists()
-                                          and len(read_csv(str(run_dir / 'train.csv'))) >= 2):
-        time.sleep(0.05)
+    wait_for_train_rows(run_dir, 2, poll_s=0.05)
     proc.send_signal(signal.SIGTERM)
     out, err = proc.communicate(timeout=300)
     assert proc.returncode == 128 + signal.SIGTERM, err[-2000:]
@@ -290,10 +295,7 @@ def test_second_signal_exits_at_once_without_a_checkpoint(data_dir, tmp_path):
                                      '--train_steps=400', '--log_interval=20', '--eval_interval=20',
                                      '--save_interval=400', '--eval_episodes=5', '--eval_num_envs=1'),
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
-    deadline = time.time() + 300
-    while time.time() < deadline and not ((run_dir / 'train.csv').exists()
-                                          and len(read_csv(str(run_dir / 'train.csv'))) >= 1):
-        time.sleep(0.01)
+    wait_for_train_rows(run_dir, 1, poll_s=0.01)
     proc.send_signal(signal.SIGTERM)
     time.sleep(0.2)  # long enough for Python to run the first handler, so that the second is a second call
     proc.send_signal(signal.SIGTERM)

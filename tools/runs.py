@@ -12,8 +12,8 @@ Both ``tools.sweep`` (skip a finished cell) and ``tools.aggregate`` (average fin
 * ``missing``: no ``eval.csv`` (or an empty one);
 * ``broken``: ``flags.json`` cannot be read.
 
-Only the standard library is imported here (no JAX, no flax), so the sweep runner and the
-aggregator start fast and run on a machine without the training stack. ``read_eval_csv`` parses
+Only the standard library and ``utils.run_dir``'s names are imported here (no JAX, no flax), so the
+sweep runner and the aggregator start fast and run on a machine without the training stack. ``read_eval_csv`` parses
 like ``utils.log_utils.read_csv`` (numbers become int/float), restricted to what is needed.
 """
 
@@ -25,11 +25,13 @@ import os
 import subprocess
 from typing import Any, Optional
 
+from utils.run_dir import LEGACY_CHECKPOINT, ROLLING_CHECKPOINT
+
 OVERALL = 'evaluation/overall_success'
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # The rolling checkpoint main.py writes every log interval and ``--resume`` continues from, under
-# any of its names (the current one first): a run directory holding one can be resumed.
-ROLLING_CHECKPOINTS = ('checkpoint.pkl', 'checkpoint.msgpack')
+# either of its names (utils/run_dir.py): a run directory holding one can be resumed.
+ROLLING_CHECKPOINTS = (ROLLING_CHECKPOINT, LEGACY_CHECKPOINT)
 
 
 def checkout_commit(mark_dirty=False):

@@ -11,8 +11,10 @@ import os
 import signal
 import sys
 
-from utils.flax_utils import CheckpointError, PickleRefusedError, load_checkpoint, load_legacy_checkpoint, save_checkpoint
 from utils.validation import UserError
+
+# The checkpoint code (JAX, flax) is imported where it is used, so that tools/ can read these names
+# without loading JAX.
 
 ROLLING_CHECKPOINT = 'checkpoint.msgpack'
 LEGACY_CHECKPOINT = 'checkpoint.pkl'  # pickled, by earlier versions
@@ -61,6 +63,8 @@ def has_checkpoint(run_dir):
 def save_rolling(agent, run_dir, step, host_rng, train_time):
     """One atomic file with everything a killed run needs to continue exactly: agent, step, host RNG, and
     the training time so far (so that a resumed run's ``time/train_time`` keeps counting from there)."""
+    from utils.flax_utils import save_checkpoint
+
     meta = dict(step=int(step), host_rng=host_rng.bit_generator.state if host_rng is not None else None,
                 train_time=float(train_time))
     save_checkpoint(os.path.join(run_dir, ROLLING_CHECKPOINT), agent, meta)
@@ -68,6 +72,8 @@ def save_rolling(agent, run_dir, step, host_rng, train_time):
 
 def load_rolling(agent, run_dir, allow_pickle=False):
     """(agent restored from the rolling checkpoint, its meta dict with step, host_rng, train_time)."""
+    from utils.flax_utils import CheckpointError, PickleRefusedError, load_checkpoint, load_legacy_checkpoint
+
     path = checkpoint_path(run_dir)
     try:
         if path.endswith(LEGACY_CHECKPOINT):
