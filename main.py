@@ -25,14 +25,15 @@ from ml_collections import config_flags
 from agents import agents
 from envs.env_utils import DEFAULT_DATASET_DIR, DatasetError, env_name_from_dataset, make_env
 from utils import run_dir as rundir
-from utils.data_setup import assemble, load_datasets
+from utils.data_setup import assemble, device_bytes, load_datasets
 from utils.evaluation import evaluate_all_tasks
 from utils.flax_utils import restore_agent, save_agent
 from utils.log_utils import CsvLogger, WandbLogger, print_eval_table, read_csv, write_json
 from utils.presets import apply_preset, explicit_agent_keys
 from utils.train_loop import (chunk_boundaries, fused_updates, fused_updates_seeds, host_update_steps, sample_batch,
                               seed_slice, stack_seeds, to_host_metrics)
-from utils.validation import UserError, check_agent_config, check_run_flags, fail, precheck_agent_flags
+from utils.validation import (UserError, check_agent_config, check_fits, check_run_flags, fail, one_line_flags_parser,
+                              precheck_agent_flags)
 
 FLAGS = flags.FLAGS
 
@@ -124,6 +125,8 @@ def setup(config):
     try:
         env = make_env(env_name_from_dataset(FLAGS.env_name))
         d = load_datasets(FLAGS, env, config)
+        check_fits(device_bytes(d, config.batch_size), 'The datasets',
+                   'use fewer D_low transitions (--suboptimal_ratio / --suboptimal_transitions) or a larger device')
         data = assemble(config, d.high, d.low, d.val, d.low_val, d.summary,
                         complete_config=getattr(agent_class, 'complete_config', None))
     except (DatasetError, ValueError) as e:
@@ -293,4 +296,4 @@ def report(run, step, train_time, last_eval, trained):
 
 
 if __name__ == '__main__':
-    app.run(main)
+    app.run(main, flags_parser=one_line_flags_parser)

@@ -25,7 +25,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-from absl import app, flags  # noqa: E402
+from absl import flags  # noqa: E402
 
 from agents import agents  # noqa: E402
 from agents.dream_hiql import get_config as dream_config  # noqa: E402
@@ -37,6 +37,8 @@ from utils.datasets import Dataset, to_layout  # noqa: E402
 from utils.evaluation import evaluate  # noqa: E402
 from utils.presets import apply_agent_preset  # noqa: E402
 from utils.train_loop import fused_updates, fused_updates_seeds, host_update_steps, stack_seeds  # noqa: E402
+from utils import flag_rules  # noqa: E402
+from utils.validation import run_absl  # noqa: E402
 
 FLAGS = flags.FLAGS
 flags.DEFINE_list('scales', ['cpu', 'paper'], 'cpu (the CPU preset), paper (batch 1024, 3x512) and/or tiny (the '
@@ -206,4 +208,4 @@ def main(_):
 
 
 if __name__ == '__main__':
-    app.run(main)
+    run_absl(main, flag_rules.BENCH)

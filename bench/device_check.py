@@ -26,12 +26,14 @@ import subprocess
 import sys
 import time
 
-from absl import app, flags
+from absl import flags
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 from tools.runs import atomic_output, checkout_commit, read_eval_csv, write_text_atomic  # noqa: E402
+from utils import flag_rules  # noqa: E402
+from utils.validation import run_absl  # noqa: E402
 
 FLAGS = flags.FLAGS
 flags.DEFINE_bool('smoke', False, 'Tiny sizes on whatever device there is (CPU here): checks the plumbing, measures nothing.')
@@ -316,4 +318,4 @@ def copy_logs(log_dir):
 
 
 if __name__ == '__main__':
-    app.run(lambda argv: sys.exit(main(argv)))
+    run_absl(lambda argv: sys.exit(main(argv)), flag_rules.DEVICE_CHECK)

@@ -33,11 +33,13 @@ if __package__ in (None, ''):  # allow `python data_gen/generate_locomaze.py` fr
 
 import numpy as np
 import tqdm
-from absl import app, flags
+from absl import flags
 
 from envs.env_utils import make_env
 from envs.maze_utils import MazeOracle, ScopedNumpyRNG, bfs_distances, free_cells, vertex_cells
+from utils import flag_rules
 from utils.flax_utils import CheckpointError, atomic_write_bytes
+from utils.validation import run_absl
 
 DATASET_TYPES = ('navigate', 'stitch', 'explore', 'path')
 EXPLORE_RESAMPLE_STEPS = 10
@@ -328,4 +330,4 @@ def main(_):
 
 
 if __name__ == '__main__':
-    app.run(main)
+    run_absl(main, flag_rules.GENERATE)

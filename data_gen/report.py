@@ -29,10 +29,12 @@ if __package__ in (None, ''):  # allow `python data_gen/report.py` from the repo
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import numpy as np
-from absl import app, flags
+from absl import flags
 
 from envs.env_utils import env_name_from_dataset, make_env
 from envs.maze_utils import free_cells
+from utils import flag_rules
+from utils.validation import run_absl
 
 MAZE_UNIT, OFFSET = 4.0, 4.0  # OGBench's maze geometry (envs/maze_utils.MazeOracle reads the same from the env)
 
@@ -195,4 +197,4 @@ def main(_):
 
 
 if __name__ == '__main__':
-    app.run(main)
+    run_absl(main, flag_rules.REPORT)

@@ -36,11 +36,13 @@ import types
 if __package__ in (None, ''):  # allow `python data_gen/train_expert.py` from the repo root
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from absl import app, flags
+from absl import flags
 from ml_collections import config_flags
 
 from data_gen.expert_training import RUN_SETTINGS, ExpertTrainingError, train
 from data_gen.online_envs import ONLINE_ENVS
+from utils import flag_rules
+from utils.validation import run_absl
 
 FLAGS = flags.FLAGS
 flags.DEFINE_string('env_name', 'online-ant-xy-v0', f'Online task: one of {sorted(ONLINE_ENVS)}.')
@@ -75,4 +77,4 @@ def main(_):
 
 
 if __name__ == '__main__':
-    app.run(main)
+    run_absl(main, flag_rules.TRAIN_EXPERT)

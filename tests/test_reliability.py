@@ -158,9 +158,9 @@ def test_two_dataset_agent_on_a_dataset_without_a_default_noisy_one(tmp_path):
 # The other entry points of docs/errors.md with a one-line error: (command, exit code, message).
 OTHER_ENTRY_POINTS = {
     'bench_scale': ([os.path.join(ROOT, 'bench', 'bench.py'), '--scales=huge'], 2,
-                    "error: --scales=huge: unknown scale 'huge' (choose from cpu, paper, tiny)."),
-    'aggregate_reps': (['-m', 'tools.aggregate', '{tmp}/no_runs', '--out_dir={tmp}/out', '--reps=10'], 1,
-                       'error: --reps must be at least 100 (got 10); the default is 10000'),
+                    "error: --scales must be a comma-separated list of cpu, paper, tiny (got ['huge'])."),
+    'aggregate_reps': (['-m', 'tools.aggregate', '{tmp}', '--out_dir={tmp}/out', '--reps=10'], 2,
+                       'error: --reps must be >= 100 (got 10); the default is 10000.'),
 }
 
 

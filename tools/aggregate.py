@@ -46,13 +46,14 @@ Modules: this file is the command line (flags, ``--table`` dispatch, ``groups.cs
 ``tools.paper_tables`` holds the builders of the tables and figures above.
 """
 
-import argparse
 import shlex
 import sys
 
 from tools import stats, tables
 from tools.paper_tables import BUILDERS, TABLES
 from tools.runs import checkout_commit, find_run_dirs, load_run
+from utils import flag_rules
+from utils.validation import OneLineArgumentParser, UserError, check_flags, run_cli
 
 
 def parse_tables(values):
@@ -75,7 +76,7 @@ def parse_seeds(text):
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
-    parser = argparse.ArgumentParser(prog='python -m tools.aggregate', description=__doc__.split('\n\n')[0])
+    parser = OneLineArgumentParser(prog='python -m tools.aggregate', description=__doc__.split('\n\n')[0])
     parser.add_argument('roots', nargs='+', help='directories searched recursively for run directories')
     parser.add_argument('--out_dir', required=True, help='where the tables and figures go (e.g. results/NAME)')
     parser.add_argument('--table', action='append', default=[],
@@ -89,8 +90,11 @@ def main(argv=None):
                         help=f'bootstrap resamples per interval (default {stats.REPS}; rliable\'s own default is 50000)')
     parser.add_argument('--bootstrap_seed', type=int, default=0, help='seed of the bootstrap resamples')
     args = parser.parse_args(argv)
-    if args.reps < 100:
-        raise SystemExit(f'error: --reps must be at least 100 (got {args.reps}); the default is {stats.REPS}')
+    try:
+        check_flags(vars(args), flag_rules.AGGREGATE_ROOTS, prefix='')
+        check_flags(vars(args), flag_rules.AGGREGATE)
+    except UserError as e:
+        raise SystemExit(f'error: {e}') from None
     tables.BOOTSTRAP.update(reps=args.reps, seed=args.bootstrap_seed)
     names = parse_tables(args.table)
     seeds = parse_seeds(args.seeds)
@@ -114,4 +118,4 @@ def main(argv=None):
 
 
 if __name__ == '__main__':
-    main()
+    run_cli(main)

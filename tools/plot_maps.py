@@ -53,12 +53,14 @@ if __package__ in (None, ''):  # run as ``python tools/plot_maps.py``: make the 
 import jax
 import ml_collections
 import numpy as np
-from absl import app, flags
+from absl import flags
 
 from agents import agents
 from envs.env_utils import env_name_from_dataset, make_env
 from utils.agent_maps import grid_observations, make_maps, read_run  # noqa: F401  (grid_observations: tests)
+from utils import flag_rules
 from utils.flax_utils import restore_agent
+from utils.validation import run_absl
 
 
 # --- the run: checkpoint, agent ----------------------------------------------------------------
@@ -140,4 +142,4 @@ def main(_):
 
 if __name__ == '__main__':
     define_flags()
-    app.run(main)
+    run_absl(main, flag_rules.PLOT_MAPS)

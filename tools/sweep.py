@@ -51,6 +51,8 @@ import time
 
 from tools.cells import DEFAULT_SEEDS, SCALES, enumerate_cells, normalize_task, parse_cell
 from tools.runs import REPO_ROOT, checkout_commit, has_rolling_checkpoint, run_status
+from utils import flag_rules
+from utils.validation import OneLineArgumentParser, UserError, check_flags, run_cli
 
 
 def parse_shard(text):
@@ -222,8 +224,8 @@ def _env(name, default=None):
 
 
 def make_parser():
-    p = argparse.ArgumentParser(prog='python -m tools.sweep', description=__doc__.split('\n\n')[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = OneLineArgumentParser(prog='python -m tools.sweep', description=__doc__.split('\n\n')[0],
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--experiment', required=True, help='experiment name; the run group is <experiment>_<scale>')
     p.add_argument('--cell', action='append', default=[], help='[group=NAME] VARIANT ARG... (repeat)')
     p.add_argument('--paper_tasks', default='', help='default tasks at SCALE=paper (space-separated)')
@@ -234,7 +236,7 @@ def make_parser():
     p.add_argument('--shard', default=_env('SHARD', '0/1'), help='i/n: run cells i, i+n, ... (env SHARD)')
     p.add_argument('--dry_run', action='store_true', default=_env('DRY_RUN', '0') not in ('0', 'false', 'False'),
                    help='print the commands, run nothing (env DRY_RUN=1)')
-    p.add_argument('--workers', type=int, default=int(_env('WORKERS', '1')), help='cells at a time (env WORKERS)')
+    p.add_argument('--workers', type=int, default=_env('WORKERS', '1'), help='cells at a time (env WORKERS)')
     p.add_argument('--ray_address', default=_env('RAY_ADDRESS'),
                    help='submit one Ray task per cell to this cluster ("local": start one here; env RAY_ADDRESS)')
     p.add_argument('--ray_cpus_per_cell', type=float, default=1.0)
@@ -281,6 +283,10 @@ def launch_command(cell, status, args):
 def main(argv=None, echo=print):
     args = make_parser().parse_args(argv)
     try:
+        check_flags(vars(args), flag_rules.SWEEP)
+    except UserError as e:
+        raise SystemExit(f'error: {e}') from None
+    try:
         cells, mine = plan(args)
     except ValueError as e:
         raise SystemExit(f'error: {e}')
@@ -319,7 +325,7 @@ def main(argv=None, echo=print):
 
 if __name__ == '__main__':
     try:
-        sys.exit(main())
+        run_cli(main)
     except BrokenPipeError:  # e.g. DRY_RUN=1 ... | head
         sys.stderr.close()
         sys.exit(0)

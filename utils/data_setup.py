@@ -145,6 +145,18 @@ def load_datasets(flags, env, config):
     return Datasets(env_name_from_dataset(dataset_name), high, val, low, low_val, summary)
 
 
+def device_bytes(datasets, batch_size):
+    """Bytes the training data will take on the device (the arrays of ``device_arrays`` for D_high, D_low and
+    the validation splits, plus a few batches), estimated from the numpy arrays before anything is copied."""
+    total = 0
+    for d in (datasets.high, datasets.low, datasets.val, datasets.low_val):
+        if d is not None:
+            total += sum(d[k].nbytes for k in ('observations', 'actions', 'terminals', 'next_observations') if k in d)
+            total += 8 * d.size  # valid_idxs and traj_ends, int32 each
+    row = datasets.high['observations'][0].nbytes
+    return total + 64 * batch_size * row  # a batch holds about ten observation-sized arrays; a few are alive
+
+
 def assemble(config, high, low=None, val=None, low_val=None, summary=None, complete_config=None):
     """Samplers and device arrays for ``config`` (pure: no files, no flags).
 
