@@ -42,11 +42,14 @@ def registered_env_id():
 HIDDEN_DIMS = Rule(lambda v: len(v) > 0 and all(isinstance(x, int) and not isinstance(x, bool) and x > 0 for x in v),
                    'a non-empty tuple of integers > 0', 'e.g. --agent.value_hidden_dims="(256, 256)"')
 PROBABILITY = number_in(0, 1)
+# Each environment instance holds its own MuJoCo model and data; beyond a few hundred, lockstep
+# evaluation gains nothing and the instances can exhaust host memory.
+ENV_INSTANCES = positive_int(high=512, fix='50 (the default) fills the batched policy call')
 
 # main.py: run flags (checked in this order; the first failure is reported).
 MAIN = dict(
     train_steps=positive_int(), log_interval=positive_int(), eval_interval=positive_int(),
-    save_interval=positive_int(), eval_episodes=positive_int(), eval_num_envs=positive_int(),
+    save_interval=positive_int(), eval_episodes=positive_int(), eval_num_envs=ENV_INSTANCES,
     num_seeds=positive_int(),
     eval_tasks=integer_at_least(1, high=5, optional=True, fix='every OGBench maze has 5 evaluation tasks'),
     seed=seed_rule(), suboptimal_seed=seed_rule(),
@@ -92,7 +95,9 @@ def _online_envs():
 TRAIN_EXPERT = dict(
     env_name=Rule(lambda v: v in _online_envs(), 'an online expert task', 'online-ant-xy-v0 or online-humanoid-xy-v0'),
     save_dir=writable_dir(), seed=seed_rule(), train_steps=positive_int(), max_episode_steps=positive_int(),
-    train_interval=positive_int(), start_training=integer_at_least(0), buffer_size=positive_int(),
+    train_interval=positive_int(), start_training=integer_at_least(0),
+    buffer_size=positive_int(high=20_000_000, fix='the replay buffer is allocated up front (a 20M-transition humanoid '
+                             'buffer is about 13 GB)'),
     log_interval=positive_int(), eval_interval=positive_int(), eval_episodes=positive_int(),
     save_interval=positive_int(), checkpoint_interval=positive_int(),
 )
@@ -111,7 +116,7 @@ PLOT_MAPS = dict(
 
 BENCH = dict(
     scales=list_of(('cpu', 'paper', 'tiny')), agents=list_of(('hiql', 'dream_hiql')), steps=integer_at_least(2),
-    eval_episodes=positive_int(), eval_envs=positive_int(), num_seeds=positive_int(), obs_dim=integer_at_least(2),
+    eval_episodes=positive_int(), eval_envs=ENV_INSTANCES, num_seeds=positive_int(), obs_dim=integer_at_least(2),
     matmul_size=integer_at_least(16, high=32768), csv_path=writable_file(optional=True),
 )
 
