@@ -34,9 +34,13 @@ def registered_dataset_name():
                 'a dataset name of a registered environment', ENV_FIX)
 
 
-def registered_env_id():
-    return Rule(lambda v: isinstance(v, str) and v in _env_ids(), 'a registered environment id',
-                'e.g. pointmaze-medium-v0 or antmaze-large-v0')
+MAZE_BODIES = ('pointmaze', 'antmaze', 'humanoidmaze')  # the bodies with an oracle policy for collection
+
+
+def maze_env_id():
+    """A registered maze environment id, the only kind the collection's oracle can steer."""
+    return Rule(lambda v: isinstance(v, str) and v.split('-')[0] in MAZE_BODIES and v in _env_ids(),
+                f"a registered {', '.join(MAZE_BODIES)} environment id", 'e.g. pointmaze-medium-v0 or antmaze-large-v0')
 
 
 HIDDEN_DIMS = Rule(lambda v: len(v) > 0 and all(isinstance(x, int) and not isinstance(x, bool) and x > 0 for x in v),
@@ -78,7 +82,7 @@ AGENT = dict(
 )
 
 GENERATE = dict(
-    env_name=registered_env_id(), dataset_type=one_of(('navigate', 'stitch', 'explore', 'path')),
+    env_name=maze_env_id(), dataset_type=one_of(('navigate', 'stitch', 'explore', 'path')),
     save_path=writable_file(fix='e.g. --save_path=~/.ogbench/data/pointmaze-medium-navigate-v0.npz'),
     restore_path=existing_dir(optional=True, fix='the expert directory, e.g. experts/ant'),
     restore_epoch=integer_at_least(0, optional=True), noise=number_in(0), num_episodes=positive_int(),
