@@ -131,3 +131,24 @@ def test_seeds_to_detect():
     assert stats.seeds_to_detect(x, y) == 16
     assert stats.seeds_to_detect([0.5, 0.5], [0.5, 0.5]) == math.inf
     assert stats.seeds_to_detect([0.5], [0.4, 0.3]) is None
+
+
+def test_one_seed_arms_get_no_verdict_and_leave_the_over_tasks_row():
+    """With one seed in an arm the bootstrap has nothing to resample: no 'better'/'worse', and such a task is
+    left out of the estimate over tasks (which would otherwise cut every task to one seed)."""
+    from tools import tables
+
+    class Cell:
+        def __init__(self, scores):
+            self.scores, self.n, self.mean = np.array(scores, float), len(scores), float(np.mean(scores))
+
+        def seed_scores(self):
+            return dict(enumerate(self.scores))
+
+    x = {('a', 'cpu'): Cell([0.6, 0.7, 0.8]), ('b', 'cpu'): Cell([0.5, 0.6, 0.7]), ('c', 'cpu'): Cell([0.9])}
+    y = {('a', 'cpu'): Cell([0.1, 0.2, 0.3]), ('b', 'cpu'): Cell([0.1, 0.2, 0.3]), ('c', 'cpu'): Cell([0.1])}
+    md, _ = tables._improvement_rows([('X', x), ('Y', y)], [('X', 'Y')], ['cpu'])
+    rows = {row[1]: row for row in md}
+    assert rows['c (cpu)'][4] == '1.00 (one seed in an arm: no interval, no verdict)'
+    assert rows['a (cpu)'][4].endswith('(better)')
+    assert rows['all 2 tasks (cpu)'][2] == '3, 3' and rows['all 2 tasks (cpu)'][4].startswith('1.00')

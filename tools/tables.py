@@ -408,13 +408,17 @@ def _improvement_rows(columns, comparisons, presets):
             est = stats.improvement(gx.scores, gy.scores, **BOOTSTRAP)
             need = stats.seeds_to_detect(gx.scores, gy.scores)
             diff = gx.mean - gy.mean
+            # One seed in an arm leaves nothing to resample: the "interval" is the point, and no verdict is drawn.
+            text = (stats.improvement_text(est) if min(gx.n, gy.n) >= 2
+                    else f'{est.point:.2f} (one seed in an arm: no interval, no verdict)')
             md.append([f'{x_label} vs {y_label}', f'{task} ({preset})', f'{gx.n}, {gy.n}', f'{100 * diff:+.1f}',
-                       stats.improvement_text(est), _detect_text(need)])
+                       text, _detect_text(need)])
             out.append(['improvement', x_label, y_label, task, preset, '', gx.n, gy.n,
                         *map(csv_num, (est.point, est.lo, est.hi), (1, 1, 1)), '', '', '', csv_num(diff),
                         '' if need is None else need])
         for preset in presets:
-            chosen = [(gx, gy) for (t, p), gx, gy in pairs if p == preset]
+            # Over the tasks where both arms have at least two seeds (one-seed tasks would cut every task to one).
+            chosen = [(gx, gy) for (t, p), gx, gy in pairs if p == preset and min(gx.n, gy.n) >= 2]
             if len(chosen) < 2:
                 continue
             mx, sx = common_seed_matrix([gx for gx, _ in chosen])
