@@ -259,7 +259,9 @@ def test_table3_probability_of_improvement(aggregated):
     assert rows[0] == ['comparison', 'task', 'n (X, Y)', 'mean difference (points)', 'P(X > Y) [95 % CI]',
                        'seeds per arm to detect']
     assert rows[1] == ['DreamHIQL vs HIQL on D_high', f'{TASK} (tiny)', '3, 3', '+23.3', '1.00 [1.00, 1.00] (better)', '2']
-    assert rows[2] == ['DreamHIQL vs HIQL merged', f'{TASK} (tiny)', '3, 1', '+40.0', '1.00 [1.00, 1.00] (better)', '—']
+    # One merged run: nothing to resample in that arm, so no interval and no verdict.
+    assert rows[2] == ['DreamHIQL vs HIQL merged', f'{TASK} (tiny)', '3, 1', '+40.0',
+                       '1.00 (one seed in an arm: no interval, no verdict)', '—']
     over = md_rows(text.split('## Interval estimates over tasks', 1)[1].split('\n## ', 1)[0])
     assert over[2] == ['HIQL on D_high', 'tiny', '1', '0,1,2', '56.7 [50.0, 60.0]', '56.7 [50.0, 60.0]']  # IQM of 3 trims none
     assert os.path.getsize(os.path.join(aggregated, 'table3_profile.png')) > 1000
