@@ -93,6 +93,7 @@ class Run:
     """Everything built before the first update, for the seeds this process trains."""
     seeds: list  # FLAGS.seed .. FLAGS.seed + num_seeds - 1
     run_dirs: list  # one per seed
+    env_name: str  # the environment id of FLAGS.env_name's dataset
     env: object  # the first evaluation environment
     data: object  # utils.data_setup.TrainingData: twin samplers, device arrays, resolved agent config
     keys: list  # per seed: PRNG keys for (batch sampling, validation batches, agent init)
@@ -123,7 +124,8 @@ def setup(config):
     for run_dir in run_dirs:
         rundir.prepare(run_dir, FLAGS.overwrite, FLAGS.resume)
     try:
-        env = make_env(env_name_from_dataset(FLAGS.env_name))
+        env_name = env_name_from_dataset(FLAGS.env_name)
+        env = make_env(env_name)
         d = load_datasets(FLAGS, env, config)
         check_fits(device_bytes(d, config.batch_size), 'The datasets',
                    'use fewer D_low transitions (--suboptimal_ratio / --suboptimal_transitions) or a larger device')
@@ -142,7 +144,7 @@ def setup(config):
                            for a in seed_agents]
     except (FileNotFoundError, ValueError) as e:
         raise UserError(str(e)) from None
-    run = Run(seeds, run_dirs, env, data, keys, seed_agents, host_rng=np.random.default_rng(FLAGS.seed))
+    run = Run(seeds, run_dirs, env_name, env, data, keys, seed_agents, host_rng=np.random.default_rng(FLAGS.seed))
     if FLAGS.resume and rundir.has_checkpoint(run_dirs[0]):
         run.seed_agents, run.start_step, run.start_train_time, host_rng = rundir.resume(seed_agents, run_dirs,
                                                                                              FLAGS.allow_pickle)
@@ -229,8 +231,8 @@ def main(_):
     eval_loggers = [CsvLogger(os.path.join(d, 'eval.csv')) for d in run.run_dirs]
     for logger in train_loggers + eval_loggers:
         logger.truncate_after(run.start_step)  # a resumed run logs each step once
-    env_name = env_name_from_dataset(FLAGS.env_name)
-    eval_envs = [run.env] + [make_env(env_name) for _ in range(min(FLAGS.eval_num_envs, FLAGS.eval_episodes) - 1)]
+    eval_envs = [run.env] + [make_env(run.env_name)
+                             for _ in range(min(FLAGS.eval_num_envs, FLAGS.eval_episodes) - 1)]
     agent = stack_seeds(run.seed_agents) if run.vmapped else run.seed_agents[0]
     data_keys = np.stack([k[0] for k in run.keys]) if run.vmapped else run.keys[0][0]
     hooks, stop = eval_hooks(), rundir.StopRequest()

@@ -89,7 +89,7 @@ def test_datasets_that_cannot_fit_stop_with_the_estimate(monkeypatch):
     terminals = np.zeros(1001, bool)
     terminals[-1] = True
     high = Dataset(to_layout(dict(observations=rows, actions=rows, terminals=terminals)))
-    d = data_setup.Datasets('pointmaze-medium-v0', high, None, None, None, {})
+    d = data_setup.Datasets(high, None, None, None, {})
     needed = data_setup.device_bytes(d, batch_size=256)
     # 1000 valid rows of 2 + 2 float32 and a terminal, the stored final row, two int32 indices, a few batches
     assert needed == high['observations'].nbytes + high['actions'].nbytes + high['terminals'].nbytes \

@@ -53,7 +53,7 @@ from tools import stats, tables
 from tools.paper_tables import BUILDERS, TABLES
 from tools.runs import checkout_commit, find_run_dirs, load_run
 from utils import flag_rules
-from utils.validation import OneLineArgumentParser, UserError, check_flags, run_cli
+from utils.validation import OneLineArgumentParser, check_args, run_cli
 
 
 def parse_tables(values):
@@ -90,11 +90,7 @@ def main(argv=None):
                         help=f'bootstrap resamples per interval (default {stats.REPS}; rliable\'s own default is 50000)')
     parser.add_argument('--bootstrap_seed', type=int, default=0, help='seed of the bootstrap resamples')
     args = parser.parse_args(argv)
-    try:
-        check_flags(vars(args), flag_rules.AGGREGATE_ROOTS, prefix='')
-        check_flags(vars(args), flag_rules.AGGREGATE)
-    except UserError as e:
-        raise SystemExit(f'error: {e}') from None
+    check_args(vars(args), *flag_rules.ENTRY_POINTS['tools/aggregate.py'][1])
     tables.BOOTSTRAP.update(reps=args.reps, seed=args.bootstrap_seed)
     names = parse_tables(args.table)
     seeds = parse_seeds(args.seeds)

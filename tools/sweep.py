@@ -52,7 +52,7 @@ import time
 from tools.cells import DEFAULT_SEEDS, SCALES, enumerate_cells, normalize_task, parse_cell
 from tools.runs import REPO_ROOT, checkout_commit, has_rolling_checkpoint, run_status
 from utils import flag_rules
-from utils.validation import OneLineArgumentParser, UserError, check_flags, run_cli
+from utils.validation import OneLineArgumentParser, check_args, run_cli
 
 
 def parse_shard(text):
@@ -282,10 +282,7 @@ def launch_command(cell, status, args):
 
 def main(argv=None, echo=print):
     args = make_parser().parse_args(argv)
-    try:
-        check_flags(vars(args), flag_rules.SWEEP)
-    except UserError as e:
-        raise SystemExit(f'error: {e}') from None
+    check_args(vars(args), *flag_rules.ENTRY_POINTS['tools/sweep.py'][1])
     try:
         cells, mine = plan(args)
     except ValueError as e:

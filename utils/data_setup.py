@@ -28,7 +28,7 @@ from typing import Any
 
 import jax
 
-from envs.env_utils import DatasetError, dataset_paths, env_name_from_dataset, suboptimal_dataset_name
+from envs.env_utils import DatasetError, dataset_paths, suboptimal_dataset_name
 from utils.datasets import (JAX_SAMPLERS, NUMPY_SAMPLERS, DualDataset, JaxDualSampler, concatenate_datasets,
                             device_arrays, load_dataset, take_episodes)
 
@@ -36,7 +36,6 @@ from utils.datasets import (JAX_SAMPLERS, NUMPY_SAMPLERS, DualDataset, JaxDualSa
 @dataclasses.dataclass
 class Datasets:
     """What the flags name, read and checked: D_high, its validation split, and D_low (None when unused)."""
-    env_name: str  # the environment id, e.g. pointmaze-medium-v0
     high: Any  # utils.datasets.Dataset, the main (near-expert) dataset
     val: Any  # its -val split, or None
     low: Any  # the suboptimal dataset D_low, or None
@@ -142,7 +141,7 @@ def load_datasets(flags, env, config):
                          'one: pass --suboptimal_dataset_name or --suboptimal_dataset_path.')
     summary = dict(train_path=train_path, val_path=val_path if val is not None else None,
                    train_transitions=int(high.num_transitions()), **low_summary)
-    return Datasets(env_name_from_dataset(dataset_name), high, val, low, low_val, summary)
+    return Datasets(high, val, low, low_val, summary)
 
 
 def device_bytes(datasets, batch_size):

@@ -10,20 +10,22 @@ their ranges, paths against what they must be. Checks that need the data (a data
 dimensions) stay where the data is read and give one line too.
 """
 
+import functools
 import os
 import sys
 
-from utils.validation import (Rule, existing_dir, integer_at_least, list_of, name_part, number_in,
-                              one_of, positive_int, seed_rule, writable_dir, writable_file)
+from utils.validation import (Rule, existing_dir, integer_at_least, is_integer, list_of, name_part, number_in, one_of,
+                              positive_int, seed_rule, writable_dir, writable_file)
 
 ENV_FIX = 'e.g. pointmaze-medium-navigate-v0 (OGBench naming: <body>-<maze>-<type>-v0)'
 
 
+@functools.lru_cache(maxsize=1)
 def _env_ids():
     import gymnasium
     import ogbench  # noqa: F401  (registers OGBench's environment ids)
 
-    return set(gymnasium.envs.registry)
+    return frozenset(gymnasium.envs.registry)
 
 
 def registered_dataset_name():
@@ -43,7 +45,7 @@ def maze_env_id():
                 f"a registered {', '.join(MAZE_BODIES)} environment id", 'e.g. pointmaze-medium-v0 or antmaze-large-v0')
 
 
-HIDDEN_DIMS = Rule(lambda v: len(v) > 0 and all(isinstance(x, int) and not isinstance(x, bool) and x > 0 for x in v),
+HIDDEN_DIMS = Rule(lambda v: len(v) > 0 and all(is_integer(x) and x > 0 for x in v),
                    'a non-empty tuple of integers > 0', 'e.g. --agent.value_hidden_dims="(256, 256)"')
 PROBABILITY = number_in(0, 1)
 # Each environment instance holds its own MuJoCo model and data; beyond a few hundred, lockstep
@@ -58,7 +60,7 @@ MAIN = dict(
     eval_tasks=integer_at_least(1, high=5, optional=True, fix='every OGBench maze has 5 evaluation tasks'),
     seed=seed_rule(), suboptimal_seed=seed_rule(),
     env_name=registered_dataset_name(),
-    save_dir=writable_dir(), run_group=name_part(), run_name=Rule(name_part().test, name_part().allowed, optional=True),
+    save_dir=writable_dir(), run_group=name_part(), run_name=name_part(optional=True),
     restore_path=existing_dir(optional=True, fix='a run directory that holds params_<step>.msgpack'),
     restore_epoch=integer_at_least(0, optional=True),
     dataset_dir=Rule(lambda v: v != '' and not os.path.isfile(os.path.expanduser(v)), 'a directory (not a file)'),

@@ -72,13 +72,11 @@ def save_rolling(agent, run_dir, step, host_rng, train_time):
 
 def load_rolling(agent, run_dir, allow_pickle=False):
     """(agent restored from the rolling checkpoint, its meta dict with step, host_rng, train_time)."""
-    from utils.flax_utils import CheckpointError, PickleRefusedError, load_checkpoint, load_legacy_checkpoint
+    from utils.flax_utils import CheckpointError, PickleRefusedError, load_checkpoint
 
     path = checkpoint_path(run_dir)
     try:
-        if path.endswith(LEGACY_CHECKPOINT):
-            return load_legacy_checkpoint(path, agent, allow_pickle)
-        return load_checkpoint(path, agent, allow_pickle)
+        return load_checkpoint(path, agent, allow_pickle)  # a legacy pickle is told apart by its bytes
     except PickleRefusedError as e:
         raise UserError(str(e)) from None
     except CheckpointError as e:

@@ -141,14 +141,14 @@ def _number(v):
     return isinstance(v, (int, float)) and not isinstance(v, bool) and v == v and abs(v) != float('inf')
 
 
-def _integer(v):
+def is_integer(v):
     return isinstance(v, int) and not isinstance(v, bool)
 
 
 def integer_at_least(low, fix='', optional=False, high=None):
     """An integer (not a bool) >= ``low`` (and <= ``high``): '> 0' for low=1, 'in low..high' with a high end."""
     allowed = f'in {low}..{high}' if high is not None else ('> 0' if low == 1 else f'>= {low}')
-    return Rule(lambda v: _integer(v) and v >= low and (high is None or v <= high), allowed, fix, optional)
+    return Rule(lambda v: is_integer(v) and v >= low and (high is None or v <= high), allowed, fix, optional)
 
 
 def positive_int(fix='', optional=False, high=None):
@@ -191,10 +191,6 @@ def list_of(options, fix=''):
                 f"a comma-separated list of {', '.join(options)}", fix)
 
 
-def existing_file(fix='', optional=False):
-    return Rule(lambda v: os.path.isfile(os.path.expanduser(v)), 'an existing file', fix, optional)
-
-
 def existing_dir(fix='', optional=False):
     return Rule(lambda v: os.path.isdir(os.path.expanduser(v)), 'an existing directory', fix, optional)
 
@@ -231,10 +227,10 @@ def writable_file(fix='', optional=False):
     return Rule(test, 'a file path in a writable directory', fix, optional)
 
 
-def name_part(fix=''):
+def name_part(fix='', optional=False):
     """A run group or run name: one non-empty path component."""
     return Rule(lambda v: v not in ('', '.', '..') and '/' not in v and '\0' not in v,
-                'a non-empty name without "/"', fix)
+                'a non-empty name without "/"', fix, optional)
 
 
 def check_flags(values, rules, prefix='--'):
@@ -253,7 +249,7 @@ def absl_values(flag_values, names):
 # --- parse errors as one line -------------------------------------------------------------------
 
 
-def _first_line(text):
+def _one_line(text):
     return ' '.join(str(text).split())
 
 
@@ -264,7 +260,7 @@ def one_line_flags_parser(argv):
     try:
         return flags.FLAGS(argv)
     except flags.Error as e:
-        fail(f'{_first_line(e)} (see --help).')
+        fail(f'{_one_line(e)} (see --help).')
 
 
 def run_absl(main, rules=None):
@@ -274,36 +270,46 @@ def run_absl(main, rules=None):
     from absl import app, flags
 
     def checked_main(argv):
-        try:
-            if rules:
-                check_flags(absl_values(flags.FLAGS, rules), rules)
-            return main(argv)
-        except UserError as e:
-            fail(str(e))
-        except SystemExit as e:
-            if isinstance(e.code, str):  # the data_gen and tools convention: SystemExit('what is wrong and the fix')
-                fail(_first_line(e.code).removeprefix('error: '))
-            raise
+        if rules:
+            check_flags(absl_values(flags.FLAGS, rules), rules)
+        return main(argv)
 
-    app.run(checked_main, flags_parser=one_line_flags_parser)
+    app.run(lambda argv: _one_line_errors(checked_main, argv), flags_parser=one_line_flags_parser)
 
 
 def run_cli(main):
     """Run an argparse entry point's ``main()``: a :class:`UserError` or ``SystemExit(message)`` becomes one
     ``error:`` line and exit code 2; a numeric exit code passes through."""
+    code = _one_line_errors(main)
+    sys.exit(code if isinstance(code, int) else 0)
+
+
+def _one_line_errors(fn, *args):
+    """``fn(*args)``, with a :class:`UserError` or the data_gen and tools convention ``SystemExit('what is
+    wrong and the fix')`` ending as one ``error:`` line and exit code 2."""
     try:
-        code = main()
+        return fn(*args)
     except UserError as e:
         fail(str(e))
     except SystemExit as e:
         if isinstance(e.code, str):
-            fail(_first_line(e.code).removeprefix('error: '))
+            fail(_one_line(e.code).removeprefix('error: '))
         raise
-    sys.exit(code if isinstance(code, int) else 0)
+
+
+def check_args(values, *tables):
+    """:func:`check_flags` over ``(prefix, rules)`` tables (``utils.flag_rules.ENTRY_POINTS``' shape), raising
+    the tools' ``SystemExit('error: ...')`` so that in-process callers of their ``main`` see it as their other
+    input errors."""
+    try:
+        for prefix, rules in tables:
+            check_flags(values, rules, prefix)
+    except UserError as e:
+        raise SystemExit(f'error: {e}') from None
 
 
 class OneLineArgumentParser(argparse.ArgumentParser):
     """argparse whose usage errors are one ``error:`` line (exit 2) instead of a usage block."""
 
     def error(self, message):
-        fail(f'{self.prog}: {_first_line(message)} (see --help).')
+        fail(f'{self.prog}: {_one_line(message)} (see --help).')
