@@ -26,7 +26,7 @@ TASK = 'antmaze-teleport-navigate-v0'
 HIQL_CONFIG = dict(agent_name='hiql', batch_size=32, discount=0.99, high_alpha=3.0, low_alpha=3.0,
                    value_hidden_dims=[32, 32])
 DREAM_CONFIG = dict(HIQL_CONFIG, agent_name='dream_hiql', decoupled_datasets=True, a_minus=0.0, a_plus=0.5,
-                    warmup_steps=13)
+                    warmup_steps=32)  # one pass over 1000 D_high transitions at batch 32
 
 
 def make_run(root, name, seed, overall, steps, agent=HIQL_CONFIG, train_steps=400, mode='single', write_eval=True,
@@ -79,7 +79,7 @@ def runs_root(tmp_path_factory):
     make_run(other, f'{TASK}__hiql_dup__sd0', 0, [0.0, 1.0, 1.0, 1.0, 1.0], STEPS5)  # same seed+setting as sd0
     t2 = str(root / 'table2_tiny')
     for warmup, final in (('warmup', 0.5), ('nowarmup', 0.25)):
-        config = dict(DREAM_CONFIG, warmup_steps=13 if warmup == 'warmup' else 0)
+        config = dict(DREAM_CONFIG, warmup_steps=32 if warmup == 'warmup' else 0)
         make_run(t2, f'{TASK}__{warmup}_n100000__sd0', 0, [0.0, final, final], STEPS3, agent=config,
                  mode='decoupled', suboptimal_transitions=100000)
     f3 = str(root / 'fig3_tiny')
@@ -172,7 +172,7 @@ def test_groups_hand_computed(runs_root):
     assert hiql.mean == pytest.approx(17 / 30)
     assert hiql.std == pytest.approx(math.sqrt(2 / 900))  # ddof=0: sqrt(((1/30)^2 * 2 + (2/30)^2) / 3)
     assert [os.path.basename(r.path) for r in hiql.dropped] == [f'{TASK}__hiql_dup__sd0']
-    dream = by[('dream_hiql', 'a_plus=0.5, warmup_steps=13, n_low=None')]
+    dream = by[('dream_hiql', 'a_plus=0.5, warmup_steps=32, n_low=None')]
     assert dream.n == 3 and dream.rules == ['final'] * 3
     assert dream.mean == pytest.approx(0.8)
     assert dream.std == pytest.approx(math.sqrt(0.02 / 3))
@@ -234,11 +234,12 @@ def test_unfinished_and_missing_are_listed(aggregated):
 
 def test_table2_and_table3(aggregated):
     rows = md_rows(read_md(aggregated, 'table2'))
-    assert rows[0][:4] == ['task', 'preset', 'warm-up', '1 x 100k'] and len(rows[0]) == 3 + 10  # paper's columns
+    # all of D_low (1000 transitions here: Table 1's DreamHIQL runs) is a column beside the paper's ten
+    assert rows[0][:5] == ['task', 'preset', 'warm-up', '0.01 x 100k', '1 x 100k'] and len(rows[0]) == 3 + 11
     on, off = rows[1], rows[2]
-    assert on[2:4] == ['on', '50.0 [50.0, 50.0] (n=1) · paper 50.95']  # one seed: no interval
-    assert off[2:4] == ['off', '25.0 [25.0, 25.0] (n=1) · paper 41.1']
-    assert on[4] == '— · paper 46.5'
+    assert on[2:5] == ['on', '80.0 [70.0, 90.0] (n=3)', '50.0 [50.0, 50.0] (n=1) · paper 50.95']  # n=1: no interval
+    assert off[2:5] == ['off', '—', '25.0 [25.0, 25.0] (n=1) · paper 41.1']
+    assert on[5] == '— · paper 46.5'
     rows = md_rows(read_md(aggregated, 'table3'))
     assert rows[0][2:] == ['Baseline: HIQL on D_high + D_low merged', 'Ablation: HIQL on D_high only',
                            'Ours: DreamHIQL']
@@ -507,8 +508,8 @@ def test_failed_cell_fails_the_sweep(tmp_path):
     assert rc == 1 and 'FAILED (exit 3)' in '\n'.join(lines)
 
 
-@pytest.mark.parametrize('script,n_cells', [('table1.sh', 7), ('table2.sh', 20), ('table3.sh', 3), ('fig3.sh', 10),
-                                          ('fig6.sh', 3), ('figs45.sh', 2)])
+@pytest.mark.parametrize('script,n_cells', [('table1.sh', 7), ('table2.sh', 21), ('table3.sh', 3), ('fig3.sh', 10),
+                                          ('fig6.sh', 3), ('figs45.sh', 2), ('ablation.sh', 6)])
 def test_sweep_scripts_dry_run(script, n_cells, tmp_path):
     env = dict(os.environ, DRY_RUN='1', SEEDS='0', TASKS='pointmaze-teleport', SCALE='cpu',
                SAVE_DIR=str(tmp_path), PYTHON=sys.executable)
@@ -641,3 +642,85 @@ def test_over_tasks_rows_use_only_the_tasks_every_column_has():
     columns = [('HIQL', {a: g, b: g, c: g}), ('DreamHIQL', {a: g, b: g, c: None})]
     assert tables.shared_tasks(columns, 'cpu') == [a, b]
     assert tables.shared_tasks(columns, 'none') == []
+
+
+# --- Table 2's other warm-up lengths, and the mechanism ablations ------------------------------------
+def test_table2_long_warmup_row_and_all_of_d_low(tmp_path):
+    """A warm-up other than one pass is its own row ('N updates'), compared with the default one; a run on
+    all of D_low is the column of D_low's size."""
+    root = str(tmp_path / 'runs')
+    for seed, (on, off, long) in enumerate(((0.6, 0.2, 0.7), (0.4, 0.3, 0.8))):
+        make_run(root, f'{TASK}__dream_hiql__sd{seed}', seed, [0.0, on], [1, 400], agent=DREAM_CONFIG,
+                 mode='decoupled')
+        make_run(root, f'{TASK}__nowarmup_all__sd{seed}', seed, [0.0, off], [1, 400], mode='decoupled',
+                 agent=dict(DREAM_CONFIG, warmup_steps=0))
+        make_run(root, f'{TASK}__warmup0.25x_all__sd{seed}', seed, [0.0, long], [1, 400], mode='decoupled',
+                 agent=dict(DREAM_CONFIG, warmup_steps=100))
+    out = str(tmp_path / 'out')
+    aggregate.main([root, f'--out_dir={out}', '--table=table2', '--groups_csv=', '--reps=500'])
+    text = read_md(out, 'table2')
+    rows = md_rows(text)
+    assert [r[2] for r in rows[1:]] == ['on', 'off', '100 updates']
+    column = rows[0].index('0.01 x 100k')
+    assert [r[column] for r in rows[1:]] == ['50.0 [40.0, 60.0] (n=2)', '25.0 [20.0, 30.0] (n=2)',
+                                             '75.0 [70.0, 80.0] (n=2)']
+    section = md_rows(text.split('## Probability of improvement', 1)[1])
+    assert [r[0] for r in section[1:]] == ['warm-up on, 0.01 x 100k vs warm-up off, 0.01 x 100k',
+                                           'warm-up 100 updates, 0.01 x 100k vs warm-up on, 0.01 x 100k']
+    assert section[1][3:5] == ['+25.0', '1.00 [1.00, 1.00] (better)']  # 0.6, 0.4 beat 0.2, 0.3 every time
+
+
+def test_ablation_table_switch_rows_and_mechanism_metrics(tmp_path):
+    """Each switch variant is a row beside the paper's DreamHIQL and HIQL, with its difference and the logged R
+    and explore share at the last step; the variants stay out of Table 1's DreamHIQL cell."""
+    from tools import mechanism
+    root, out = str(tmp_path / 'runs'), str(tmp_path / 'out')
+    metrics = {c: 0.5 for c, _ in mechanism.METRICS}
+    variants = {  # run name: (switches, final success of seeds 0 and 1, their last logged R on D_high)
+        'dream_hiql': ({}, (0.6, 0.8), (0.1, 0.3)),
+        'mix_advantage': (dict(mix='advantage'), (0.5, 0.5), (0.2, 0.2)),
+        'novelty_const0.2': (dict(novelty='constant', novelty_constant=0.2), (0.9, 0.7), (0.4, 0.4))}
+    for name, (switch, finals, r_high) in variants.items():
+        for seed in (0, 1):
+            run = make_run(root, f'{TASK}__{name}__sd{seed}', seed, [0.0, finals[seed]], [1, 400],
+                           agent=dict(DREAM_CONFIG, **switch), mode='decoupled')
+            rows = [dict(metrics, step=s) for s in (200, 400)]
+            rows[1]['training/novelty/r_high'] = r_high[seed]
+            write_train_csv(run, rows)
+    for seed, final in enumerate((0.4, 0.2)):
+        make_run(root, f'{TASK}__hiql__sd{seed}', seed, [0.0, final], [1, 400])
+    aggregate.main([root, f'--out_dir={out}', '--table=ablation,table1', '--groups_csv=', '--reps=500'])
+    rows = md_rows(read_md(out, 'ablation'))
+    assert rows[0][2:6] == ['setting', 'success (%)', 'vs DreamHIQL (points)', 'R on D_high (last step)']
+    by = {r[2]: r for r in rows[1:]}
+    assert list(by) == ['HIQL on D_high', 'DreamHIQL (the paper)', 'mix=advantage', 'novelty=constant (R = 0.2)']
+    assert by['HIQL on D_high'][3:6] == ['30.0 [20.0, 40.0] (n=2)', '-40.0', '—']
+    assert by['DreamHIQL (the paper)'][3:7] == ['70.0 [60.0, 80.0] (n=2)', '—', '0.2 ± 0.1', '0.5 ± 0']
+    assert by['mix=advantage'][4:6] == ['-20.0', '0.2 ± 0']
+    assert by['novelty=constant (R = 0.2)'][4] == '+10.0'
+    table = tables.read_table_csv(os.path.join(out, 'ablation.csv'))
+    assert [(r['setting'], r['r_high_mean']) for r in table][1:] == [('DreamHIQL (the paper)', '0.2'),
+                                                                    ('mix=advantage', '0.2'),
+                                                                    ('novelty=constant (R = 0.2)', '0.4')]
+    # Table 1's DreamHIQL cell is the paper's setting alone, with no note of other matching settings
+    t1 = read_md(out, 'table1')
+    assert '70.0 [60.0, 80.0] (n=2)' in t1 and 'settings match' not in t1
+
+
+def test_ablation_script_reads_the_committed_constant_and_adds_xy_on_ant_mazes(tmp_path):
+    env = dict(os.environ, DRY_RUN='1', SEEDS='0', SCALE='cpu', SAVE_DIR=str(tmp_path), PYTHON=sys.executable)
+    script = os.path.join(REPO, 'scripts', 'sweeps', 'ablation.sh')
+    out = subprocess.run(['bash', script], env=dict(env, TASKS='pointmaze-large'), capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 0, out.stderr
+    # the learned R's mean on D_high states over the committed seeds 0-2 (results/cpu/mechanism_pointmaze-large.md)
+    assert '--agent.novelty=constant --agent.novelty_constant=0.185 ' in out.stdout
+    assert 'novelty_input' not in out.stdout
+    ant = subprocess.run(['bash', script], env=dict(env, TASKS='antmaze-teleport', NOVELTY_CONSTANT='0.03'),
+                         capture_output=True, text=True, timeout=60)
+    commands = [c for c in ant.stdout.splitlines() if not c.startswith('#')]
+    assert ant.returncode == 0 and len(commands) == 7 and '--agent.novelty_input=xy' in commands[-1]
+    missing = subprocess.run(['bash', script], env=dict(env, TASKS='antmaze-teleport', CONSTANT_SEEDS='0 7'),
+                             capture_output=True, text=True, timeout=60)
+    assert missing.returncode == 2 and 'sd7/train.csv is missing' in missing.stderr and missing.stdout == ''
+    assert os.listdir(tmp_path) == []

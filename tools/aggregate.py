@@ -34,12 +34,14 @@ Tables and figures (``--table``, comma-separated, or ``all``):
 
 * ``table1``: tasks x agents (GCBC .. HIQL on D_high, DreamHIQL with its defaults), beside each cell
   the paper's Table 1 number and OGBench's published one;
-* ``table2``: DreamHIQL warm-up on / off x ``--suboptimal_transitions``, beside each cell the paper's Table 2;
+* ``table2``: DreamHIQL warm-up on / off / other lengths x D_low transitions, beside each cell the paper's Table 2;
 * ``table3``: HIQL merged / HIQL on D_high only / DreamHIQL per task, beside each cell the paper's Table 3;
 * ``fig3``: success vs ``a_plus``; ``figs45``: improvement of DreamHIQL over HIQL-on-D_high vs maze
   size (free cells: medium 26, large 46, giant 86, teleport 45), one PNG per body (the paper's Fig. 4
   is antmaze, Fig. 5 humanoidmaze); ``fig6``: success vs ``--suboptimal_ratio``;
-* ``curves``: overall success vs step, mean +- std over seeds, one PNG per task (one panel per agent).
+* ``curves``: overall success vs step, mean +- std over seeds, one PNG per task (one panel per agent);
+* ``ablation``: DreamHIQL's mechanism switches, one changed at a time, beside its paper settings and
+  HIQL on D_high, with the logged R and explore share (``scripts/sweeps/ablation.sh``).
 
 Modules: this file is the command line (flags, ``--table`` dispatch, ``groups.csv``);
 ``tools.tables`` groups the runs, computes each cell's statistics and writes the files;

@@ -1,6 +1,7 @@
 """DreamHIQL's logged mechanism metrics over seeds: what R(s) and the mixed value did during training.
 
     python -m tools.mechanism RUN_DIR [RUN_DIR ...] [--steps=1000,10000,25000,50000] [--out=FILE.md]
+    python -m tools.mechanism RUN_DIR [RUN_DIR ...] --final=r_high   # one number: the mean at the last step
 
 Reads each run's ``train.csv`` (the metrics of ``agents/dream_hiql.py``, method.md section 3.6)
 and prints one Markdown table: for each requested step (the logged step closest to it, the same
@@ -16,7 +17,6 @@ short. The CSV parsing, the Markdown layout and the statistics are those of ``to
 ``tools.aggregate``.
 """
 
-import argparse
 import os
 import sys
 
@@ -24,6 +24,7 @@ import numpy as np
 
 from tools.tables import md_table
 from tools.runs import read_eval_csv, run_status, write_text_atomic
+from utils.validation import OneLineArgumentParser
 
 METRICS = (  # (train.csv column, table header)
     ('training/novelty/r_high', 'R on D_high states'),
@@ -54,6 +55,17 @@ def finished_runs(run_dirs):
     return [d for d in run_dirs if d not in left_out], left_out
 
 
+def final_values(run_dirs, columns=tuple(c for c, _ in METRICS)):
+    """(the last step every run logged, {column: [value of each run there]}); a run without the column is
+    left out of that column's list."""
+    logs = [read_train_csv(d) for d in run_dirs]
+    common = set.intersection(*(set(log) for log in logs)) if logs else set()
+    if not common:
+        raise SystemExit('error: the runs share no logged step')
+    step = max(common)
+    return step, {c: [float(log[step][c]) for log in logs if log[step].get(c) not in (None, '')] for c in columns}
+
+
 def mechanism_table(run_dirs, steps=DEFAULT_STEPS):
     """Markdown table (str) of the metrics at ``steps``, mean +- std over ``run_dirs``."""
     if not run_dirs:
@@ -78,17 +90,30 @@ def mechanism_table(run_dirs, steps=DEFAULT_STEPS):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog='python -m tools.mechanism', description=__doc__.split('\n\n')[0])
+    parser = OneLineArgumentParser(prog='python -m tools.mechanism', description=__doc__.split('\n\n')[0])
     parser.add_argument('run_dirs', nargs='+', help='DreamHIQL run directories (each with train.csv)')
     parser.add_argument('--steps', default=','.join(map(str, DEFAULT_STEPS)),
                         help='comma-separated training steps (the closest logged step is used)')
     parser.add_argument('--out', default=None, help='also write the table to this Markdown file')
+    parser.add_argument('--final', default=None, choices=[c.rsplit('/', 1)[1] for c, _ in METRICS],
+                        help='print only this metric\'s mean over the runs at their last common step, 3 decimals '
+                             '(e.g. r_high: the constant of the novelty=constant ablation)')
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     try:
         steps = [int(s) for s in args.steps.split(',') if s.strip()]
     except ValueError:
         raise SystemExit(f'error: --steps={args.steps!r} is not a comma-separated list of integers')
     used, left_out = finished_runs(args.run_dirs)
+    if args.final:
+        if left_out:
+            raise SystemExit(f'error: not finished: {", ".join(left_out)} (--final reads finished runs only)')
+        column = next(c for c, _ in METRICS if c.endswith('/' + args.final))
+        _, values = final_values(used, [column])
+        if not values[column]:
+            raise SystemExit(f'error: no run logged {column}')
+        text = f'{np.mean(values[column]):.3f}'
+        print(text)
+        return text
     text = f'{len(used)} run(s), mean ± std over runs:\n\n' + mechanism_table(used, steps)
     if left_out:
         text += f'\nLeft out (not finished): {", ".join(left_out)}\n'

@@ -6,35 +6,45 @@ One builder per ``--table`` of ``tools.aggregate`` (:data:`BUILDERS`), each taki
 * ``table1``: tasks x agents (GCBC .. HIQL on D_high, DreamHIQL with its defaults), beside each cell
   the paper's Table 1 number and OGBench's published one, and the same table by agent (the section
   ``tools.sync_readme`` copies into README.md);
-* ``table2``: DreamHIQL warm-up on / off x ``--suboptimal_transitions``, beside each cell the paper's Table 2;
+* ``table2``: DreamHIQL warm-up on / off / other lengths x D_low transitions (``--suboptimal_transitions``; all
+  of D_low is Table 1's run), beside each cell the paper's Table 2;
 * ``table3``: HIQL merged / HIQL on D_high only / DreamHIQL per task, beside each cell the paper's Table 3;
 * ``fig3``: success vs ``a_plus``; ``fig6``: success vs ``--suboptimal_ratio`` (both with HIQL on
   D_high as the dashed reference); ``figs45``: improvement of DreamHIQL over HIQL-on-D_high vs maze
   size (free cells: medium 26, large 46, giant 86, teleport 45), one PNG per body;
-* ``curves``: overall success vs step, mean +- std over seeds, one PNG per task (one panel per agent).
+* ``curves``: overall success vs step, mean +- std over seeds, one PNG per task (one panel per agent);
+* ``ablation`` (beyond the paper): DreamHIQL with one mechanism switch changed (``mix``, ``novelty``,
+  ``novelty_input``, ``low_actor_data``) beside its paper settings and HIQL on D_high, per task, with
+  the logged R on D_high / D_low states and the explore share at the last step.
 
 The published numbers beside the cells are ``tools.reference_numbers``.
 """
 
 import collections
 import math
+import os
 
 import numpy as np
 
 from tools import reference_numbers as ref
+from tools.mechanism import final_values
 from tools.runs import describe
-from tools.tables import (GROUP_CSV, NO_RUNS, SHORT, cell_text, csv_num, curve, group_csv_cells, interval_sections,
+from tools.tables import (ADDED_ENTRIES, GROUP_CSV, NO_RUNS, SHORT, cell_text, csv_num, curve, group_csv_cells, interval_sections,
                           md_table, one_per_x, pct, pick, pyplot, rows_for, rule_caption, select, series_by_task,
                           task_sort_key, write_figure, write_outputs)
 
-TABLES = ('table1', 'table2', 'table3', 'fig3', 'figs45', 'fig6', 'curves')
+TABLES = ('table1', 'table2', 'table3', 'fig3', 'figs45', 'fig6', 'curves', 'ablation')
 AGENT_TITLES = dict(gcbc='GCBC', gcivl='GCIVL', gciql='GCIQL', qrl='QRL', crl='CRL', hiql='HIQL',
                     dream_hiql='DreamHIQL (Ours)', hiql_merged='HIQL merged')
 DREAM_DEFAULTS = {'agent.a_plus': 0.5, 'agent.a_minus': 0.0}
+# DreamHIQL's mechanism switches at the paper's settings (a run logged before they existed has them:
+# tools.tables.ADDED_ENTRIES); novelty_constant is left out, it is unused with the learned R.
+DREAM_SWITCHES = {f'agent.{k}': v for k, v in ADDED_ENTRIES['dream_hiql'].items() if k != 'novelty_constant'}
 
 
 def dream_default(**extra):
-    return dict(DREAM_DEFAULTS, warmup='on', suboptimal_transitions=None, suboptimal_ratio=None, **extra)
+    return dict(DREAM_DEFAULTS, **DREAM_SWITCHES, warmup='on', suboptimal_transitions=None, suboptimal_ratio=None,
+                **extra)
 
 
 def ref_text(paper=None, ogbench=None):
@@ -92,35 +102,52 @@ def by_agent(md_rows, agents):
 
 
 # --- Table 2 --------------------------------------------------------------------------------------
+def _warmup_order(w):
+    """'on', 'off', then other warm-up lengths ('N updates') by N."""
+    return (0, 0) if w == 'on' else (1, 0) if w == 'off' else (2, int(w.split()[0]))
+
+
 def table2(ctx):
-    cond = dict(DREAM_DEFAULTS, suboptimal_ratio=None)
-    cands = [g for g in ctx.groups if g.agent == 'dream_hiql' and g.get('suboptimal_transitions') is not None
+    cond = dict(DREAM_DEFAULTS, **DREAM_SWITCHES, suboptimal_ratio=None)
+    dream = [g for g in ctx.groups if g.agent == 'dream_hiql' and g.low_transitions is not None
              and all(g.get(k) == v for k, v in cond.items())]
+    # A task is in the table when it ran a D_low cut or a warm-up other than the default; its DreamHIQL run
+    # on all of D_low with the default warm-up (Table 1's) is then the all-of-D_low, warm-up-on cell.
+    swept = {(g.task, g.preset) for g in dream if g.get('suboptimal_transitions') is not None or g.warmup != 'on'}
+    cands = [g for g in dream if (g.task, g.preset) in swept]
     notes, used, md_rows, csv_rows = [], [], [], []
     by_column = collections.defaultdict(dict)
-    keys = sorted({(g.task, g.preset) for g in cands}, key=lambda k: (task_sort_key(k[0]), k[1]))
-    columns = sorted({g.get('suboptimal_transitions') for g in cands}
+    keys = sorted(swept, key=lambda k: (task_sort_key(k[0]), k[1]))
+    columns = sorted({g.low_transitions for g in cands}
                      | {n for (t, n, _) in ref.PAPER_TABLE2 if any(t == k[0] for k in keys)})
+    warmups = sorted({g.warmup for g in cands} | {'on', 'off'}, key=_warmup_order) if cands else []
     for task, preset in keys:
-        for warmup in ('on', 'off'):
+        for warmup in warmups:
             md_row, csv_row = [task, preset, warmup], [task, preset, warmup]
             for n in columns:
-                g = pick(ctx, notes, task, preset, 'dream_hiql', warmup=warmup, suboptimal_transitions=n, **cond)
+                g = pick(ctx, notes, task, preset, 'dream_hiql', warmup=warmup, low_transitions=n, **cond)
                 by_column[(n, warmup)][(task, preset)] = g
                 used += [g] if g else []
                 paper = ref.PAPER_TABLE2.get((task, n, warmup))
                 md_row.append(cell_text(g) + (f' · {ref_text(paper)}' if paper is not None else ''))
                 csv_row += group_csv_cells(g) + [csv_num(paper, 1)]
-            md_rows.append(md_row)
-            csv_rows.append(csv_row)
+            if any(by_column[(n, warmup)].get((task, preset)) for n in columns) or warmup in ('on', 'off'):
+                md_rows.append(md_row)
+                csv_rows.append(csv_row)
     header = ['task', 'preset', 'warm-up'] + [f'{n / 1e5:g} x 100k' for n in columns]
     csv_header = ['task', 'preset', 'warmup'] + [f'{n}_{c}' for n in columns for c in GROUP_CSV + ('paper',)]
-    caption = (rule_caption(used) + ' DreamHIQL (a_plus 0.5) with warm-up (default: one pass over D_high) and '
-               'without (warmup_steps=0), by the number of D_low transitions (--suboptimal_transitions, whole '
-               'episodes). Beside each cell: the paper\'s Table 2 (antmaze-teleport, 8 runs).')
+    caption = (rule_caption(used) + ' DreamHIQL (a_plus 0.5) with warm-up (on: the default, one pass over D_high; '
+               '"N updates": a warm-up of that length) and without (warmup_steps=0), by the number of D_low '
+               'transitions (--suboptimal_transitions, whole episodes; the last column without a cut is all of '
+               'D_low, Table 1\'s DreamHIQL runs). Beside each cell: the paper\'s Table 2 (antmaze-teleport, 8 runs).')
     label = lambda n, w: f'warm-up {w}, {n / 1e5:g} x 100k'  # noqa: E731
-    titled = [(label(n, w), by_column[(n, w)]) for n in columns for w in ('on', 'off') if (n, w) in by_column]
-    pairs = [(label(n, 'on'), label(n, 'off')) for n in columns if (n, 'on') in by_column and (n, 'off') in by_column]
+    titled = [(label(n, w), by_column[(n, w)]) for n in columns for w in warmups
+              if any(by_column[(n, w)].values())]
+    have = {t for t, _ in titled}
+    # warm-up on vs off (the paper's question), and each other length vs the default one
+    pairs = [(label(n, 'on'), label(n, 'off')) for n in columns] + [
+        (label(n, w), label(n, 'on')) for n in columns for w in warmups if w not in ('on', 'off')]
+    pairs = [(x, y) for x, y in pairs if x in have and y in have]
     extra = interval_sections(ctx, 'table2', titled, pairs)
     write_outputs(ctx, 'table2', 'Table 2: warm-up ablation', caption, header, md_rows, csv_header, csv_rows,
                   used, notes, sections=extra)
@@ -156,6 +183,76 @@ def table3(ctx):
     extra = interval_sections(ctx, 'table3', titled, [('DreamHIQL', 'HIQL on D_high'), ('DreamHIQL', 'HIQL merged')])
     write_outputs(ctx, 'table3', 'Table 3: decoupled values vs merged data vs D_high only', caption, header,
                   md_rows, csv_header, csv_rows, used, notes, sections=extra)
+
+
+# --- mechanism ablations (beyond the paper) ----------------------------------------------------------
+ABLATION_METRICS = (('training/novelty/r_high', 'R on D_high'), ('training/novelty/r_low', 'R on D_low'),
+                    ('training/low_actor/explore_share', 'explore share'))
+
+
+def switch_label(g):
+    """The switches a DreamHIQL group sets away from the paper's, e.g. 'novelty=constant (R = 0.185)'."""
+    parts = []
+    for key, default in DREAM_SWITCHES.items():
+        value = g.get(key)
+        if value != default:
+            extra = f" (R = {g.get('agent.novelty_constant'):g})" if key == 'agent.novelty' else ''
+            parts.append(f"{key.removeprefix('agent.')}={value}{extra}")
+    return ', '.join(parts) or 'the paper (mix=value, novelty=learned on the state, low actor on D_high)'
+
+
+def final_metrics(group):
+    """{column: (mean, std)} of :data:`ABLATION_METRICS` over the group's runs at their last common logged step
+    (``train.csv``); {} when a run has no such log (HIQL, or logs without train.csv)."""
+    if not all(os.path.exists(os.path.join(r.path, 'train.csv')) for r in group.runs):
+        return {}
+    try:
+        _, values = final_values([r.path for r in group.runs], [c for c, _ in ABLATION_METRICS])
+    except SystemExit:  # no DreamHIQL metrics in the log, or no shared step
+        return {}
+    return {c: (float(np.mean(v)), float(np.std(v))) for c, v in values.items() if v}
+
+
+def ablation(ctx):
+    cond = dict(DREAM_DEFAULTS, warmup='on', suboptimal_transitions=None, suboptimal_ratio=None)
+    dream = [g for g in ctx.groups if g.agent == 'dream_hiql' and all(g.get(k) == v for k, v in cond.items())]
+    varied = lambda g: any(g.get(k) != v for k, v in DREAM_SWITCHES.items())  # noqa: E731
+    keys = sorted({(g.task, g.preset) for g in dream if varied(g)}, key=lambda k: (task_sort_key(k[0]), k[1]))
+    notes, used, md_rows, csv_rows = [], [], [], []
+    columns = collections.defaultdict(dict)
+    paper_label, hiql_label = 'DreamHIQL (the paper)', 'HIQL on D_high'
+    for task, preset in keys:
+        base = pick(ctx, notes, task, preset, 'hiql', **ALL_OF_D_LOW)
+        ours = pick(ctx, notes, task, preset, 'dream_hiql', **dream_default())
+        variants = sorted((g for g in dream if (g.task, g.preset) == (task, preset) and varied(g)), key=switch_label)
+        for label, g in [(hiql_label, base), (paper_label, ours)] + [(switch_label(g), g) for g in variants]:
+            columns[label][(task, preset)] = g
+            used += [g] if g else []
+            metrics = final_metrics(g) if g else {}
+            diff = '' if g is None or ours is None or g is ours else f'{100 * (g.mean - ours.mean):+.1f}'
+            md_rows.append([task, preset, label, cell_text(g), diff or '—']
+                           + [f'{metrics[c][0]:.3g} ± {metrics[c][1]:.2g}' if c in metrics else '—'
+                              for c, _ in ABLATION_METRICS])
+            csv_rows.append([task, preset, label, *group_csv_cells(g), csv_num(g.mean - ours.mean) if diff else '']
+                            + [f'{x:.6g}' if c in metrics else '' for c, _ in ABLATION_METRICS
+                               for x in metrics.get(c, (0, 0))])
+    header = ['task', 'preset', 'setting', 'success (%)', 'vs DreamHIQL (points)'] + [
+        f'{name} (last step)' for _, name in ABLATION_METRICS]
+    csv_header = ['task', 'preset', 'setting', *GROUP_CSV, 'difference_vs_dream_hiql'] + [
+        f'{c.rsplit("/", 1)[1]}_{s}' for c, _ in ABLATION_METRICS for s in ('mean', 'std')]
+    caption = (rule_caption(used) + ' DreamHIQL with one mechanism switch of agents/dream_hiql.py changed (a_plus 0.5, '
+               'warm-up on, all of D_low), beside DreamHIQL with the paper\'s settings and HIQL on D_high. '
+               'mix=advantage: (1 - R(s_t)) A_exploit + R(s_t) A_explore, no cross term; novelty=constant: R(s) = '
+               'the shown constant in the mix (the network still trains, and its R is what the R columns show); '
+               'novelty_input=xy: R reads only the maze position; low_actor_data=both: the low-level policy also '
+               'trains on D_low transitions. R and explore share: mean ± std over seeds (ddof=0) of the logged '
+               'metrics (tools.mechanism) at the last step every seed logged; explore share: the part of the '
+               'low-level advantage that comes from V_explore\'s terms.')
+    titled = list(columns.items())
+    comparisons = [(label, paper_label) for label in columns if label != paper_label]
+    extra = interval_sections(ctx, 'ablation', titled, comparisons) if keys else []
+    write_outputs(ctx, 'ablation', 'DreamHIQL mechanism ablations', caption, header, md_rows, csv_header, csv_rows,
+                  used, notes, sections=extra)
 
 
 # --- figures --------------------------------------------------------------------------------------
@@ -212,7 +309,7 @@ def _hiql_on_d_high(ctx):
 
 
 def fig3(ctx):
-    cond = dict(warmup='on', suboptimal_transitions=None, suboptimal_ratio=None)
+    cond = dict(DREAM_SWITCHES, warmup='on', suboptimal_transitions=None, suboptimal_ratio=None)
     groups = [g for g in ctx.groups if g.agent == 'dream_hiql' and g.get('agent.a_minus') == 0.0
               and all(g.get(k) == v for k, v in cond.items())]
     groups = one_per_x(groups, 'agent.a_plus')
@@ -227,7 +324,7 @@ def fig3(ctx):
 
 
 def fig6(ctx):
-    cond = dict(DREAM_DEFAULTS, warmup='on', suboptimal_transitions=None)
+    cond = dict(DREAM_DEFAULTS, **DREAM_SWITCHES, warmup='on', suboptimal_transitions=None)
     groups = [g for g in ctx.groups if g.agent == 'dream_hiql' and g.get('suboptimal_ratio') is not None
               and all(g.get(k) == v for k, v in cond.items())]
     groups = one_per_x(groups, 'suboptimal_ratio')
@@ -338,4 +435,5 @@ def curves(ctx):
                   ctx.groups, images=images)
 
 
-BUILDERS = dict(table1=table1, table2=table2, table3=table3, fig3=fig3, figs45=figs45, fig6=fig6, curves=curves)
+BUILDERS = dict(table1=table1, table2=table2, table3=table3, fig3=fig3, figs45=figs45, fig6=fig6, curves=curves,
+                ablation=ablation)

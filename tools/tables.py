@@ -113,11 +113,26 @@ class Group:
 
     @property
     def warmup(self):
+        """'off' (no warm-up), 'on' (DreamHIQL's default: one pass over D_high), 'N updates' (another
+        length, e.g. a longer warm-up), None for an agent without one."""
         steps = self.sig.get('agent.warmup_steps', 'absent')
-        return None if steps == 'absent' else ('off' if steps == 0 else 'on')
+        if steps == 'absent':
+            return None
+        if steps == 0:
+            return 'off'
+        batch, n_high = self.sig.get('agent.batch_size'), self.sig.get('train_transitions')
+        one_pass = math.ceil(n_high / batch) if batch and n_high else None
+        return 'on' if steps == one_pass else f'{steps} updates'
+
+    @property
+    def low_transitions(self):
+        """D_low transitions the run was asked for; all of D_low (what was available) when none was asked."""
+        n = self.sig.get('suboptimal_transitions')
+        return self.sig.get('suboptimal_available') if n is None and self.sig.get('suboptimal_ratio') is None else n
 
     def get(self, key):
-        return self.warmup if key == 'warmup' else self.sig.get(key)
+        """A signature key, or one of the derived settings 'warmup' and 'low_transitions'."""
+        return getattr(self, key) if key in ('warmup', 'low_transitions') else self.sig.get(key)
 
 
 def build_groups(runs):
@@ -161,7 +176,7 @@ def task_sort_key(task):
 
 
 def select(groups, task, preset, agent, **conditions):
-    """Groups of (task, preset, agent) matching ``conditions`` (signature keys, or 'warmup'), most seeds first."""
+    """Groups of (task, preset, agent) matching ``conditions`` (keys of :meth:`Group.get`), most seeds first."""
     found = [g for g in groups if g.task == task and g.preset == preset and g.agent == agent
              and all(g.get(k) == v for k, v in conditions.items())]
     return sorted(found, key=lambda g: -g.n)

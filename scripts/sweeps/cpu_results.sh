@@ -9,12 +9,17 @@
 #   table1  Table 1's other agents (GCBC, GCIVL, GCIQL, QRL, CRL) on TASKS
 #   fig6    Fig. 6, D_low ratio 0.25 / 0.5 / 1 on FIG_TASK
 #   fig3    Fig. 3, A_plus 0.1 .. 1.0 on FIG_TASK
+#   ablation  DreamHIQL's mechanism switches on ABLATION_TASKS (scripts/sweeps/ablation.sh)
+#   teleport  the paper's own ablations on ANT_TASK (antmaze-teleport): Table 2 (warm-up on / off at
+#           100k, 500k and all of D_low, and a warm-up of 25 % of the updates) and Fig. 3 (A_plus 0.1,
+#           0.25, 0.5, 0.75, 1.0)
 #   export  copy the runs' logs back into results/cpu/runs, rebuild the tables and figures there and
 #           copy Table 1 into README.md (tools.sync_readme)
 #           (Figs. 4-5 from Table 1's HIQL and DreamHIQL runs: no runs of their own)
 # Environment: STEPS (default: all of the above, in that order), SEEDS ("0 1 2"), WORKERS (2),
 #   SAVE_DIR (~/dreamhiql_runs/sweeps), TASKS (pointmaze medium, large, teleport),
-#   FIG_TASK (pointmaze-teleport-navigate-v0), OUT (results/cpu), UNFINISHED (resume: a cell stopped midway continues
+#   FIG_TASK (pointmaze-teleport-navigate-v0), ABLATION_TASKS (pointmaze-large antmaze-medium),
+#   ANT_TASK (antmaze-teleport-navigate-v0), OUT (results/cpu), UNFINISHED (resume: a cell stopped midway continues
 #   from its rolling checkpoint, bit for bit as if never stopped; overwrite: it starts again).
 # Cost on a 2-core machine at WORKERS=2: a GCIVL or GCIQL cell 15-20 min, a HIQL cell 20-30 min, a
 # DreamHIQL cell 35-55 min, a CRL cell about 35 min, a QRL cell about 1-1.2 h (1.5 h before the
@@ -28,18 +33,21 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 PY=${PYTHON:-.venv/bin/python}
 [ -x "$PY" ] || PY=python3
-STEPS=${STEPS:-data import table3 table1 fig6 fig3 export}
+STEPS=${STEPS:-data import table3 table1 fig6 fig3 ablation teleport export}
 export SEEDS=${SEEDS:-0 1 2} WORKERS=${WORKERS:-2} SCALE=cpu UNFINISHED=${UNFINISHED:-resume}
 export SAVE_DIR=${SAVE_DIR:-$HOME/dreamhiql_runs/sweeps}
 TASKS=${TASKS:-pointmaze-medium-navigate-v0 pointmaze-large-navigate-v0 pointmaze-teleport-navigate-v0}
 FIG_TASK=${FIG_TASK:-pointmaze-teleport-navigate-v0}
+ABLATION_TASKS=${ABLATION_TASKS:-pointmaze-large-navigate-v0 antmaze-medium-navigate-v0}
+ANT_TASK=${ANT_TASK:-antmaze-teleport-navigate-v0}
 OUT=${OUT:-results/cpu}  # where export writes the runs' logs, tables and figures
-GROUPS_ALL="table1_cpu table3_cpu fig3_cpu fig6_cpu"
+GROUPS_ALL="table1_cpu table3_cpu fig3_cpu fig6_cpu table2_cpu ablation_cpu"
 
 data() {  # each task's D_high and its D_low twin, named by the sweep's own rule
   local names
   names=$("$PY" -c 'import sys; from tools.cells import noisy_dataset, normalize_task
-for t in dict.fromkeys(map(normalize_task, sys.argv[1:])): print(t, noisy_dataset(t))' $TASKS $FIG_TASK)
+for t in dict.fromkeys(map(normalize_task, sys.argv[1:])): print(t, noisy_dataset(t))' $TASKS $FIG_TASK \
+    $ABLATION_TASKS $ANT_TASK)
   "$PY" data_gen/paper_datasets.py --missing $names | xargs -r -P 2 -I{} sh -c {}
   "$PY" data_gen/paper_datasets.py --verify $names  # same bytes as the committed runs' files? (warns if not)
 }
@@ -55,6 +63,13 @@ table3() { TASKS="$TASKS" bash scripts/sweeps/table3.sh; }
 table1() { TASKS="$TASKS" bash scripts/sweeps/table1.sh; }
 fig6() { TASKS="$FIG_TASK" bash scripts/sweeps/fig6.sh; }
 fig3() { TASKS="$FIG_TASK" bash scripts/sweeps/fig3.sh; }
+ablation() { TASKS="$ABLATION_TASKS" CONSTANT_RUNS="$OUT/runs/table1_cpu" bash scripts/sweeps/ablation.sh; }
+teleport() {
+  local status=0
+  TASKS="$ANT_TASK" SIZES="100000 500000" LONG_WARMUP=0.25 bash scripts/sweeps/table2.sh || status=1
+  TASKS="$ANT_TASK" APLUS="0.1 0.25 0.5 0.75 1.0" bash scripts/sweeps/fig3.sh || status=1
+  return $status
+}
 
 export_tables() {
   local groups=()
@@ -62,9 +77,9 @@ export_tables() {
   "$PY" -m tools.export_runs "${groups[@]}" --to="$OUT/runs"
   "$PY" -m tools.aggregate "$OUT/runs/table1_cpu" "$OUT/runs/table3_cpu" --out_dir="$OUT" \
     --table=table1,table3,curves,figs45
-  for fig in fig3 fig6; do
-    [ -d "$OUT/runs/${fig}_cpu" ] &&
-      "$PY" -m tools.aggregate "$OUT/runs/${fig}_cpu" "$OUT/runs/table1_cpu" --out_dir="$OUT" --table=$fig \
+  for name in fig3 fig6 table2 ablation; do  # each beside Table 1's runs, which hold its default cells
+    [ -d "$OUT/runs/${name}_cpu" ] &&
+      "$PY" -m tools.aggregate "$OUT/runs/${name}_cpu" "$OUT/runs/table1_cpu" --out_dir="$OUT" --table=$name \
         --groups_csv=  # groups.csv stays the one of the tables above
   done
   for t in $TASKS; do
@@ -78,7 +93,7 @@ export_tables() {
 
 step_fn() {  # the function that runs a step, or '' for an unknown step
   case "$1" in
-    data|table3|table1|fig6|fig3) echo "$1" ;;
+    data|table3|table1|fig6|fig3|ablation|teleport) echo "$1" ;;
     import) echo import_runs ;;
     export) echo export_tables ;;
   esac
@@ -86,7 +101,7 @@ step_fn() {  # the function that runs a step, or '' for an unknown step
 
 for step in $STEPS; do  # refuse a misspelt step before anything runs
   [ -n "$(step_fn "$step")" ] ||
-    { echo "unknown step: $step (steps: data import table3 table1 fig6 fig3 export)" >&2; exit 2; }
+    { echo "unknown step: $step (steps: data import table3 table1 fig6 fig3 ablation teleport export)" >&2; exit 2; }
 done
 failed=0
 for step in $STEPS; do
