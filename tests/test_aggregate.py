@@ -724,3 +724,12 @@ def test_ablation_script_reads_the_committed_constant_and_adds_xy_on_ant_mazes(t
                              capture_output=True, text=True, timeout=60)
     assert missing.returncode == 2 and 'sd7/train.csv is missing' in missing.stderr and missing.stdout == ''
     assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize('steps,expected', [(None, 'on'), (0, 'off'), (32, 'on'), (33, '33 updates'), ('absent', None)])
+def test_warmup_setting_of_a_group(steps, expected):
+    """'on' is one pass over D_high (ceil(1000 / 32) = 32 updates here) or the unfilled placeholder."""
+    sig = dict(train_transitions=1000, **{'agent.batch_size': 32})
+    if steps != 'absent':
+        sig['agent.warmup_steps'] = steps
+    assert tables.Group(TASK, 'dream_hiql', sig, [], [], []).warmup == expected

@@ -118,6 +118,8 @@ class Group:
         steps = self.sig.get('agent.warmup_steps', 'absent')
         if steps == 'absent':
             return None
+        if steps is None:  # the config's placeholder: one pass over D_high, filled in when the run starts
+            return 'on'
         if steps == 0:
             return 'off'
         batch, n_high = self.sig.get('agent.batch_size'), self.sig.get('train_transitions')
