@@ -55,30 +55,37 @@ def finished_runs(run_dirs):
     return [d for d in run_dirs if d not in left_out], left_out
 
 
-def final_values(run_dirs, columns=tuple(c for c, _ in METRICS)):
-    """(the last step every run logged, {column: [value of each run there]}); a run without the column is
-    left out of that column's list."""
-    logs = [read_train_csv(d) for d in run_dirs]
-    common = set.intersection(*(set(log) for log in logs)) if logs else set()
-    if not common:
-        raise SystemExit('error: the runs share no logged step')
-    step = max(common)
-    return step, {c: [float(log[step][c]) for log in logs if log[step].get(c) not in (None, '')] for c in columns}
-
-
-def mechanism_table(run_dirs, steps=DEFAULT_STEPS):
-    """Markdown table (str) of the metrics at ``steps``, mean +- std over ``run_dirs``."""
+def shared_logs(run_dirs):
+    """(each run's train.csv as {step: row}, the steps every run logged); an error when they share none."""
     if not run_dirs:
         raise SystemExit('error: no finished run directory to read')
     logs = [read_train_csv(d) for d in run_dirs]
     common = set.intersection(*(set(log) for log in logs))
     if not common:
         raise SystemExit('error: the runs share no logged step')
+    return logs, common
+
+
+def values_at(logs, step, column):
+    """The runs' values of ``column`` at ``step`` (a run that did not log it is left out)."""
+    return [float(log[step][column]) for log in logs if log[step].get(column) not in (None, '')]
+
+
+def final_values(run_dirs, columns=tuple(c for c, _ in METRICS)):
+    """(the last step every run logged, {column: [value of each run there]})."""
+    logs, common = shared_logs(run_dirs)
+    step = max(common)
+    return step, {c: values_at(logs, step, c) for c in columns}
+
+
+def mechanism_table(run_dirs, steps=DEFAULT_STEPS):
+    """Markdown table (str) of the metrics at ``steps``, mean +- std over ``run_dirs``."""
+    logs, common = shared_logs(run_dirs)
     rows = []
     for step in sorted({min(common, key=lambda c: (abs(c - s), c)) for s in steps}):  # closest common step
         cells = [str(step)]
         for column, _ in METRICS:
-            values = [float(log[step][column]) for log in logs if log[step].get(column) not in (None, '')]
+            values = values_at(logs, step, column)
             if not values:
                 cells.append('-')
             elif len(values) == 1:

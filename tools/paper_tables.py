@@ -22,7 +22,6 @@ The published numbers beside the cells are ``tools.reference_numbers``.
 
 import collections
 import math
-import os
 
 import numpy as np
 
@@ -204,11 +203,9 @@ def switch_label(g):
 def final_metrics(group):
     """{column: (mean, std)} of :data:`ABLATION_METRICS` over the group's runs at their last common logged step
     (``train.csv``); {} when a run has no such log (HIQL, or logs without train.csv)."""
-    if not all(os.path.exists(os.path.join(r.path, 'train.csv')) for r in group.runs):
-        return {}
     try:
         _, values = final_values([r.path for r in group.runs], [c for c, _ in ABLATION_METRICS])
-    except SystemExit:  # no DreamHIQL metrics in the log, or no shared step
+    except SystemExit:  # tools.mechanism's input errors: no train.csv, no DreamHIQL metrics, no shared step
         return {}
     return {c: (float(np.mean(v)), float(np.std(v))) for c, v in values.items() if v}
 

@@ -20,10 +20,10 @@ for n in $SIZES; do
 done
 cells+=(--cell="group=table1 dream_hiql $dream" --cell="nowarmup_all $dream --agent.warmup_steps=0")
 if [ -n "$LONG_WARMUP" ]; then
-  # the updates of a run at this scale: main.py's default (1M), or the CPU preset's
-  steps=$("$PYTHON" -c 'import sys; from utils.presets import PRESETS
-print(PRESETS["cpu"]["run"]["train_steps"] if sys.argv[1] == "cpu" else 1_000_000)' "${SCALE:-paper}")
-  warm=$("$PYTHON" -c 'import sys; print(round(float(sys.argv[1]) * int(sys.argv[2])))' "$LONG_WARMUP" "$steps")
+  # LONG_WARMUP x the updates of a run at this scale: the CPU preset's, or main.py's default (1M)
+  warm=$("$PYTHON" -c 'import sys; from utils.presets import PRESETS
+steps = PRESETS["cpu"]["run"]["train_steps"] if sys.argv[2] == "cpu" else 1_000_000
+print(round(float(sys.argv[1]) * steps))' "$LONG_WARMUP" "${SCALE:-paper}")
   cells+=(--cell="warmup${LONG_WARMUP}x_all $dream --agent.warmup_steps=$warm")
 fi
 sweep --experiment=table2 --paper_tasks=antmaze-teleport-navigate-v0 --cpu_tasks=pointmaze-teleport-navigate-v0 \
