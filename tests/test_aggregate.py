@@ -335,7 +335,7 @@ def test_paper_numbers_mapping():
 
 # --- the sweep runner -------------------------------------------------------------------------------
 SWEEP_ENV = ('SEEDS', 'TASKS', 'SCALE', 'SHARD', 'DRY_RUN', 'WORKERS', 'RAY_ADDRESS', 'SAVE_DIR', 'EXTRA_ARGS',
-             'PYTHON', 'UNFINISHED', 'NOISY_DIR', 'RATIOS')
+             'PYTHON', 'UNFINISHED', 'NOISY_DIR', 'RATIOS', 'VARIANTS', 'ACTIVE_GRACE_S')
 
 
 @pytest.fixture(autouse=True)
@@ -406,6 +406,22 @@ def test_dry_run_skips_finished_and_restarts_unfinished(tmp_path):
     assert [line.split('--run_name=')[1].split()[0] for line in lines[1:]] == [
         'pointmaze-medium-navigate-v0__gcbc__sd0', 'antmaze-medium-navigate-v0__gcbc__sd0']
     assert not os.path.exists(os.path.join(save, 't_cpu', 'antmaze-medium-navigate-v0__hiql__sd0'))
+
+
+def test_variants_keep_only_the_named_cells(tmp_path, monkeypatch):
+    """VARIANTS picks cells by variant name (numbered and sharded after the pick); an unknown name is an error."""
+    save = str(tmp_path / 'exp')
+    lines = []
+    assert sweep.main(sweep_argv(save, '--dry_run', '--variants=gcbc'), echo=lines.append) == 0
+    assert lines[0] == '# t (cpu): 2 cells, shard 0/1: 2, 0 finished (skipped), 2 to run (0 unfinished: restarted)'
+    assert [line.split('--run_name=')[1].split()[0] for line in lines[1:]] == [
+        'pointmaze-medium-navigate-v0__gcbc__sd0', 'antmaze-medium-navigate-v0__gcbc__sd0']
+    monkeypatch.setenv('VARIANTS', 'hiql')
+    lines = []
+    sweep.main(sweep_argv(save, '--dry_run', '--shard=1/2'), echo=lines.append)
+    assert [line.split('--run_name=')[1].split()[0] for line in lines[1:]] == ['antmaze-medium-navigate-v0__hiql__sd0']
+    with pytest.raises(SystemExit, match='VARIANTS names crl, which this sweep does not have; choose from hiql gcbc'):
+        sweep.main(sweep_argv(save, '--dry_run', '--variants=hiql crl'))
 
 
 @pytest.mark.parametrize('name', ROLLING_CHECKPOINTS)
@@ -526,11 +542,13 @@ def test_cpu_results_pipeline_dry_run(tmp_path):
     script = os.path.join(REPO, 'scripts', 'sweeps', 'cpu_results.sh')
     env = dict(os.environ, DRY_RUN='1', SEEDS='0', TASKS='pointmaze-teleport-navigate-v0',
                FIG_TASK='pointmaze-teleport-navigate-v0', SAVE_DIR=str(tmp_path), PYTHON=sys.executable,
-               STEPS='table3 table1 fig6 fig3')
+               STEPS='table3 table1 fig6 fig3 giant')
     out = subprocess.run(['bash', script], env=env, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     commands = [line for line in out.stdout.splitlines() if not line.startswith(('#', '=='))]
-    assert len(commands) == 3 + 7 + 3 + 10  # the four sweeps' cells for one task and one seed
+    assert len(commands) == 3 + 7 + 3 + 10 + 1  # the four sweeps' cells for one task and one seed, giant's HIQL
+    assert 'main.py --env_name=antmaze-giant-navigate-v0 --agent=agents/hiql.py' in commands[-1]
+    assert '--agent.discount=0.995' in commands[-1] and '--seed=0' in commands[-1]
     assert all('--preset=cpu' in c for c in commands) and os.listdir(tmp_path) == []
     bad = subprocess.run(['bash', script], env=dict(env, STEPS='table3 tabel1'), capture_output=True, text=True)
     assert bad.returncode == 2 and 'unknown step: tabel1' in bad.stderr and bad.stdout == ''

@@ -22,6 +22,8 @@ continued with main.py's ``--resume`` where the run left its rolling checkpoint,
 ``tools.runs.ROLLING_CHECKPOINTS``), unless a file in it changed in the last ``--active_grace_s``
 seconds (600): then it is taken to be running in another worker or on another machine and skipped.
 ``--dry_run`` prints the commands (finished ones as ``# skip`` comments) and runs nothing.
+``--variants="hiql dream_hiql"`` keeps only those of the script's variants (before numbering and
+sharding), e.g. one agent of Table 1 on a new task.
 
 Execution: ``--workers=N`` runs N cells at a time, each as its own ``main.py`` process, output to
 ``<save_dir>/<run_group>/_logs/<run_name>.log`` (with the git commit at the cell's start and the command at its
@@ -35,8 +37,8 @@ replaces ``main.py`` by a shell command (``{run_dir}``, ``{run_name}``, ``{task}
 ``{seed}``, ``{log}``, shell-quoted) for testing the machinery without training.
 
 Every option also reads an environment variable (the scripts' interface): SEEDS, TASKS, SCALE,
-SHARD, DRY_RUN, WORKERS, RAY_ADDRESS, SAVE_DIR, EXTRA_ARGS, PYTHON, UNFINISHED, ACTIVE_GRACE_S; a command-line
-flag wins.
+SHARD, DRY_RUN, WORKERS, RAY_ADDRESS, SAVE_DIR, EXTRA_ARGS, PYTHON, UNFINISHED, ACTIVE_GRACE_S,
+VARIANTS; a command-line flag wins.
 """
 
 import argparse
@@ -231,6 +233,8 @@ def make_parser():
     p.add_argument('--paper_tasks', default='', help='default tasks at SCALE=paper (space-separated)')
     p.add_argument('--cpu_tasks', default='', help='default tasks at SCALE=cpu (space-separated)')
     p.add_argument('--tasks', default=_env('TASKS'), help='tasks (env TASKS); default: the scale\'s list')
+    p.add_argument('--variants', default=_env('VARIANTS'),
+                   help='only these of the --cell variants, by name (env VARIANTS); default: all')
     p.add_argument('--seeds', default=_env('SEEDS'), help=f'seeds (env SEEDS); default: {DEFAULT_SEEDS}')
     p.add_argument('--scale', default=_env('SCALE', 'paper'), choices=SCALES, help='env SCALE (default paper)')
     p.add_argument('--shard', default=_env('SHARD', '0/1'), help='i/n: run cells i, i+n, ... (env SHARD)')
@@ -255,11 +259,23 @@ def make_parser():
     return p
 
 
+def select_variants(variants, names):
+    """The variants named in ``names``, in the script's order; an unknown name is an error naming the known ones."""
+    known = [v.name for v in variants]
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise ValueError(f'VARIANTS names {" ".join(unknown)}, which this sweep does not have; choose from '
+                         f'{" ".join(known)}')
+    return [v for v in variants if v.name in names]
+
+
 def plan(args):
     """(all cells, this shard's cells with their status)."""
     variants = [parse_cell(c) for c in args.cell]
     if not variants:
         raise ValueError('no --cell given')
+    if args.variants:
+        variants = select_variants(variants, args.variants.split())
     tasks_text = args.tasks if args.tasks else (args.paper_tasks if args.scale == 'paper' else args.cpu_tasks)
     tasks = [normalize_task(t) for t in tasks_text.split()]
     seeds = [int(s) for s in (args.seeds or DEFAULT_SEEDS[args.scale]).split()]

@@ -164,7 +164,8 @@ UNRULED = {
     'tools/sweep.py': dict(
         experiment='free text: the run group name', cell='parse_cell: one error line naming the bad cell',
         paper_tasks='normalize_task: an unknown task is one error line', cpu_tasks='as --paper_tasks',
-        tasks='as --paper_tasks', seeds='"seeds" must be integers: one error line', shard='parse_shard: "SHARD must be i/n ..."',
+        tasks='as --paper_tasks', variants='select_variants: an unknown name is one error line listing the known ones',
+        seeds='"seeds" must be integers: one error line', shard='parse_shard: "SHARD must be i/n ..."',
         ray_address='Ray reports a bad address; a missing Ray is one error line', python='the interpreter to run',
         extra_args='passed to main.py, which checks them', dry_run_cmd='tests only'),
 }

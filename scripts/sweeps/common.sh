@@ -9,6 +9,8 @@
 #                        the shorthand antmaze-large means antmaze-large-navigate-v0)
 #   SCALE=paper|cpu      paper: the paper's settings, 1M updates, --eval_episodes=50 (GPU work);
 #                        cpu: --preset=cpu (batch 256, 2x256 MLPs, 50k updates, 50 episodes per task)
+#   VARIANTS="hiql"      only these of the script's variants (by the name that starts each --cell), e.g.
+#                        VARIANTS=hiql TASKS=antmaze-giant SEEDS=0 scripts/sweeps/table1.sh
 #   SHARD=i/n            run only cells i, i+n, i+2n, ... (0 <= i < n), e.g. one shard per machine
 #   DRY_RUN=1            print the commands (finished cells as '# skip' comments), run nothing
 #   WORKERS=N            N cells at a time on this machine (default 1)

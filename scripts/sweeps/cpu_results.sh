@@ -13,6 +13,9 @@
 #   teleport  the paper's own ablations on ANT_TASK (antmaze-teleport): Table 2 (warm-up on / off at
 #           100k, 500k and all of D_low, and a warm-up of 25 % of the updates) and Fig. 3 (A_plus 0.1,
 #           0.25, 0.5, 0.75, 1.0)
+#   giant   antmaze-giant's first check: its two datasets, then HIQL on D_high at seed 0 alone (Table 1's
+#           cell); its other cells are worth running (TASKS=antmaze-giant STEPS=table3) only if that run
+#           reaches 5 % at this preset
 #   export  copy the runs' logs back into results/cpu/runs, rebuild the tables and figures there and
 #           copy Table 1 into README.md (tools.sync_readme)
 #           (Figs. 4-5 from Table 1's HIQL and DreamHIQL runs: no runs of their own)
@@ -26,14 +29,14 @@
 # masked-max IQE); all steps from nothing about 30 h. Commit results/cpu after `export`.
 #   nohup bash scripts/sweeps/cpu_results.sh > cpu_results.log 2>&1 &
 #   STEPS=export bash scripts/sweeps/cpu_results.sh      # tables from what has finished so far
-#   DRY_RUN=1 STEPS="table3 table1 fig6 fig3" bash scripts/sweeps/cpu_results.sh   # the cells still to run
+#   DRY_RUN=1 STEPS="data table3 table1 fig6 fig3" bash scripts/sweeps/cpu_results.sh   # the files and cells still to make
 # A step that fails (a cell that crashed: its log is under SAVE_DIR/<group>/_logs/) is reported and
 # the next step runs; the script then exits with status 1.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 PY=${PYTHON:-.venv/bin/python}
 [ -x "$PY" ] || PY=python3
-STEPS=${STEPS:-data import table3 table1 fig6 fig3 ablation teleport export}
+STEPS=${STEPS:-data import table3 table1 fig6 fig3 ablation teleport giant export}
 export SEEDS=${SEEDS:-0 1 2} WORKERS=${WORKERS:-2} SCALE=cpu UNFINISHED=${UNFINISHED:-resume}
 export SAVE_DIR=${SAVE_DIR:-$HOME/dreamhiql_runs/sweeps}
 TASKS=${TASKS:-pointmaze-medium-navigate-v0 pointmaze-large-navigate-v0 pointmaze-teleport-navigate-v0}
@@ -43,14 +46,19 @@ ANT_TASK=${ANT_TASK:-antmaze-teleport-navigate-v0}
 OUT=${OUT:-results/cpu}  # where export writes the runs' logs, tables and figures
 GROUPS_ALL="table1_cpu table3_cpu fig3_cpu fig6_cpu table2_cpu ablation_cpu"
 
-data() {  # each task's D_high and its D_low twin, named by the sweep's own rule
+make_data() {  # each task's D_high and its D_low twin, named by the sweep's own rule
   local names
   names=$("$PY" -c 'import sys; from tools.cells import noisy_dataset, normalize_task
-for t in dict.fromkeys(map(normalize_task, sys.argv[1:])): print(t, noisy_dataset(t))' $TASKS $FIG_TASK \
-    $ABLATION_TASKS $ANT_TASK)
+for t in dict.fromkeys(map(normalize_task, sys.argv[1:])): print(t, noisy_dataset(t))' "$@")
+  if [ "${DRY_RUN:-0}" != 0 ]; then  # list what would be made
+    "$PY" data_gen/paper_datasets.py --missing $names | sed 's/^/# make: /'
+    return 0
+  fi
   "$PY" data_gen/paper_datasets.py --missing $names | xargs -r -P 2 -I{} sh -c {}
   "$PY" data_gen/paper_datasets.py --verify $names  # same bytes as the committed runs' files? (warns if not)
 }
+
+data() { make_data $TASKS $FIG_TASK $ABLATION_TASKS $ANT_TASK; }
 
 import_runs() {
   for g in $GROUPS_ALL; do
@@ -69,6 +77,11 @@ teleport() {
   TASKS="$ANT_TASK" SIZES="100000 500000" LONG_WARMUP=0.25 bash scripts/sweeps/table2.sh || status=1
   TASKS="$ANT_TASK" APLUS="0.1 0.25 0.5 0.75 1.0" bash scripts/sweeps/fig3.sh || status=1
   return $status
+}
+
+giant() {
+  make_data antmaze-giant-navigate-v0
+  TASKS=antmaze-giant-navigate-v0 SEEDS=0 VARIANTS=hiql bash scripts/sweeps/table1.sh
 }
 
 export_tables() {
@@ -93,7 +106,7 @@ export_tables() {
 
 step_fn() {  # the function that runs a step, or '' for an unknown step
   case "$1" in
-    data|table3|table1|fig6|fig3|ablation|teleport) echo "$1" ;;
+    data|table3|table1|fig6|fig3|ablation|teleport|giant) echo "$1" ;;
     import) echo import_runs ;;
     export) echo export_tables ;;
   esac
@@ -101,7 +114,7 @@ step_fn() {  # the function that runs a step, or '' for an unknown step
 
 for step in $STEPS; do  # refuse a misspelt step before anything runs
   [ -n "$(step_fn "$step")" ] ||
-    { echo "unknown step: $step (steps: data import table3 table1 fig6 fig3 ablation teleport export)" >&2; exit 2; }
+    { echo "unknown step: $step (steps: data import table3 table1 fig6 fig3 ablation teleport giant export)" >&2; exit 2; }
 done
 failed=0
 for step in $STEPS; do
