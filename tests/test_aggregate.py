@@ -271,6 +271,17 @@ def test_table3_probability_of_improvement(aggregated):
     assert len(imp) == 1 and (imp[0]['point'], imp[0]['lo'], imp[0]['hi']) == ('1', '1', '1')
 
 
+def test_table3_per_seed_section(aggregated):
+    """The README's view: each arm's mean, interval and seeds in seed order, then both comparisons."""
+    section = read_md(aggregated, 'table3').split('## Per seed', 1)[1].split('\n## ', 1)[0]
+    rows = md_rows(section)
+    assert rows[0] == ['task', 'preset', 'HIQL merged', 'HIQL on D_high', 'DreamHIQL',
+                       'DreamHIQL vs HIQL on D_high: P(X > Y)', 'DreamHIQL vs HIQL merged: P(X > Y)']
+    assert rows[1] == [TASK, 'tiny', '40.0 [40.0, 40.0] (40.0)', '56.7 [50.0, 60.0] (60.0, 50.0, 60.0)',
+                       '80.0 [70.0, 90.0] (90.0, 80.0, 70.0)', '1.00 [1.00, 1.00] (better)',
+                       '1.00 (one seed in an arm: no interval, no verdict)']
+
+
 def test_figures_written(aggregated):
     fig3 = tables.read_table_csv(os.path.join(aggregated, 'fig3.csv'))
     assert [(r['agent.a_plus'], r['mean'], r['n']) for r in fig3] == [('0.3', '30', '1'), ('0.5', '80', '3')]

@@ -415,6 +415,43 @@ def _aggregate_rows(columns, presets):
     return md, out
 
 
+def _improvement_cell(est, gx, gy):
+    # One seed in an arm leaves nothing to resample: the "interval" is the point, and no verdict is drawn.
+    return (stats.improvement_text(est) if min(gx.n, gy.n) >= 2
+            else f'{est.point:.2f} (one seed in an arm: no interval, no verdict)')
+
+
+def seed_cell(group):
+    """``52.7 [45.6, 58.8] (53.6, 45.6, 58.8)``: the mean with its interval, then each seed's score in seed order."""
+    if group is None:
+        return '—'
+    per_seed = ', '.join(pct(v) for _, v in sorted(group.seed_scores().items()))
+    return f'{group.interval.text()} ({per_seed})'
+
+
+def per_seed_section(columns, comparisons):
+    """One row per task: each column's mean, interval and per-seed scores, then P(X > Y) for each comparison.
+
+    The view a reader compares arms by (what the README shows); ``columns`` and ``comparisons`` as in
+    :func:`interval_sections`.
+    """
+    cells = dict(columns)
+    keys = sorted({k for _, c in columns for k, g in c.items() if g is not None},
+                  key=lambda k: (task_sort_key(k[0]), k[1]))
+    rows = []
+    for key in keys:
+        row = [key[0], key[1]] + [seed_cell(c.get(key)) for _, c in columns]
+        for x_label, y_label in comparisons:
+            gx, gy = cells[x_label].get(key), cells[y_label].get(key)
+            row.append('—' if gx is None or gy is None else
+                       _improvement_cell(stats.improvement(gx.scores, gy.scores, **BOOTSTRAP), gx, gy))
+        rows.append(row)
+    header = (['task', 'preset'] + [label for label, _ in columns]
+              + [f'{x} vs {y}: P(X > Y)' for x, y in comparisons])
+    return ('Per seed', 'Cells: mean over seeds [95 % bootstrap interval] (each seed\'s score, in seed order); '
+            'P(X > Y) as under "Probability of improvement".\n\n' + md_table(header, rows))
+
+
 def _improvement_rows(columns, comparisons, presets):
     cells = dict(columns)
     md, out = [], []
@@ -425,9 +462,7 @@ def _improvement_rows(columns, comparisons, presets):
             est = stats.improvement(gx.scores, gy.scores, **BOOTSTRAP)
             need = stats.seeds_to_detect(gx.scores, gy.scores)
             diff = gx.mean - gy.mean
-            # One seed in an arm leaves nothing to resample: the "interval" is the point, and no verdict is drawn.
-            text = (stats.improvement_text(est) if min(gx.n, gy.n) >= 2
-                    else f'{est.point:.2f} (one seed in an arm: no interval, no verdict)')
+            text = _improvement_cell(est, gx, gy)
             md.append([f'{x_label} vs {y_label}', f'{task} ({preset})', f'{gx.n}, {gy.n}', f'{100 * diff:+.1f}',
                        text, _detect_text(need)])
             out.append(['improvement', x_label, y_label, task, preset, '', gx.n, gy.n,
