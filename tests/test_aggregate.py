@@ -264,7 +264,8 @@ def test_table3_probability_of_improvement(aggregated):
     assert rows[2] == ['DreamHIQL vs HIQL merged', f'{TASK} (tiny)', '3, 1', '+40.0',
                        '1.00 (one seed in an arm: no interval, no verdict)', '—']
     over = md_rows(text.split('## Interval estimates over tasks', 1)[1].split('\n## ', 1)[0])
-    assert over[2] == ['HIQL on D_high', 'tiny', '1', '0,1,2', '56.7 [50.0, 60.0]', '56.7 [50.0, 60.0]']  # IQM of 3 trims none
+    suite = TASK.split('-')[0]
+    assert over[2] == ['HIQL on D_high', suite, 'tiny', '1', '0,1,2', '56.7 [50.0, 60.0]', '56.7 [50.0, 60.0]']  # IQM of 3 trims none
     assert os.path.getsize(os.path.join(aggregated, 'table3_profile.png')) > 1000
     stats_rows = tables.read_table_csv(os.path.join(aggregated, 'table3_stats.csv'))
     imp = [r for r in stats_rows if r['kind'] == 'improvement' and r['versus'] == 'HIQL on D_high']
@@ -669,8 +670,9 @@ def test_over_tasks_rows_use_only_the_tasks_every_column_has():
     a, b, c = ('pointmaze-medium-navigate-v0', 'cpu'), ('pointmaze-large-navigate-v0', 'cpu'), ('antmaze-medium-navigate-v0', 'cpu')
     g = object()
     columns = [('HIQL', {a: g, b: g, c: g}), ('DreamHIQL', {a: g, b: g, c: None})]
-    assert tables.shared_tasks(columns, 'cpu') == [a, b]
-    assert tables.shared_tasks(columns, 'none') == []
+    assert tables.shared_tasks(columns, ('cpu', 'pointmaze')) == [a, b]
+    assert tables.shared_tasks(columns, ('cpu', 'antmaze')) == []
+    assert tables.shared_tasks(columns, ('none', 'pointmaze')) == []
 
 
 # --- Table 2's other warm-up lengths, and the mechanism ablations ------------------------------------

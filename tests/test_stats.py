@@ -145,10 +145,32 @@ def test_one_seed_arms_get_no_verdict_and_leave_the_over_tasks_row():
         def seed_scores(self):
             return dict(enumerate(self.scores))
 
-    x = {('a', 'cpu'): Cell([0.6, 0.7, 0.8]), ('b', 'cpu'): Cell([0.5, 0.6, 0.7]), ('c', 'cpu'): Cell([0.9])}
-    y = {('a', 'cpu'): Cell([0.1, 0.2, 0.3]), ('b', 'cpu'): Cell([0.1, 0.2, 0.3]), ('c', 'cpu'): Cell([0.1])}
-    md, _ = tables._improvement_rows([('X', x), ('Y', y)], [('X', 'Y')], ['cpu'])
+    x = {('maze-a', 'cpu'): Cell([0.6, 0.7, 0.8]), ('maze-b', 'cpu'): Cell([0.5, 0.6, 0.7]),
+         ('maze-c', 'cpu'): Cell([0.9])}
+    y = {('maze-a', 'cpu'): Cell([0.1, 0.2, 0.3]), ('maze-b', 'cpu'): Cell([0.1, 0.2, 0.3]),
+         ('maze-c', 'cpu'): Cell([0.1])}
+    md, _ = tables._improvement_rows([('X', x), ('Y', y)], [('X', 'Y')], [('cpu', 'maze')])
     rows = {row[1]: row for row in md}
-    assert rows['c (cpu)'][4] == '1.00 (one seed in an arm: no interval, no verdict)'
-    assert rows['a (cpu)'][4].endswith('(better)')
-    assert rows['all 2 tasks (cpu)'][2] == '3, 3' and rows['all 2 tasks (cpu)'][4].startswith('1.00')
+    assert rows['maze-c (cpu)'][4] == '1.00 (one seed in an arm: no interval, no verdict)'
+    assert rows['maze-a (cpu)'][4].endswith('(better)')
+    assert rows['all 2 maze tasks (cpu)'][2] == '3, 3' and rows['all 2 maze tasks (cpu)'][4].startswith('1.00')
+
+
+def test_estimates_over_tasks_stay_within_a_suite():
+    """A pointmaze and an antmaze task are never averaged together: one over-tasks row per suite, each over
+    its own tasks; the pointmaze row's mean is the mean of its two tasks' runs (0.5 and 0.3), not 0.9's."""
+    from tools import tables
+
+    class Cell:
+        def __init__(self, scores):
+            self.scores, self.n = np.array(scores, float), len(scores)
+
+        def seed_scores(self):
+            return dict(enumerate(self.scores))
+
+    x = {('pointmaze-a', 'cpu'): Cell([0.5, 0.5]), ('pointmaze-b', 'cpu'): Cell([0.3, 0.3]),
+         ('antmaze-a', 'cpu'): Cell([0.9, 0.9])}
+    assert tables.scopes_of([('X', x)]) == [('cpu', 'antmaze'), ('cpu', 'pointmaze')]
+    md, _ = tables._aggregate_rows([('X', x)], tables.scopes_of([('X', x)]))
+    assert [row[:5] for row in md] == [['X', 'antmaze', 'cpu', 1, '0,1'], ['X', 'pointmaze', 'cpu', 2, '0,1']]
+    assert md[0][5].startswith('90.0 ') and md[1][5].startswith('40.0 ')

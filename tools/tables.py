@@ -392,25 +392,37 @@ def _per_task_rows(columns):
     return rows
 
 
-def shared_tasks(columns, preset):
-    """(task, preset) keys of ``preset`` where every column has a group, in table order: what the columns share."""
-    keys = set.intersection(*({k for k, g in cells.items() if g is not None and k[1] == preset} for _, cells in columns))
+def suite(task):
+    """The task family an estimate over tasks stays within: 'pointmaze' for pointmaze-large-navigate-v0."""
+    return task.split('-', 1)[0]
+
+
+def scopes_of(columns):
+    """(preset, suite) pairs with runs: estimates over tasks never mix presets or suites (a pointmaze
+    and an antmaze score are not draws of one distribution)."""
+    return sorted({(p, suite(t)) for _, cells in columns for (t, p), g in cells.items() if g is not None})
+
+
+def shared_tasks(columns, scope):
+    """(task, preset) keys of ``scope`` where every column has a group, in table order: what the columns share."""
+    keys = set.intersection(*({k for k, g in cells.items() if g is not None and (k[1], suite(k[0])) == scope}
+                              for _, cells in columns))
     return sorted(keys, key=lambda k: task_sort_key(k[0]))
 
 
-def _aggregate_rows(columns, presets):
-    """Mean and IQM over the tasks every column has (so the rows compare like with like)."""
+def _aggregate_rows(columns, scopes):
+    """Mean and IQM over the tasks of a suite every column has (so the rows compare like with like)."""
     md, out = [], []
-    for preset in presets:
-        keys = shared_tasks(columns, preset)
+    for preset, family in scopes:
+        keys = shared_tasks(columns, (preset, family))
         for label, cells in columns:
             groups = [cells[k] for k in keys]
             matrix, seeds = common_seed_matrix(groups)
             if matrix is None:
                 continue
             mean, iqm = stats.interval(matrix, 'mean', **BOOTSTRAP), stats.interval(matrix, 'iqm', **BOOTSTRAP)
-            md.append([label, preset, len(groups), _seeds_text(seeds), mean.text(), iqm.text()])
-            out.append(['all tasks', label, '', f'{len(groups)} tasks', preset, _seeds_text(seeds), len(seeds), '',
+            md.append([label, family, preset, len(groups), _seeds_text(seeds), mean.text(), iqm.text()])
+            out.append(['all tasks', label, '', f'{len(groups)} {family} tasks', preset, _seeds_text(seeds), len(seeds), '',
                         *map(csv_num, (mean.point, mean.lo, mean.hi, iqm.point, iqm.lo, iqm.hi)), '', ''])
     return md, out
 
@@ -452,7 +464,7 @@ def per_seed_section(columns, comparisons):
             'P(X > Y) as under "Probability of improvement".\n\n' + md_table(header, rows))
 
 
-def _improvement_rows(columns, comparisons, presets):
+def _improvement_rows(columns, comparisons, scopes):
     cells = dict(columns)
     md, out = [], []
     for x_label, y_label in comparisons:
@@ -468,9 +480,10 @@ def _improvement_rows(columns, comparisons, presets):
             out.append(['improvement', x_label, y_label, task, preset, '', gx.n, gy.n,
                         *map(csv_num, (est.point, est.lo, est.hi), (1, 1, 1)), '', '', '', csv_num(diff),
                         '' if need is None else need])
-        for preset in presets:
+        for preset, family in scopes:
             # Over the tasks where both arms have at least two seeds (one-seed tasks would cut every task to one).
-            chosen = [(gx, gy) for (t, p), gx, gy in pairs if p == preset and min(gx.n, gy.n) >= 2]
+            chosen = [(gx, gy) for (t, p), gx, gy in pairs
+                      if (p, suite(t)) == (preset, family) and min(gx.n, gy.n) >= 2]
             if len(chosen) < 2:
                 continue
             mx, sx = common_seed_matrix([gx for gx, _ in chosen])
@@ -479,23 +492,24 @@ def _improvement_rows(columns, comparisons, presets):
                 continue
             est = stats.improvement(mx, my, **BOOTSTRAP)
             diff = float(mx.mean() - my.mean())
-            md.append([f'{x_label} vs {y_label}', f'all {len(chosen)} tasks ({preset})', f'{len(sx)}, {len(sy)}',
+            md.append([f'{x_label} vs {y_label}', f'all {len(chosen)} {family} tasks ({preset})', f'{len(sx)}, {len(sy)}',
                        f'{100 * diff:+.1f}', stats.improvement_text(est), '—'])
-            out.append(['improvement', x_label, y_label, f'{len(chosen)} tasks', preset, '', len(sx), len(sy),
+            out.append(['improvement', x_label, y_label, f'{len(chosen)} {family} tasks', preset, '', len(sx), len(sy),
                         *map(csv_num, (est.point, est.lo, est.hi), (1, 1, 1)), '', '', '', csv_num(diff), ''])
     return md, out
 
 
-def _profile_figure(ctx, name, columns, presets):
-    """Performance profiles (share of runs x tasks above each success threshold) over the tasks every column has."""
-    if not any(shared_tasks(columns, p) for p in presets):
+def _profile_figure(ctx, name, columns, scopes):
+    """Performance profiles (share of runs x tasks above each success threshold) over the tasks every column has,
+    one panel per (preset, suite)."""
+    if not any(shared_tasks(columns, scope) for scope in scopes):
         return None
     plt = pyplot()
     taus = np.linspace(0, 1, 51)
-    fig, axes = plt.subplots(1, len(presets), figsize=(5.5 * len(presets), 3.8), squeeze=False)
+    fig, axes = plt.subplots(1, len(scopes), figsize=(5.5 * len(scopes), 3.8), squeeze=False)
     drawn = False
-    for ax, preset in zip(axes[0], presets):
-        tasks = shared_tasks(columns, preset)
+    for ax, (preset, family) in zip(axes[0], scopes):
+        tasks = shared_tasks(columns, (preset, family))
         for label, cells in columns:
             matrix, seeds = common_seed_matrix([cells[k] for k in tasks])
             if matrix is None:
@@ -506,7 +520,7 @@ def _profile_figure(ctx, name, columns, presets):
             drawn = True
         ax.set_xlabel('success threshold tau (%)')
         ax.set_ylabel('share of runs x tasks with success > tau')
-        ax.set_title(f'{len(tasks)} task(s), {preset}', fontsize=9)
+        ax.set_title(f'{len(tasks)} {family} task(s), {preset}', fontsize=9)
         ax.legend(fontsize=6)
     if not drawn:
         plt.close(fig)
@@ -522,17 +536,17 @@ def interval_sections(ctx, name, columns, comparisons=()):
     [(label X, label Y)]. Returns (sections for :func:`write_outputs`, image paths) and writes
     ``<name>_stats.csv`` (every estimate, per task and over tasks, with its interval and seeds).
     """
-    presets = sorted({p for _, cells in columns for (_, p), g in cells.items() if g is not None})
-    agg_md, agg_csv = _aggregate_rows(columns, presets)
-    imp_md, imp_csv = _improvement_rows(columns, comparisons, presets) if comparisons else ([], [])
+    scopes = scopes_of(columns)
+    agg_md, agg_csv = _aggregate_rows(columns, scopes)
+    imp_md, imp_csv = _improvement_rows(columns, comparisons, scopes) if comparisons else ([], [])
     sections = []
     if agg_md:
         sections.append(('Interval estimates over tasks', (
             'Mean and interquartile mean (IQM: the 25 % trimmed mean) over runs x tasks, with 95 % percentile '
             f'intervals of rliable\'s stratified bootstrap ({BOOTSTRAP["reps"]} resamples, runs resampled within '
-            'each task; seed fixed, so a rebuild gives the same digits), over the tasks where every column has '
-            'runs, and the seeds every one of those tasks has. Per-task estimates are in the cells above and in ' f'`{name}_stats.csv`.\n\n'
-            + md_table(['column', 'preset', 'tasks', 'seeds', 'mean [95 % CI]', 'IQM [95 % CI]'], agg_md))))
+            'each task; seed fixed, so a rebuild gives the same digits), within each suite (pointmaze, antmaze, ...) '
+            'over the tasks where every column has runs, and the seeds every one of those tasks has. Per-task estimates are in the cells above and in ' f'`{name}_stats.csv`.\n\n'
+            + md_table(['column', 'suite', 'preset', 'tasks', 'seeds', 'mean [95 % CI]', 'IQM [95 % CI]'], agg_md))))
     if imp_md:
         sections.append(('Probability of improvement', (
             'P(X > Y): the chance that a run of X scores above a run of Y on the same task (Mann-Whitney U / '
@@ -542,7 +556,7 @@ def interval_sections(ctx, name, columns, comparisons=()):
             'mean difference (normal approximation with the pooled variance; a planning figure).\n\n'
             + md_table(['comparison', 'task', 'n (X, Y)', 'mean difference (points)', 'P(X > Y) [95 % CI]',
                         'seeds per arm to detect'], imp_md))))
-    image = _profile_figure(ctx, name, columns, presets)
+    image = _profile_figure(ctx, name, columns, scopes)
     if image:
         sections.append(('Performance profile', f'![{os.path.basename(image)}]({os.path.basename(image)})'))
     rows = _per_task_rows(columns) + agg_csv + imp_csv
