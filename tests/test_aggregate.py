@@ -675,6 +675,30 @@ def test_over_tasks_rows_use_only_the_tasks_every_column_has():
     assert tables.shared_tasks(columns, ('none', 'pointmaze')) == []
 
 
+def test_profile_panels_only_where_the_columns_meet(tmp_path):
+    """A suite that only one column has (HIQL on an ant maze before DreamHIQL ran there) gets no empty panel;
+    with no shared suite at all there is no figure."""
+    import warnings
+
+    import numpy as np
+
+    class Cell:
+        def __init__(self, scores):
+            self.scores, self.n = np.array(scores, float), len(scores)
+
+        def seed_scores(self):
+            return dict(enumerate(self.scores))
+
+    point, ant = ('pointmaze-medium-navigate-v0', 'cpu'), ('antmaze-medium-navigate-v0', 'cpu')
+    columns = [('HIQL', {point: Cell([0.5, 0.6]), ant: Cell([0.4, 0.5])}), ('DreamHIQL', {point: Cell([0.6, 0.7])})]
+    ctx = tables.Context(command='test', commit='none', runs=[], groups=[], out_dir=str(tmp_path))
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')  # an empty panel's legend() warns
+        path = tables._profile_figure(ctx, 't', columns, tables.scopes_of(columns))
+    assert os.path.getsize(path) > 1000
+    assert tables._profile_figure(ctx, 'u', columns[:1] + [('X', {ant: None})], [('cpu', 'pointmaze')]) is None
+
+
 # --- Table 2's other warm-up lengths, and the mechanism ablations ------------------------------------
 def test_table2_long_warmup_row_and_all_of_d_low(tmp_path):
     """A warm-up other than one pass is its own row ('N updates'), compared with the default one; a run on

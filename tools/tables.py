@@ -502,7 +502,8 @@ def _improvement_rows(columns, comparisons, scopes):
 def _profile_figure(ctx, name, columns, scopes):
     """Performance profiles (share of runs x tasks above each success threshold) over the tasks every column has,
     one panel per (preset, suite)."""
-    if not any(shared_tasks(columns, scope) for scope in scopes):
+    scopes = [scope for scope in scopes if shared_tasks(columns, scope)]  # a panel only where the columns meet
+    if not scopes:
         return None
     plt = pyplot()
     taus = np.linspace(0, 1, 51)
@@ -521,7 +522,8 @@ def _profile_figure(ctx, name, columns, scopes):
         ax.set_xlabel('success threshold tau (%)')
         ax.set_ylabel('share of runs x tasks with success > tau')
         ax.set_title(f'{len(tasks)} {family} task(s), {preset}', fontsize=9)
-        ax.legend(fontsize=6)
+        if ax.get_lines():
+            ax.legend(fontsize=6)
     if not drawn:
         plt.close(fig)
         return None
