@@ -133,17 +133,20 @@ def test_seeds_to_detect():
     assert stats.seeds_to_detect([0.5], [0.4, 0.3]) is None
 
 
+class Cell:
+    """A stand-in for ``tools.tables.Group``: the per-seed scores and what the over-tasks rows read of them."""
+
+    def __init__(self, scores):
+        self.scores, self.n, self.mean = np.array(scores, float), len(scores), float(np.mean(scores))
+
+    def seed_scores(self):
+        return dict(enumerate(self.scores))
+
+
 def test_one_seed_arms_get_no_verdict_and_leave_the_over_tasks_row():
     """With one seed in an arm the bootstrap has nothing to resample: no 'better'/'worse', and such a task is
     left out of the estimate over tasks (which would otherwise cut every task to one seed)."""
     from tools import tables
-
-    class Cell:
-        def __init__(self, scores):
-            self.scores, self.n, self.mean = np.array(scores, float), len(scores), float(np.mean(scores))
-
-        def seed_scores(self):
-            return dict(enumerate(self.scores))
 
     x = {('maze-a', 'cpu'): Cell([0.6, 0.7, 0.8]), ('maze-b', 'cpu'): Cell([0.5, 0.6, 0.7]),
          ('maze-c', 'cpu'): Cell([0.9])}
@@ -160,13 +163,6 @@ def test_estimates_over_tasks_stay_within_a_suite():
     """A pointmaze and an antmaze task are never averaged together: one over-tasks row per suite, each over
     its own tasks; the pointmaze row's mean is the mean of its two tasks' runs (0.5 and 0.3), not 0.9's."""
     from tools import tables
-
-    class Cell:
-        def __init__(self, scores):
-            self.scores, self.n = np.array(scores, float), len(scores)
-
-        def seed_scores(self):
-            return dict(enumerate(self.scores))
 
     x = {('pointmaze-a', 'cpu'): Cell([0.5, 0.5]), ('pointmaze-b', 'cpu'): Cell([0.3, 0.3]),
          ('antmaze-a', 'cpu'): Cell([0.9, 0.9])}

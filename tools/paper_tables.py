@@ -28,7 +28,7 @@ import numpy as np
 from tools import reference_numbers as ref
 from tools.mechanism import final_values
 from tools.runs import describe
-from tools.tables import (ADDED_ENTRIES, GROUP_CSV, NO_RUNS, SHORT, cell_text, csv_num, curve, group_csv_cells, interval_sections, per_seed_section,
+from tools.tables import (ADDED_ENTRIES, GROUP_CSV, NO_RUNS, SHORT, cell_text, csv_num, curve, group_csv_cells, interval_sections,
                           md_table, one_per_x, pct, pick, pyplot, rows_for, rule_caption, select, series_by_task,
                           task_sort_key, write_figure, write_outputs)
 
@@ -180,7 +180,7 @@ def table3(ctx):
     names = dict(hiql_merged='HIQL merged', hiql='HIQL on D_high', dream_hiql='DreamHIQL')
     titled = [(names[a], columns[a]) for a, _, _ in T3_COLUMNS]
     comparisons = [('DreamHIQL', 'HIQL on D_high'), ('DreamHIQL', 'HIQL merged')]
-    extra = [per_seed_section(titled, comparisons)] + interval_sections(ctx, 'table3', titled, comparisons)
+    extra = interval_sections(ctx, 'table3', titled, comparisons, per_seed=True)
     write_outputs(ctx, 'table3', 'Table 3: decoupled values vs merged data vs D_high only', caption, header,
                   md_rows, csv_header, csv_rows, used, notes, sections=extra)
 

@@ -441,11 +441,20 @@ def seed_cell(group):
     return f'{group.interval.text()} ({per_seed})'
 
 
-def per_seed_section(columns, comparisons):
+def _task_improvements(columns, comparisons):
+    """{(X label, Y label, (task, preset)): P(X > Y) estimate} for every task both arms have: computed once
+    (about a second each at 10k resamples) for every section that shows it."""
+    cells = dict(columns)
+    return {(x, y, k): stats.improvement(gx.scores, cells[y][k].scores, **BOOTSTRAP)
+            for x, y in comparisons for k, gx in cells[x].items()
+            if gx is not None and cells[y].get(k) is not None}
+
+
+def per_seed_section(columns, comparisons, estimates):
     """One row per task: each column's mean, interval and per-seed scores, then P(X > Y) for each comparison.
 
     The view a reader compares arms by (what the README shows); ``columns`` and ``comparisons`` as in
-    :func:`interval_sections`.
+    :func:`interval_sections`, ``estimates`` from :func:`_task_improvements`.
     """
     cells = dict(columns)
     keys = sorted({k for _, c in columns for k, g in c.items() if g is not None},
@@ -454,9 +463,8 @@ def per_seed_section(columns, comparisons):
     for key in keys:
         row = [key[0], key[1]] + [seed_cell(c.get(key)) for _, c in columns]
         for x_label, y_label in comparisons:
-            gx, gy = cells[x_label].get(key), cells[y_label].get(key)
-            row.append('—' if gx is None or gy is None else
-                       _improvement_cell(stats.improvement(gx.scores, gy.scores, **BOOTSTRAP), gx, gy))
+            est = estimates.get((x_label, y_label, key))
+            row.append('—' if est is None else _improvement_cell(est, cells[x_label][key], cells[y_label][key]))
         rows.append(row)
     header = (['task', 'preset'] + [label for label, _ in columns]
               + [f'{x} vs {y}: P(X > Y)' for x, y in comparisons])
@@ -464,14 +472,15 @@ def per_seed_section(columns, comparisons):
             'P(X > Y) as under "Probability of improvement".\n\n' + md_table(header, rows))
 
 
-def _improvement_rows(columns, comparisons, scopes):
+def _improvement_rows(columns, comparisons, scopes, estimates=None):
     cells = dict(columns)
+    estimates = _task_improvements(columns, comparisons) if estimates is None else estimates
     md, out = [], []
     for x_label, y_label in comparisons:
         pairs = [(k, cells[x_label].get(k), cells[y_label].get(k)) for k in cells[x_label]]
         pairs = [(k, gx, gy) for k, gx, gy in pairs if gx is not None and gy is not None]
         for (task, preset), gx, gy in sorted(pairs, key=lambda p: (task_sort_key(p[0][0]), p[0][1])):
-            est = stats.improvement(gx.scores, gy.scores, **BOOTSTRAP)
+            est = estimates[(x_label, y_label, (task, preset))]
             need = stats.seeds_to_detect(gx.scores, gy.scores)
             diff = gx.mean - gy.mean
             text = _improvement_cell(est, gx, gy)
@@ -531,17 +540,19 @@ def _profile_figure(ctx, name, columns, scopes):
     return write_figure(ctx, fig, f'{name}_profile.png', dpi=110)
 
 
-def interval_sections(ctx, name, columns, comparisons=()):
+def interval_sections(ctx, name, columns, comparisons=(), per_seed=False):
     """Interval estimates of a table's columns, and probabilities of improvement, with rliable.
 
     ``columns``: [(label, {(task, preset): Group or None})] in display order; ``comparisons``:
-    [(label X, label Y)]. Returns (sections for :func:`write_outputs`, image paths) and writes
-    ``<name>_stats.csv`` (every estimate, per task and over tasks, with its interval and seeds).
+    [(label X, label Y)]; ``per_seed``: put :func:`per_seed_section` first. Returns (sections for
+    :func:`write_outputs`, image paths) and writes ``<name>_stats.csv`` (every estimate, per task and
+    over tasks, with its interval and seeds).
     """
     scopes = scopes_of(columns)
+    estimates = _task_improvements(columns, comparisons)
     agg_md, agg_csv = _aggregate_rows(columns, scopes)
-    imp_md, imp_csv = _improvement_rows(columns, comparisons, scopes) if comparisons else ([], [])
-    sections = []
+    imp_md, imp_csv = _improvement_rows(columns, comparisons, scopes, estimates) if comparisons else ([], [])
+    sections = [per_seed_section(columns, comparisons, estimates)] if per_seed else []
     if agg_md:
         sections.append(('Interval estimates over tasks', (
             'Mean and interquartile mean (IQM: the 25 % trimmed mean) over runs x tasks, with 95 % percentile '
