@@ -544,9 +544,9 @@ def interval_sections(ctx, name, columns, comparisons=(), per_seed=False):
     """Interval estimates of a table's columns, and probabilities of improvement, with rliable.
 
     ``columns``: [(label, {(task, preset): Group or None})] in display order; ``comparisons``:
-    [(label X, label Y)]; ``per_seed``: put :func:`per_seed_section` first. Returns (sections for
-    :func:`write_outputs`, image paths) and writes ``<name>_stats.csv`` (every estimate, per task and
-    over tasks, with its interval and seeds).
+    [(label X, label Y)]; ``per_seed``: put :func:`per_seed_section` first. Returns the sections for
+    :func:`write_outputs` (the profile figure among them, as a link) and writes ``<name>_stats.csv``
+    (every estimate, per task and over tasks, with its interval and seeds).
     """
     scopes = scopes_of(columns)
     estimates = _task_improvements(columns, comparisons)
