@@ -237,13 +237,13 @@ def test_table2_and_table3(aggregated):
     # all of D_low (1000 transitions here: Table 1's DreamHIQL runs) is a column beside the paper's ten
     assert rows[0][:5] == ['task', 'preset', 'warm-up', '0.01 x 100k', '1 x 100k'] and len(rows[0]) == 3 + 11
     on, off = rows[1], rows[2]
-    assert on[2:5] == ['on', '80.0 [70.0, 90.0] (n=3)', '50.0 [50.0, 50.0] (n=1) · paper 50.95']  # n=1: no interval
-    assert off[2:5] == ['off', '—', '25.0 [25.0, 25.0] (n=1) · paper 41.1']
+    assert on[2:5] == ['on', '80.0 [70.0, 90.0] (n=3)', '50.0 (n=1) · paper 50.95']  # n=1: no interval
+    assert off[2:5] == ['off', '—', '25.0 (n=1) · paper 41.1']
     assert on[5] == '— · paper 46.5'
     rows = md_rows(read_md(aggregated, 'table3'))
     assert rows[0][2:] == ['Baseline: HIQL on D_high + D_low merged', 'Ablation: HIQL on D_high only',
                            'Ours: DreamHIQL']
-    assert rows[1][2:] == ['40.0 [40.0, 40.0] (n=1) · paper 48.8', '56.7 [50.0, 60.0] (n=3) · paper 47.15',
+    assert rows[1][2:] == ['40.0 (n=1) · paper 48.8', '56.7 [50.0, 60.0] (n=3) · paper 47.15',
                            '80.0 [70.0, 90.0] (n=3) · paper 51.65']
     table = tables.read_table_csv(os.path.join(aggregated, 'table3.csv'))
     assert list(table[0])[:8] == ['task', 'preset', 'hiql_merged_mean', 'hiql_merged_std', 'hiql_merged_n',

@@ -170,3 +170,16 @@ def test_estimates_over_tasks_stay_within_a_suite():
     md, _ = tables._aggregate_rows([('X', x)], tables.scopes_of([('X', x)]))
     assert [row[:5] for row in md] == [['X', 'antmaze', 'cpu', 1, '0,1'], ['X', 'pointmaze', 'cpu', 2, '0,1']]
     assert md[0][5].startswith('90.0 ') and md[1][5].startswith('40.0 ')
+
+
+def test_one_seed_prints_no_interval():
+    """From one seed the bootstrap has nothing to resample: cells and over-tasks rows show the point alone,
+    as the caption says, while two seeds show their interval."""
+    from tools import tables
+
+    one = {('pointmaze-a', 'cpu'): Cell([0.5]), ('pointmaze-b', 'cpu'): Cell([0.3])}
+    md, _ = tables._aggregate_rows([('X', one)], tables.scopes_of([('X', one)]))
+    assert md[0][4:] == ['0', '40.0', '40.0']
+    two = {('pointmaze-a', 'cpu'): Cell([0.5, 0.7])}
+    md, _ = tables._aggregate_rows([('X', two)], tables.scopes_of([('X', two)]))
+    assert md[0][5].startswith('60.0 [') and md[0][5].endswith(']')

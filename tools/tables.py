@@ -220,8 +220,14 @@ def pct(x):
     return f'{100 * x:.1f}'
 
 
+def estimate_text(interval, n):
+    """``57.1 [54.0, 59.6]``; from one seed there is nothing to resample, so just ``50.0``."""
+    return interval.text() if n >= 2 else pct(interval.point)
+
+
 def cell_text(group):
-    return '—' if group is None else f'{group.interval.text()} (n={group.n})'
+    """``57.1 [54.0, 59.6] (n=3)``, or ``50.0 (n=1)``."""
+    return '—' if group is None else f'{estimate_text(group.interval, group.n)} (n={group.n})'
 
 
 def md_table(header, rows):
@@ -421,7 +427,8 @@ def _aggregate_rows(columns, scopes):
             if matrix is None:
                 continue
             mean, iqm = stats.interval(matrix, 'mean', **BOOTSTRAP), stats.interval(matrix, 'iqm', **BOOTSTRAP)
-            md.append([label, family, preset, len(groups), _seeds_text(seeds), mean.text(), iqm.text()])
+            md.append([label, family, preset, len(groups), _seeds_text(seeds),
+                       estimate_text(mean, len(seeds)), estimate_text(iqm, len(seeds))])
             out.append(['all tasks', label, '', f'{len(groups)} {family} tasks', preset, _seeds_text(seeds), len(seeds), '',
                         *map(csv_num, (mean.point, mean.lo, mean.hi, iqm.point, iqm.lo, iqm.hi)), '', ''])
     return md, out
@@ -438,7 +445,7 @@ def seed_cell(group):
     if group is None:
         return '—'
     per_seed = ', '.join(pct(v) for _, v in sorted(group.seed_scores().items()))
-    return f'{group.interval.text()} ({per_seed})'
+    return f'{estimate_text(group.interval, group.n)} ({per_seed})'
 
 
 def _task_improvements(columns, comparisons):
