@@ -278,7 +278,7 @@ def test_table3_per_seed_section(aggregated):
     rows = md_rows(section)
     assert rows[0] == ['task', 'preset', 'HIQL merged', 'HIQL on D_high', 'DreamHIQL',
                        'DreamHIQL vs HIQL on D_high: P(X > Y)', 'DreamHIQL vs HIQL merged: P(X > Y)']
-    assert rows[1] == [TASK, 'tiny', '40.0 [40.0, 40.0] (40.0)', '56.7 [50.0, 60.0] (60.0, 50.0, 60.0)',
+    assert rows[1] == [TASK, 'tiny', '40.0 (40.0)', '56.7 [50.0, 60.0] (60.0, 50.0, 60.0)',
                        '80.0 [70.0, 90.0] (90.0, 80.0, 70.0)', '1.00 [1.00, 1.00] (better)',
                        '1.00 (one seed in an arm: no interval, no verdict)']
 
