@@ -220,9 +220,14 @@ def pct(x):
     return f'{100 * x:.1f}'
 
 
+def has_interval(n):
+    """One seed leaves the bootstrap nothing to resample: an interval (or verdict) needs two."""
+    return n >= 2
+
+
 def estimate_text(interval, n):
-    """``57.1 [54.0, 59.6]``; from one seed there is nothing to resample, so just ``50.0``."""
-    return interval.text() if n >= 2 else pct(interval.point)
+    """``57.1 [54.0, 59.6]``; from one seed just ``50.0``."""
+    return interval.text() if has_interval(n) else pct(interval.point)
 
 
 def cell_text(group):
@@ -435,8 +440,8 @@ def _aggregate_rows(columns, scopes):
 
 
 def _improvement_cell(est, gx, gy):
-    # One seed in an arm leaves nothing to resample: the "interval" is the point, and no verdict is drawn.
-    return (stats.improvement_text(est) if min(gx.n, gy.n) >= 2
+    # One seed in an arm: the "interval" is the point, and no verdict is drawn.
+    return (stats.improvement_text(est) if has_interval(min(gx.n, gy.n))
             else f'{est.point:.2f} (one seed in an arm: no interval, no verdict)')
 
 
@@ -499,7 +504,7 @@ def _improvement_rows(columns, comparisons, scopes, estimates=None):
         for preset, family in scopes:
             # Over the tasks where both arms have at least two seeds (one-seed tasks would cut every task to one).
             chosen = [(gx, gy) for (t, p), gx, gy in pairs
-                      if (p, suite(t)) == (preset, family) and min(gx.n, gy.n) >= 2]
+                      if (p, suite(t)) == (preset, family) and has_interval(min(gx.n, gy.n))]
             if len(chosen) < 2:
                 continue
             mx, sx = common_seed_matrix([gx for gx, _ in chosen])
