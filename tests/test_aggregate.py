@@ -248,6 +248,9 @@ def test_table2_and_table3(aggregated):
     table = tables.read_table_csv(os.path.join(aggregated, 'table3.csv'))
     assert list(table[0])[:8] == ['task', 'preset', 'hiql_merged_mean', 'hiql_merged_std', 'hiql_merged_n',
                                   'hiql_merged_ci_lo', 'hiql_merged_ci_hi', 'hiql_merged_paper']
+    # The one merged seed gives no interval: its ci cells are empty, not a zero-width [40, 40].
+    assert [table[0][f'hiql_merged_{k}'] for k in ('mean', 'n', 'ci_lo', 'ci_hi')] == ['40', '1', '', '']
+    assert [table[0][f'dream_hiql_{k}'] for k in ('ci_lo', 'ci_hi')] == ['70', '90']
 
 
 def test_table3_probability_of_improvement(aggregated):
@@ -270,6 +273,8 @@ def test_table3_probability_of_improvement(aggregated):
     stats_rows = tables.read_table_csv(os.path.join(aggregated, 'table3_stats.csv'))
     imp = [r for r in stats_rows if r['kind'] == 'improvement' and r['versus'] == 'HIQL on D_high']
     assert len(imp) == 1 and (imp[0]['point'], imp[0]['lo'], imp[0]['hi']) == ('1', '1', '1')
+    one = [r for r in stats_rows if r['kind'] == 'improvement' and r['versus'] == 'HIQL merged']
+    assert len(one) == 1 and (one[0]['point'], one[0]['lo'], one[0]['hi']) == ('1', '', '')  # one merged seed
 
 
 def test_table3_per_seed_section(aggregated):

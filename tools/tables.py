@@ -342,11 +342,19 @@ def csv_num(x, scale=100.0):
     return '' if x is None else f'{scale * x:.6g}'
 
 
+def interval_csv_cells(est, n, scale=100.0):
+    """An estimate's (point, lo, hi) CSV cells; lo and hi empty from one seed, which gives no interval
+    (a reader that needs a number must not mistake the point for a zero-width interval)."""
+    bounds = (est.lo, est.hi) if has_interval(n) else (None, None)
+    return [csv_num(x, scale) for x in (est.point, *bounds)]
+
+
 def group_csv_cells(g):
-    """A group's CSV cells, the columns of :data:`GROUP_CSV` (empty cells and n = 0 for no group)."""
+    """A group's CSV cells, the columns of :data:`GROUP_CSV` (empty cells and n = 0 for no group;
+    empty ci cells for one seed)."""
     if g is None:
         return ['', '', 0, '', '']
-    return [csv_num(g.mean), csv_num(g.std), g.n, csv_num(g.interval.lo), csv_num(g.interval.hi)]
+    return [csv_num(g.mean), csv_num(g.std), g.n, *interval_csv_cells(g.interval, g.n)[1:]]
 
 
 def _cell_value(v):
@@ -398,8 +406,7 @@ def _per_task_rows(columns):
                 continue
             iqm = stats.interval(g.scores, 'iqm', **BOOTSTRAP) if g.n >= 4 else g.interval  # IQM = mean for n <= 3
             rows.append(['task', label, '', task, preset, _seeds_text(sorted(g.seed_scores())), g.n, '',
-                         *map(csv_num, (g.interval.point, g.interval.lo, g.interval.hi, iqm.point, iqm.lo, iqm.hi)),
-                         '', ''])
+                         *interval_csv_cells(g.interval, g.n), *interval_csv_cells(iqm, g.n), '', ''])
     return rows
 
 
@@ -435,7 +442,7 @@ def _aggregate_rows(columns, scopes):
             md.append([label, family, preset, len(groups), _seeds_text(seeds),
                        estimate_text(mean, len(seeds)), estimate_text(iqm, len(seeds))])
             out.append(['all tasks', label, '', f'{len(groups)} {family} tasks', preset, _seeds_text(seeds), len(seeds), '',
-                        *map(csv_num, (mean.point, mean.lo, mean.hi, iqm.point, iqm.lo, iqm.hi)), '', ''])
+                        *interval_csv_cells(mean, len(seeds)), *interval_csv_cells(iqm, len(seeds)), '', ''])
     return md, out
 
 
@@ -499,7 +506,7 @@ def _improvement_rows(columns, comparisons, scopes, estimates=None):
             md.append([f'{x_label} vs {y_label}', f'{task} ({preset})', f'{gx.n}, {gy.n}', f'{100 * diff:+.1f}',
                        text, _detect_text(need)])
             out.append(['improvement', x_label, y_label, task, preset, '', gx.n, gy.n,
-                        *map(csv_num, (est.point, est.lo, est.hi), (1, 1, 1)), '', '', '', csv_num(diff),
+                        *interval_csv_cells(est, min(gx.n, gy.n), scale=1), '', '', '', csv_num(diff),
                         '' if need is None else need])
         for preset, family in scopes:
             # Over the tasks where both arms have at least two seeds (one-seed tasks would cut every task to one).
