@@ -178,9 +178,8 @@ def test_one_seed_prints_no_interval():
     from tools import tables
 
     one = {('pointmaze-a', 'cpu'): Cell([0.5]), ('pointmaze-b', 'cpu'): Cell([0.3])}
-    md, _ = tables._aggregate_rows([('X', one)], tables.scopes_of([('X', one)]))
+    md, out = tables._aggregate_rows([('X', one)], tables.scopes_of([('X', one)]))
     assert md[0][4:] == ['0', '40.0', '40.0']
-    _, out = tables._aggregate_rows([('X', one)], tables.scopes_of([('X', one)]))
     assert out[0][8:14] == ['40', '', '', '40', '', '']  # CSV: the point, no bounds
     two = {('pointmaze-a', 'cpu'): Cell([0.5, 0.7])}
     md, _ = tables._aggregate_rows([('X', two)], tables.scopes_of([('X', two)]))

@@ -523,7 +523,7 @@ def _improvement_rows(columns, comparisons, scopes, estimates=None):
             md.append([f'{x_label} vs {y_label}', f'all {len(chosen)} {family} tasks ({preset})', f'{len(sx)}, {len(sy)}',
                        f'{100 * diff:+.1f}', stats.improvement_text(est), '—'])
             out.append(['improvement', x_label, y_label, f'{len(chosen)} {family} tasks', preset, '', len(sx), len(sy),
-                        *map(csv_num, (est.point, est.lo, est.hi), (1, 1, 1)), '', '', '', csv_num(diff), ''])
+                        *interval_csv_cells(est, min(len(sx), len(sy)), scale=1), '', '', '', csv_num(diff), ''])
     return md, out
 
 
