@@ -581,10 +581,15 @@ def test_cpu_results_export_step_writes_every_table(tmp_path):
         dream = make_run(str(save / 'table1_cpu'), f'{TASK}__dream_hiql__sd{seed}', seed, [0.0, 0.5, 0.7], STEPS3,
                          agent=DREAM_CONFIG, mode='decoupled')
         write_train_csv(dream, [dict(columns, step=s) for s in (200, 400)])
+    # a seed Table 1 has and Fig. 3's sweep (SEEDS=0 1) did not run: in Table 1, not in Fig. 3's default point
+    late = make_run(str(save / 'table1_cpu'), f'{TASK}__dream_hiql__sd2', 2, [0.0, 0.5, 0.4], STEPS3,
+                    agent=DREAM_CONFIG, mode='decoupled')
+    write_train_csv(late, [dict(columns, step=s) for s in (200, 400)])
     make_run(str(save / 'table3_cpu'), f'{TASK}__hiql_merged__sd0', 0, [0.0, 0.3, 0.4], STEPS3, mode='merged')
     make_run(str(save / 'fig3_cpu'), f'{TASK}__aplus0.3__sd0', 0, [0.0, 0.2, 0.3], STEPS3,
              agent=dict(DREAM_CONFIG, a_plus=0.3), mode='decoupled')
-    env = dict(os.environ, STEPS='export', TASKS=TASK, SAVE_DIR=str(save), OUT=str(out), PYTHON=sys.executable)
+    env = dict(os.environ, STEPS='export', TASKS=TASK, SAVE_DIR=str(save), OUT=str(out), PYTHON=sys.executable,
+               SEEDS='0 1')
     proc = subprocess.run(['bash', os.path.join(REPO, 'scripts', 'sweeps', 'cpu_results.sh')], env=env,
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -593,9 +598,9 @@ def test_cpu_results_export_step_writes_every_table(tmp_path):
         assert (out / name).exists(), name
     assert sorted(os.listdir(out / 'runs' / 'table1_cpu')) == sorted(os.listdir(save / 'table1_cpu'))
     figs45 = tables.read_table_csv(str(out / 'figs45.csv'))
-    assert float(figs45[0]['improvement_mean']) == pytest.approx(20.0)  # DreamHIQL 70 - HIQL 50
+    assert float(figs45[0]['improvement_mean']) == pytest.approx(10.0)  # DreamHIQL (70 + 70 + 40) / 3 - HIQL 50
     fig3 = tables.read_table_csv(str(out / 'fig3.csv'))
-    assert [(r['agent.a_plus'], r['mean']) for r in fig3] == [('0.3', '30'), ('0.5', '70')]
+    assert [(r['agent.a_plus'], r['mean']) for r in fig3] == [('0.3', '30'), ('0.5', '70')]  # seeds 0 and 1 only
     # groups.csv is the tables' (with Table 3's merged run), not overwritten by the figure's call
     assert {r['agent'] for r in tables.read_table_csv(str(out / 'groups.csv'))} == {'hiql', 'dream_hiql',
                                                                                          'hiql_merged'}

@@ -90,10 +90,14 @@ export_tables() {
   "$PY" -m tools.export_runs "${groups[@]}" --to="$OUT/runs"
   "$PY" -m tools.aggregate "$OUT/runs/table1_cpu" "$OUT/runs/table3_cpu" --out_dir="$OUT" \
     --table=table1,table3,curves,figs45
-  for name in fig3 fig6 table2 ablation; do  # each beside Table 1's runs, which hold its default cells
+  # Each one-factor sweep beside Table 1's runs, which hold its default cells, at the seeds the sweep ran
+  # (SEEDS): Table 1 has more seeds of some cells, and every point of a figure should rest on the same seeds.
+  local sweep_seeds
+  sweep_seeds=$(echo $SEEDS | tr ' ' ,)
+  for name in fig3 fig6 table2 ablation; do
     [ -d "$OUT/runs/${name}_cpu" ] &&
       "$PY" -m tools.aggregate "$OUT/runs/${name}_cpu" "$OUT/runs/table1_cpu" --out_dir="$OUT" --table=$name \
-        --groups_csv=  # groups.csv stays the one of the tables above
+        --seeds="$sweep_seeds" --groups_csv=  # groups.csv stays the one of the tables above
   done
   for t in $TASKS; do
     local dream=("$OUT"/runs/table1_cpu/"$t"__dream_hiql__sd*)
