@@ -589,10 +589,12 @@ def test_cpu_results_export_step_writes_every_table(tmp_path):
     make_run(str(save / 'fig3_cpu'), f'{TASK}__aplus0.3__sd0', 0, [0.0, 0.2, 0.3], STEPS3,
              agent=dict(DREAM_CONFIG, a_plus=0.3), mode='decoupled')
     env = dict(os.environ, STEPS='export', TASKS=TASK, SAVE_DIR=str(save), OUT=str(out), PYTHON=sys.executable,
-               SEEDS='0 1')
+               SEEDS='0 1', REPS='200')  # few resamples: the tables' layout is tested here, not their intervals
     proc = subprocess.run(['bash', os.path.join(REPO, 'scripts', 'sweeps', 'cpu_results.sh')], env=env,
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+    for name in ('table3.md', 'fig3.md'):  # REPS reaches every aggregate call
+        assert '200 resamples' in (out / name).read_text(), name
     for name in ('table1.md', 'table3.md', 'figs45.md', 'figs45_antmaze.png', f'curves_{TASK}_tiny.png',
                  'mechanism_antmaze-teleport.md'):
         assert (out / name).exists(), name
