@@ -4,7 +4,8 @@
 
 Flags keep OGBench's names; ``--agent`` is an ml_collections config file (``--agent.KEY=VALUE``
 overrides any entry). A run writes ``flags.json`` (the full resolved config), ``train.csv``,
-``eval.csv``, checkpoints ``params_<step>.msgpack`` every ``save_interval`` and a rolling
+``eval.csv``, ``environment.json`` (commit, package versions and device of each start,
+``utils/environment.py``), checkpoints ``params_<step>.msgpack`` every ``save_interval`` and a rolling
 ``checkpoint.msgpack`` (for ``--resume``) to ``<save_dir>/<run_group>/<run_name>`` (``utils/run_dir.py``).
 
 ``--num_seeds=N`` trains seeds ``seed .. seed+N-1`` as one vmapped agent in one process and writes
@@ -26,6 +27,8 @@ from agents import agents
 from envs.env_utils import DEFAULT_DATASET_DIR, DatasetError, env_name_from_dataset, make_env
 from utils import run_dir as rundir
 from utils.data_setup import assemble, device_bytes, load_datasets
+from utils.environment import describe as describe_environment
+from utils.environment import record as record_environment
 from utils.evaluation import evaluate_all_tasks
 from utils.flax_utils import restore_agent, save_agent
 from utils.log_utils import CsvLogger, WandbLogger, print_eval_table, read_csv, write_json
@@ -222,8 +225,10 @@ def main(_):
         wandb_loggers = [WandbLogger(FLAGS.enable_wandb, d, r, FLAGS.run_group) for d, r in zip(run.run_dirs, resolved)]
     except (UserError, ImportError) as e:  # ImportError: --enable_wandb without the wandb package
         fail(str(e))
+    environment = describe_environment(run.start_step)
     for run_dir, r in zip(run.run_dirs, resolved):
         write_json(os.path.join(run_dir, 'flags.json'), r)
+        record_environment(run_dir, run.start_step, environment)
     print(f"Run director{'ies' if run.vmapped else 'y'}: {', '.join(run.run_dirs)}")
     print(f'Data: {run.data.summary}')
 

@@ -130,16 +130,22 @@ def test_run_status(runs_root):
 def test_export_runs_copies_logs_only(runs_root, tmp_path):
     group = os.path.join(runs_root, 'table1_tiny')
     checkpoint = os.path.join(group, f'{TASK}__hiql__sd0', 'checkpoint.pkl')
+    environment = os.path.join(group, f'{TASK}__hiql__sd0', 'environment.json')
     with open(checkpoint, 'wb') as f:
         f.write(b'not copied')
+    with open(environment, 'w') as f:
+        f.write('[{"start_step": 0}]')
     dest = str(tmp_path / 'runs')
     try:
         written = export_runs.export_runs([group], dest, match='__hiql__')
     finally:
         os.remove(checkpoint)  # the fixture is shared with the other tests
+        os.remove(environment)
     names = [os.path.relpath(p, dest) for p in written]
     assert names == [f'table1_tiny/{TASK}__hiql__sd{s}' for s in (0, 1, 2, 3)]
-    assert sorted(os.listdir(written[0])) == ['eval.csv', 'flags.json']  # the hand-made runs have no train.csv
+    # the hand-made runs have no train.csv; environment.json is copied where a run has one
+    assert sorted(os.listdir(written[0])) == ['environment.json', 'eval.csv', 'flags.json']
+    assert sorted(os.listdir(written[1])) == ['eval.csv', 'flags.json']
     # the copies are the same runs: same status (sd3 stays unfinished) and the same scores
     assert [load_run(p).status for p in written] == [load_run(os.path.join(group, os.path.basename(p))).status
                                                      for p in written]

@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+from importlib import metadata
 
 import numpy as np
 import pytest
@@ -26,6 +27,12 @@ def dataset_dir(tmp_path_factory):
     generate('pointmaze-medium-v0', 'navigate', 0.5, 10, 101, seed=0, save_path=str(d / f'{DATASET}.npz'),
              progress=False)
     return str(d)
+
+
+def git_head():
+    """This checkout's short commit hash, as git prints it (None outside a git checkout)."""
+    proc = subprocess.run(['git', '-C', ROOT, 'rev-parse', '--short', 'HEAD'], capture_output=True, text=True)
+    return proc.stdout.strip() if proc.returncode == 0 else None
 
 
 def run_main(*args, check=True, env=None):
@@ -63,6 +70,9 @@ def test_end_to_end_writes_run_directory(two_runs):
     assert [r['step'] for r in evals] == [1, 20, 40]
     assert 'evaluation/overall_success' in evals[0] and 'evaluation/task2_success' in evals[0]
     assert 'overall' in outs[0].stdout and 'task1' in outs[0].stdout
+    [entry] = json.load(open(os.path.join(run_dir, 'environment.json')))  # one start, nothing resumed
+    assert entry['start_step'] == 0 and entry['packages']['jax'] == metadata.version('jax')
+    assert entry['commit'] == git_head() and entry['backend'] == 'cpu'
 
 
 def assert_identical_logs(save_dir, names):

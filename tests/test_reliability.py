@@ -1,5 +1,6 @@
 """Bad input gets one clear line and exit code 2; faults lose nothing; a killed run resumes exactly."""
 
+import json
 import os
 import signal
 import subprocess
@@ -227,6 +228,8 @@ def test_killed_run_resumes_to_identical_parameters(data_dir, tmp_path, xla, tra
     resumed = run(*common, '--run_name=killed', '--resume', env=env)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     assert f'Resuming from step {stopped_at}' in resumed.stdout
+    entries = json.load(open(run_dir / 'environment.json'))  # the first start and the resume, each recorded
+    assert [e['start_step'] for e in entries] == [0, stopped_at]
     assert_same_tree(final_params(tmp_path / 'Debug' / 'ref', train_steps), final_params(run_dir, train_steps))
     steps = [r['step'] for r in read_csv(str(run_dir / 'eval.csv'))]
     assert steps == [1, train_steps // 2, train_steps]

@@ -1,9 +1,11 @@
-"""Copy the small files of run directories (flags.json, train.csv, eval.csv) into a results folder.
+"""Copy the small files of run directories (flags.json, train.csv, eval.csv, environment.json) into a
+results folder.
 
 A sweep's run directories live outside the repository (``SAVE_DIR``) and hold checkpoints of
 several MB each. What a committed table needs is only the logs, so this copies, for every run
-directory under each root, those three files to ``DEST/<path of the run relative to its root's
-parent>/``; e.g. ``~/runs/table1_cpu/TASK__hiql__sd0`` goes to ``DEST/table1_cpu/TASK__hiql__sd0``.
+directory under each root, those files (environment.json where the run wrote one) to
+``DEST/<path of the run relative to its root's parent>/``; e.g. ``~/runs/table1_cpu/TASK__hiql__sd0``
+goes to ``DEST/table1_cpu/TASK__hiql__sd0``.
 Then ``python -m tools.aggregate DEST/...`` builds the tables from the committed copies.
 
     python -m tools.export_runs ~/dreamhiql_runs/sweeps/table1_cpu ~/dreamhiql_runs/sweeps/table3_cpu \
@@ -28,7 +30,7 @@ import sys
 
 from tools.runs import find_run_dirs, run_status
 
-RUN_FILES = ('flags.json', 'train.csv', 'eval.csv')
+RUN_FILES = ('flags.json', 'train.csv', 'eval.csv', 'environment.json')  # the last only where written
 
 
 def export_runs(roots, dest, match=None, finished_only=False, keep_existing=False):
