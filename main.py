@@ -228,7 +228,7 @@ def main(_):
     environment = describe_environment(run.start_step)
     for run_dir, r in zip(run.run_dirs, resolved):
         write_json(os.path.join(run_dir, 'flags.json'), r)
-        record_environment(run_dir, run.start_step, environment)
+        record_environment(run_dir, environment)
     print(f"Run director{'ies' if run.vmapped else 'y'}: {', '.join(run.run_dirs)}")
     print(f'Data: {run.data.summary}')
 

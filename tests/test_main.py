@@ -30,9 +30,15 @@ def dataset_dir(tmp_path_factory):
 
 
 def git_head():
-    """This checkout's short commit hash, as git prints it (None outside a git checkout)."""
-    proc = subprocess.run(['git', '-C', ROOT, 'rev-parse', '--short', 'HEAD'], capture_output=True, text=True)
-    return proc.stdout.strip() if proc.returncode == 0 else None
+    """This checkout's 7-digit commit, with ``-dirty`` when tracked files differ from it, as git's
+    plumbing prints them ('unknown' outside a git checkout)."""
+    def git(*args):
+        return subprocess.run(['git', '-C', ROOT, *args], capture_output=True, text=True)
+    head = git('rev-parse', '--short=7', 'HEAD')
+    if head.returncode != 0:
+        return 'unknown'
+    dirty = git('status', '--porcelain', '--untracked-files=no').stdout.strip()
+    return head.stdout.strip() + ('-dirty' if dirty else '')
 
 
 def run_main(*args, check=True, env=None):

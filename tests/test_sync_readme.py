@@ -79,7 +79,7 @@ def test_repository_readme_shows_the_committed_tables():
 
 
 def test_checkout_commit_outside_git_is_unknown(tmp_path, monkeypatch):
-    from tools import runs
-    assert runs.checkout_commit() != 'unknown'  # this checkout
-    monkeypatch.setattr(runs, 'REPO_ROOT', str(tmp_path))
-    assert runs.checkout_commit() == 'unknown' and runs.checkout_commit(mark_dirty=True) == 'unknown'
+    from utils import environment
+    assert environment.checkout_commit() != 'unknown'  # this checkout
+    monkeypatch.setattr(environment, 'REPO_ROOT', str(tmp_path))
+    assert environment.checkout_commit() == 'unknown' and environment.checkout_commit(mark_dirty=True) == 'unknown'

@@ -53,8 +53,9 @@ import sys
 
 from tools import stats, tables
 from tools.paper_tables import BUILDERS, TABLES
-from tools.runs import checkout_commit, find_run_dirs, load_run
+from tools.runs import find_run_dirs, load_run
 from utils import flag_rules
+from utils.environment import checkout_commit
 from utils.validation import OneLineArgumentParser, check_args, run_cli
 
 

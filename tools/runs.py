@@ -22,7 +22,6 @@ import csv
 import dataclasses
 import json
 import os
-import subprocess
 from typing import Any, Optional
 
 from utils.run_dir import LEGACY_CHECKPOINT, ROLLING_CHECKPOINT
@@ -32,17 +31,6 @@ REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # The rolling checkpoint main.py writes every log interval and ``--resume`` continues from, under
 # either of its names (utils/run_dir.py): a run directory holding one can be resumed.
 ROLLING_CHECKPOINTS = (ROLLING_CHECKPOINT, LEGACY_CHECKPOINT)
-
-
-def checkout_commit(mark_dirty=False):
-    """This checkout's short commit ('unknown' outside git); ``mark_dirty`` appends ``-dirty`` when
-    tracked files differ from it. Tags are ignored, so the answer is always a commit hash."""
-    cmd = ['git', 'describe', '--always', '--abbrev=7', '--exclude=*'] + (['--dirty'] if mark_dirty else [])
-    try:
-        out = subprocess.run(cmd, cwd=REPO_ROOT, capture_output=True, text=True, timeout=10)
-    except (OSError, subprocess.SubprocessError):
-        return 'unknown'
-    return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else 'unknown'
 
 
 @contextlib.contextmanager

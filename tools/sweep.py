@@ -52,8 +52,9 @@ import threading
 import time
 
 from tools.cells import DEFAULT_SEEDS, SCALES, enumerate_cells, normalize_task, parse_cell
-from tools.runs import REPO_ROOT, checkout_commit, has_rolling_checkpoint, run_status
+from tools.runs import REPO_ROOT, has_rolling_checkpoint, run_status
 from utils import flag_rules
+from utils.environment import checkout_commit
 from utils.validation import OneLineArgumentParser, check_args, run_cli
 
 

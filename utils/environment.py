@@ -3,9 +3,9 @@
 The same seed gives the same numbers only on the same software and hardware: a different jax
 version or CPU changes floating-point results in the last bits, and training amplifies those into
 different curves within a few thousand updates. So each start of a run (the first and every
-``--resume``) appends one entry: the step it started from, the project's commit, the package
-versions and the device. Reading two runs' entries says whether a digit-for-digit match is to be
-expected.
+``--resume``) appends one entry: the step it started from, the project's commit (``-dirty`` when
+tracked files differ from it, as in the sweep's cell logs), the package versions and the device.
+Reading two runs' entries says whether a digit-for-digit match is to be expected.
 """
 
 import json
@@ -16,23 +16,23 @@ import sys
 import time
 from importlib import metadata
 
-from utils.log_utils import write_json
+# Only the standard library at import time: tools/ (sweep, aggregate) read the commit from here and
+# start without JAX or flax.
 
 FILE = 'environment.json'
 PACKAGES = ('jax', 'jaxlib', 'flax', 'optax', 'numpy', 'mujoco', 'ogbench')
-REPO_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def git_commit(repo_dir=REPO_DIR):
-    """``(short hash, dirty)`` of the checkout that runs, ``(None, None)`` outside a git checkout.
-    Dirty: tracked files differ from the commit (untracked files are ignored)."""
-    def git(*args):
-        return subprocess.run(['git', '-C', repo_dir, *args], capture_output=True, text=True, timeout=10,
-                              check=True).stdout.strip()
+def checkout_commit(mark_dirty=False):
+    """This checkout's short commit ('unknown' outside git); ``mark_dirty`` appends ``-dirty`` when
+    tracked files differ from it. Tags are ignored, so the answer is always a commit hash."""
+    cmd = ['git', 'describe', '--always', '--abbrev=7', '--exclude=*'] + (['--dirty'] if mark_dirty else [])
     try:
-        return git('rev-parse', '--short', 'HEAD'), bool(git('status', '--porcelain', '--untracked-files=no'))
+        out = subprocess.run(cmd, cwd=REPO_ROOT, capture_output=True, text=True, timeout=10)
     except (OSError, subprocess.SubprocessError):
-        return None, None
+        return 'unknown'
+    return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else 'unknown'
 
 
 def cpu_model():
@@ -59,14 +59,14 @@ def package_versions(names=PACKAGES):
 
 def describe(start_step):
     """One entry: this process's software and hardware, and the step it starts training from."""
-    import jax  # here, so that tools can read the file's name without loading JAX
-    commit, dirty = git_commit()
+    import jax  # here, so that tools can read the commit without loading JAX
     devices = jax.devices()
-    return dict(start_step=int(start_step), started=time.strftime('%Y-%m-%d %H:%M:%S'), commit=commit,
-                dirty=dirty, python=platform.python_version(), packages=package_versions(),
-                backend=jax.default_backend(), devices=sorted({d.device_kind for d in devices}),
-                device_count=len(devices), cpu=cpu_model(), cpu_count=os.cpu_count(),
-                system=f'{platform.system()} {platform.release()}', executable=sys.executable)
+    return dict(start_step=int(start_step), started=time.strftime('%Y-%m-%d %H:%M:%S'),
+                commit=checkout_commit(mark_dirty=True), python=platform.python_version(),
+                packages=package_versions(), backend=jax.default_backend(),
+                devices=sorted({d.device_kind for d in devices}), device_count=len(devices), cpu=cpu_model(),
+                cpu_count=os.cpu_count(), system=f'{platform.system()} {platform.release()}',
+                executable=sys.executable)
 
 
 def read(run_dir):
@@ -78,10 +78,10 @@ def read(run_dir):
         return json.load(f)
 
 
-def record(run_dir, start_step, entry=None):
-    """Append this start's entry to ``run_dir/environment.json``, keeping the entries of earlier starts
-    up to ``start_step`` (a restart from step 0 with ``--overwrite`` keeps none). Written atomically."""
-    entry = describe(start_step) if entry is None else entry
-    kept = [e for e in read(run_dir) if e.get('start_step', 0) < start_step]
+def record(run_dir, entry):
+    """Append ``entry`` (from :func:`describe`) to ``run_dir/environment.json``, keeping the entries of
+    earlier starts, those before its ``start_step`` (a restart from step 0 with ``--overwrite`` keeps
+    none). Written atomically."""
+    from utils.log_utils import write_json  # here: it loads flax
+    kept = [e for e in read(run_dir) if e.get('start_step', 0) < entry['start_step']]
     write_json(os.path.join(run_dir, FILE), kept + [entry])
-    return entry
