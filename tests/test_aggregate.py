@@ -693,6 +693,30 @@ def test_over_tasks_rows_use_only_the_tasks_every_column_has():
     assert tables.shared_tasks(columns, ('none', 'pointmaze')) == []
 
 
+def test_a_column_absent_from_a_suite_does_not_empty_its_shared_tasks():
+    """An ablation switch run on one maze only (a constant R measured on that maze) has no cell at all in the
+    other suite: the columns that are there still get their over-tasks rows; a None cell (a missing run)
+    still counts."""
+    import numpy as np
+
+    class Cell:
+        def __init__(self, scores):
+            self.scores, self.n = np.array(scores, float), len(scores)
+
+        def seed_scores(self):
+            return dict(enumerate(self.scores))
+
+    point, ant = ('pointmaze-large-navigate-v0', 'cpu'), ('antmaze-medium-navigate-v0', 'cpu')
+    columns = [('DreamHIQL', {point: Cell([0.5, 0.6]), ant: Cell([0.4, 0.5])}),
+               ('R = 0.185', {point: Cell([0.6, 0.7])}), ('R = 0.027', {ant: Cell([0.3, 0.4])})]
+    assert tables.shared_tasks(columns, ('cpu', 'antmaze')) == [ant]
+    assert tables.shared_tasks(columns, ('cpu', 'pointmaze')) == [point]
+    md, _ = tables._aggregate_rows(columns, tables.scopes_of(columns))
+    assert [(row[0], row[1]) for row in md] == [('DreamHIQL', 'antmaze'), ('R = 0.027', 'antmaze'),
+                                                ('DreamHIQL', 'pointmaze'), ('R = 0.185', 'pointmaze')]
+    assert tables.shared_tasks(columns + [('missing', {ant: None})], ('cpu', 'antmaze')) == []
+
+
 def test_profile_panels_only_where_the_columns_meet(tmp_path):
     """A suite that only one column has (HIQL on an ant maze before DreamHIQL ran there) gets no empty panel;
     with no shared suite at all there is no figure."""
@@ -714,7 +738,7 @@ def test_profile_panels_only_where_the_columns_meet(tmp_path):
         warnings.simplefilter('error')  # an empty panel's legend() warns
         path = tables._profile_figure(ctx, 't', columns, tables.scopes_of(columns))
     assert os.path.getsize(path) > 1000
-    assert tables._profile_figure(ctx, 'u', columns[:1] + [('X', {ant: None})], [('cpu', 'pointmaze')]) is None
+    assert tables._profile_figure(ctx, 'u', columns[:1] + [('X', {point: None})], [('cpu', 'pointmaze')]) is None
 
 
 # --- Table 2's other warm-up lengths, and the mechanism ablations ------------------------------------

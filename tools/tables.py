@@ -421,10 +421,25 @@ def scopes_of(columns):
     return sorted({(p, suite(t)) for _, cells in columns for (t, p), g in cells.items() if g is not None})
 
 
+def in_scope(key, scope):
+    return (key[1], suite(key[0])) == scope
+
+
+def scope_columns(columns, scope):
+    """The columns that take part in ``scope``: those with a cell there (a group, or None for one still
+    missing). A column with no cell at all in a suite (an ablation switch run on one maze only) is not
+    part of that suite's comparison, so it does not empty the task set the others share."""
+    return [(label, cells) for label, cells in columns if any(in_scope(k, scope) for k in cells)]
+
+
 def shared_tasks(columns, scope):
-    """(task, preset) keys of ``scope`` where every column has a group, in table order: what the columns share."""
-    keys = set.intersection(*({k for k, g in cells.items() if g is not None and (k[1], suite(k[0])) == scope}
-                              for _, cells in columns))
+    """(task, preset) keys of ``scope`` where every column of :func:`scope_columns` has a group, in table
+    order: what the columns share."""
+    taking_part = scope_columns(columns, scope)
+    if not taking_part:
+        return []
+    keys = set.intersection(*({k for k, g in cells.items() if g is not None and in_scope(k, scope)}
+                              for _, cells in taking_part))
     return sorted(keys, key=lambda k: task_sort_key(k[0]))
 
 
@@ -433,7 +448,7 @@ def _aggregate_rows(columns, scopes):
     md, out = [], []
     for preset, family in scopes:
         keys = shared_tasks(columns, (preset, family))
-        for label, cells in columns:
+        for label, cells in scope_columns(columns, (preset, family)):
             groups = [cells[k] for k in keys]
             matrix, seeds = common_seed_matrix(groups)
             if matrix is None:
@@ -539,7 +554,7 @@ def _profile_figure(ctx, name, columns, scopes):
     drawn = False
     for ax, (preset, family) in zip(axes[0], scopes):
         tasks = shared_tasks(columns, (preset, family))
-        for label, cells in columns:
+        for label, cells in scope_columns(columns, (preset, family)):
             matrix, seeds = common_seed_matrix([cells[k] for k in tasks])
             if matrix is None:
                 continue
