@@ -682,6 +682,17 @@ def test_added_entries_are_the_agents_defaults(runs_root):
     assert tables.signature(with_agent(mix='advantage')) != tables.signature(old)
 
 
+class Cell:
+    """A stand-in group for the tables' interval helpers: per-seed scores only."""
+
+    def __init__(self, scores):
+        import numpy as np
+        self.scores, self.n = np.array(scores, float), len(scores)
+
+    def seed_scores(self):
+        return dict(enumerate(self.scores))
+
+
 def test_over_tasks_rows_use_only_the_tasks_every_column_has():
     """A column with an extra task (HIQL on an ant maze, before DreamHIQL ran there) must not change the
     task set its 'over tasks' estimate is taken on."""
@@ -697,15 +708,6 @@ def test_a_column_absent_from_a_suite_does_not_empty_its_shared_tasks():
     """An ablation switch run on one maze only (a constant R measured on that maze) has no cell at all in the
     other suite: the columns that are there still get their over-tasks rows; a None cell (a missing run)
     still counts."""
-    import numpy as np
-
-    class Cell:
-        def __init__(self, scores):
-            self.scores, self.n = np.array(scores, float), len(scores)
-
-        def seed_scores(self):
-            return dict(enumerate(self.scores))
-
     point, ant = ('pointmaze-large-navigate-v0', 'cpu'), ('antmaze-medium-navigate-v0', 'cpu')
     columns = [('DreamHIQL', {point: Cell([0.5, 0.6]), ant: Cell([0.4, 0.5])}),
                ('R = 0.185', {point: Cell([0.6, 0.7])}), ('R = 0.027', {ant: Cell([0.3, 0.4])})]
@@ -721,15 +723,6 @@ def test_profile_panels_only_where_the_columns_meet(tmp_path):
     """A suite that only one column has (HIQL on an ant maze before DreamHIQL ran there) gets no empty panel;
     with no shared suite at all there is no figure."""
     import warnings
-
-    import numpy as np
-
-    class Cell:
-        def __init__(self, scores):
-            self.scores, self.n = np.array(scores, float), len(scores)
-
-        def seed_scores(self):
-            return dict(enumerate(self.scores))
 
     point, ant = ('pointmaze-medium-navigate-v0', 'cpu'), ('antmaze-medium-navigate-v0', 'cpu')
     columns = [('HIQL', {point: Cell([0.5, 0.6]), ant: Cell([0.4, 0.5])}), ('DreamHIQL', {point: Cell([0.6, 0.7])})]
