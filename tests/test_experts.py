@@ -317,14 +317,18 @@ def record_reference_actions(allow_pickle=False):
 
 
 def test_committed_expert_gives_its_recorded_actions():
-    """The msgpack ant expert acts exactly as the pickle it was converted from did (no pickle is needed)."""
+    """The msgpack ant expert acts as the pickle it was converted from did (no pickle is needed).
+
+    Equal to float32 rounding, not bit for bit: XLA's CPU kernels differ in the last bits between CPUs
+    (the reference was recorded on one; an AMD EPYC and an Intel Xeon differ by up to 7e-7), while a
+    wrong conversion (a swapped or transposed kernel, a missing layer) moves actions by O(0.1-1)."""
     assert os.path.exists(os.path.join(ANT_EXPERT, 'params_400000.msgpack'))
     assert not os.path.exists(os.path.join(ANT_EXPERT, 'params_400000.pkl'))
     reference = np.load(ANT_REFERENCE)
     assert reference['inputs'].shape == (32, 29) and reference['actions'].shape == (32, 8)
     agent, _ = load_expert(ANT_EXPERT, 400000)
     actions = agent.sample_actions(reference['inputs'], seed=jax.random.PRNGKey(0), temperature=0.0)
-    np.testing.assert_array_equal(np.asarray(actions), reference['actions'])
+    np.testing.assert_allclose(np.asarray(actions), reference['actions'], rtol=0, atol=1e-5)
 
 
 def oracle_progress(env, oracle, policy, init_ij, goal_ij, steps):
