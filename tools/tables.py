@@ -422,6 +422,7 @@ def scopes_of(columns):
 
 
 def in_scope(key, scope):
+    """Whether a (task, preset) key belongs to a (preset, suite) scope."""
     return (key[1], suite(key[0])) == scope
 
 
@@ -526,7 +527,7 @@ def _improvement_rows(columns, comparisons, scopes, estimates=None):
         for preset, family in scopes:
             # Over the tasks where both arms have at least two seeds (one-seed tasks would cut every task to one).
             chosen = [(gx, gy) for (t, p), gx, gy in pairs
-                      if (p, suite(t)) == (preset, family) and has_interval(min(gx.n, gy.n))]
+                      if in_scope((t, p), (preset, family)) and has_interval(min(gx.n, gy.n))]
             if len(chosen) < 2:
                 continue
             mx, sx = common_seed_matrix([gx for gx, _ in chosen])
