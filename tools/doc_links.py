@@ -7,11 +7,13 @@ Web links (``https:``, ``mailto:``...) are not fetched. Links inside fenced code
 """
 
 import argparse
+import functools
 import os
 import re
 import sys
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from tools.runs import REPO_ROOT
+
 SKIP_DIRS = {'.git', '.venv', 'venv', 'node_modules', '__pycache__', '.pytest_cache'}
 FENCE = re.compile(r'^(```|~~~).*?^\1', re.S | re.M)
 LINK = re.compile(r'\[[^\]]*\]\(([^)\s]+)(?:\s+"[^"]*")?\)')
@@ -19,7 +21,7 @@ HEADING = re.compile(r'^#{1,6}\s+(.*?)\s*#*\s*$', re.M)
 SCHEME = re.compile(r'^[a-zA-Z][a-zA-Z0-9+.-]*:')
 
 
-def markdown_files(root=ROOT):
+def markdown_files(root=REPO_ROOT):
     """Every ``.md`` file under root, outside hidden and environment folders, sorted."""
     found = []
     for folder, dirs, files in os.walk(root):
@@ -49,6 +51,13 @@ def anchors(text):
     return ids
 
 
+@functools.lru_cache(maxsize=None)
+def file_anchors(path):
+    """The heading ids of the Markdown file at path, read once however many links point into it."""
+    with open(path, encoding='utf-8') as f:
+        return frozenset(anchors(f.read()))
+
+
 def broken_links(path):
     """``(link, why)`` for each relative link of the Markdown file at path that leads nowhere."""
     with open(path, encoding='utf-8') as f:
@@ -61,16 +70,14 @@ def broken_links(path):
         dest = os.path.normpath(os.path.join(os.path.dirname(path), file_part)) if file_part else path
         if not os.path.exists(dest):
             broken.append((target, f'no file {os.path.relpath(dest, os.path.dirname(path))}'))
-        elif anchor and dest.endswith('.md'):
-            with open(dest, encoding='utf-8') as f:
-                if anchor not in anchors(f.read()):
-                    broken.append((target, f'no heading with id "{anchor}"'))
+        elif anchor and dest.endswith('.md') and anchor not in file_anchors(dest):
+            broken.append((target, f'no heading with id "{anchor}"'))
     return broken
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--root', default=ROOT, help='repository root to check')
+    parser.add_argument('--root', default=REPO_ROOT, help='repository root to check')
     args = parser.parse_args(argv)
     problems = [(p, link, why) for p in markdown_files(args.root) for link, why in broken_links(p)]
     for path, link, why in problems:
