@@ -18,7 +18,7 @@ import time
 
 import pytest
 
-from tools import aggregate, cells, export_runs, sweep, tables
+from tools import aggregate, cells, export_runs, stats, sweep, tables
 from tools.runs import ROLLING_CHECKPOINTS, find_run_dirs, has_rolling_checkpoint, load_run, run_status, seed_score
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -116,6 +116,18 @@ def test_seed_score_rules():
     # two after step 1 (the CPU preset's 1, 25k, 50k): the final evaluation
     assert seed_score(rows([0.0, 0.3, 0.7], STEPS3)) == (0.7, 'final')
     assert seed_score(rows([0.4], [1])) == (0.4, 'final')
+
+
+def test_evaluation_se_of_a_score():
+    """Binomial per task, tasks weighted equally, over the evaluations the score averages."""
+    from tools.runs import Run, evaluation_se
+    final = {'step': 400, 'evaluation/task1_success': 0.5, 'evaluation/task2_success': 0.0}
+    run = Run('x', 'finished', '', dict(flags=dict(eval_episodes=10)), [{'step': 1}, {'step': 200}, final])
+    assert evaluation_se(run) == pytest.approx(math.sqrt(0.25 / 10) / 2)  # the final evaluation: (0.025 + 0) / 2^2
+    three = [{'step': s, 'evaluation/task1_success': 0.5} for s in (100, 200, 300)]
+    run = Run('x', 'finished', '', dict(flags=dict(eval_episodes=25)), [{'step': 1}] + three)
+    assert evaluation_se(run) == pytest.approx(math.sqrt(3 * 0.01) / 3)  # last three: their mean's s.e.
+    assert evaluation_se(Run('x', 'finished', '', dict(flags={}), three)) is None  # no episode count
 
 
 def test_run_status(runs_root):
@@ -755,9 +767,49 @@ def test_table2_long_warmup_row_and_all_of_d_low(tmp_path):
     assert [r[column] for r in rows[1:]] == ['50.0 [40.0, 60.0] (n=2)', '25.0 [20.0, 30.0] (n=2)',
                                              '75.0 [70.0, 80.0] (n=2)']
     section = md_rows(text.split('## Probability of improvement', 1)[1])
-    assert [r[0] for r in section[1:]] == ['warm-up on, 0.01 x 100k vs warm-up off, 0.01 x 100k',
-                                           'warm-up 100 updates, 0.01 x 100k vs warm-up on, 0.01 x 100k']
+    comparisons = ['warm-up on, 0.01 x 100k vs warm-up off, 0.01 x 100k',
+                   'warm-up 100 updates, 0.01 x 100k vs warm-up on, 0.01 x 100k',
+                   'warm-up 100 updates, 0.01 x 100k vs warm-up off, 0.01 x 100k']
+    assert [r[0] for r in section[1:]] == comparisons
     assert section[1][3:5] == ['+25.0', '1.00 [1.00, 1.00] (better)']  # 0.6, 0.4 beat 0.2, 0.3 every time
+
+
+def test_table2_paired_by_seed_with_identical_networks(tmp_path):
+    """The paired section: each seed's X - Y, their mean with a t interval (wider than the bootstrap's range at two
+    seeds), and the networks whose logs agree to the digit in every seed's pair (the warm-up leaves the values
+    alone; a value column that differs in one seed's pair takes 'value' out)."""
+    root, out = str(tmp_path / 'runs'), str(tmp_path / 'out')
+    same = {'training/value/value_loss': '0.5', 'validation/value/value_loss': '0.6', 'training/novelty/r_high': '0.1'}
+    for seed, (on, off, long) in enumerate(((0.6, 0.5, 0.7), (0.4, 0.2, 0.8))):
+        for name, agent, success in (('dream_hiql', DREAM_CONFIG, on), ('nowarmup_all', dict(DREAM_CONFIG, warmup_steps=0), off),
+                                     ('warmup0.25x_all', dict(DREAM_CONFIG, warmup_steps=100), long)):
+            run = make_run(root, f'{TASK}__{name}__sd{seed}', seed, [0.0, success], [1, 400], agent=agent, mode='decoupled')
+            logged = dict(same, **{'training/low_actor/actor_loss': str(success)})
+            if name == 'warmup0.25x_all' and seed == 1:
+                logged['validation/value/value_loss'] = '0.61'
+            write_train_csv(run, [dict(logged, step=s) for s in (200, 400)])
+    aggregate.main([root, f'--out_dir={out}', '--table=table2', '--groups_csv=', '--reps=500'])
+    text = read_md(out, 'table2')
+    assert '## Paired by seed' in text
+    rows = md_rows(text.split('## Paired by seed', 1)[1])
+    assert rows[0][-1] == 'identical networks'
+    on_off, long_on, long_off = rows[1:]
+    assert on_off[0].startswith('warm-up on, 0.01 x 100k vs warm-up off') and on_off[2:4] == ['0,1', '+10.0, +20.0']
+    # mean 15.0, sd 7.07 (ddof=1), t_{0.975, 1} = 12.706: 15.0 +- 63.5; the bootstrap of two values is their range
+    assert on_off[4] == '15.0 [-48.5, 78.5] (no detectable difference)' and on_off[5] == '15.0 [10.0, 20.0]'
+    # evaluation noise: one task, 2 episodes; seed 0 0.6 / 0.5, seed 1 0.4 / 0.2 -> sqrt((0.245 + 0.2) / 2) = 47.2 %
+    assert on_off[6] == '47.2'
+    assert on_off[7] == 'novelty, value'
+    assert long_on[7] == 'novelty' and long_off[7] == 'novelty'  # seed 1's long warm-up logged another value loss
+    assert 'no verdict' in tables._paired_verdict(stats.Estimate(0.004, 0.004, 0.004))
+    stats_rows = tables.read_table_csv(os.path.join(out, 'table2_stats.csv'))
+    paired = [r for r in stats_rows if r['kind'] == 'paired_t']
+    assert len(paired) == 3 and paired[0]['point'] == '15' and paired[0]['mean_difference'] == '15'
+    # without train.csv files nothing can be called identical
+    for run in find_run_dirs([root]):
+        os.remove(os.path.join(run, 'train.csv'))
+    aggregate.main([root, f'--out_dir={out}', '--table=table2', '--groups_csv=', '--reps=500'])
+    assert md_rows(read_md(out, 'table2').split('## Paired by seed', 1)[1])[1][7] == 'none'
 
 
 def test_ablation_table_switch_rows_and_mechanism_metrics(tmp_path):

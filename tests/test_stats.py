@@ -133,6 +133,17 @@ def test_seeds_to_detect():
     assert stats.seeds_to_detect([0.5], [0.4, 0.3]) is None
 
 
+def test_t_interval_closed_form():
+    # differences 0.1, 0.2, 0.3: mean 0.2, sd 0.1 (ddof=1), t_{0.975, 2} = 4.302653 -> half width 0.248414
+    est = stats.t_interval([0.1, 0.2, 0.3])
+    assert est.point == pytest.approx(0.2)
+    assert (est.lo, est.hi) == (pytest.approx(0.2 - 0.248414, abs=1e-6), pytest.approx(0.2 + 0.248414, abs=1e-6))
+    assert stats.t_interval([0.05, 0.05]) == stats.Estimate(0.05, 0.05, 0.05)  # no spread, no width
+    assert stats.interval([0.1, 0.2, 0.3]).hi < est.hi  # the bootstrap's range is narrower at three seeds
+    with pytest.raises(ValueError, match='at least two values'):
+        stats.t_interval([0.1])
+
+
 class Cell:
     """A stand-in for ``tools.tables.Group``: the per-seed scores and what the over-tasks rows read of them."""
 

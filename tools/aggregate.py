@@ -34,7 +34,8 @@ Tables and figures (``--table``, comma-separated, or ``all``):
 
 * ``table1``: tasks x agents (GCBC .. HIQL on D_high, DreamHIQL with its defaults), beside each cell
   the paper's Table 1 number and OGBench's published one;
-* ``table2``: DreamHIQL warm-up on / off / other lengths x D_low transitions, beside each cell the paper's Table 2;
+* ``table2``: DreamHIQL warm-up on / off / other lengths x D_low transitions, beside each cell the paper's Table 2,
+  and each comparison paired by seed (per-seed differences, t interval, evaluation noise, identical networks);
 * ``table3``: HIQL merged / HIQL on D_high only / DreamHIQL per task, beside each cell the paper's Table 3;
 * ``fig3``: success vs ``a_plus``; ``figs45``: improvement of DreamHIQL over HIQL-on-D_high vs maze
   size (free cells: medium 26, large 46, giant 86, teleport 45), one PNG per body (the paper's Fig. 4

@@ -143,11 +143,12 @@ def table2(ctx):
     titled = [(label(n, w), by_column[(n, w)]) for n in columns for w in warmups
               if any(by_column[(n, w)].values())]
     have = {t for t, _ in titled}
-    # warm-up on vs off (the paper's question), and each other length vs the default one
+    # warm-up on vs off (the paper's question), and each other length vs the default one and vs none
     pairs = [(label(n, 'on'), label(n, 'off')) for n in columns] + [
-        (label(n, w), label(n, 'on')) for n in columns for w in warmups if w not in ('on', 'off')]
+        (label(n, w), label(n, base)) for n in columns for w in warmups if w not in ('on', 'off')
+        for base in ('on', 'off')]
     pairs = [(x, y) for x, y in pairs if x in have and y in have]
-    extra = interval_sections(ctx, 'table2', titled, pairs)
+    extra = interval_sections(ctx, 'table2', titled, pairs, paired=True)
     write_outputs(ctx, 'table2', 'Table 2: warm-up ablation', caption, header, md_rows, csv_header, csv_rows,
                   used, notes, sections=extra)
 

@@ -21,6 +21,7 @@ import contextlib
 import csv
 import dataclasses
 import json
+import math
 import os
 from typing import Any, Optional
 
@@ -153,10 +154,31 @@ def seed_score(evals: list) -> tuple[float, str]:
     step 1 (the untrained evaluation), the score is the mean of the last three ('last3'); otherwise
     it is the final evaluation ('final'), e.g. the CPU preset's evaluations at 1, 25K and 50K.
     """
+    rows, rule = _scored_rows(evals)
+    return sum(float(r[OVERALL]) for r in rows) / len(rows), rule
+
+
+def _scored_rows(evals):
+    """The evaluations a run's score averages, and the rule's name (:func:`seed_score`)."""
     trained = [r for r in evals if r['step'] > 1]
-    if len(trained) >= LAST_K:
-        return sum(float(r[OVERALL]) for r in trained[-LAST_K:]) / LAST_K, 'last3'
-    return float(evals[-1][OVERALL]), 'final'
+    return (trained[-LAST_K:], 'last3') if len(trained) >= LAST_K else (evals[-1:], 'final')
+
+
+def evaluation_se(run) -> Optional[float]:
+    """The standard error of a run's score from its evaluation episodes alone: what evaluating the same policies
+    again would scatter by. Per evaluation, tasks weigh equally and each task's success is binomial over
+    ``eval_episodes`` episodes (var p (1 - p) / episodes); the score's evaluations count as independent.
+    None without per-task columns or an episode count."""
+    episodes = run.flags.get('eval_episodes')
+    rows, _ = _scored_rows(run.evals)
+    variances = []
+    for row in rows:
+        rates = [float(v) for k, v in row.items() if k.startswith('evaluation/task') and k.endswith('_success')
+                 and v != '']
+        if not episodes or not rates:
+            return None
+        variances.append(sum(p * (1 - p) / episodes for p in rates) / len(rates) ** 2)
+    return math.sqrt(sum(variances)) / len(rows)
 
 
 def describe(value: Any) -> str:

@@ -11,6 +11,9 @@ rliable's stratified bootstrap (runs resampled within each task, tasks kept):
   no difference, and an interval that holds 0.5 means none was detected;
 * ``profile(scores, taus)``: the performance profile, the share of runs scoring above each tau.
 
+and, for two arms run at the same seeds, ``t_interval(differences)``: the mean per-seed difference with
+its Student t interval (scipy), the paired view beside the bootstrap's.
+
 rliable draws its bootstrap indices from numpy's global RNG. Every estimate here seeds it (``seed``,
 default 0) and restores the previous state afterwards, so a table rebuilt from the same runs has
 the same intervals to the last digit, and nothing else that uses the global RNG is disturbed.
@@ -103,6 +106,22 @@ def improvement(x, y, reps=REPS, seed=0):
         points, cis = rly.get_interval_estimates({'x,y': [x, y]}, func, reps=reps,
                                                  confidence_interval_size=CONFIDENCE)
     return Estimate(float(points['x,y'][0]), float(cis['x,y'][0, 0]), float(cis['x,y'][1, 0]))
+
+
+def t_interval(x, confidence=CONFIDENCE):
+    """The mean of ``x`` with its Student t interval (``ddof=1``): for a mean of paired differences over seeds.
+
+    At a handful of seeds a percentile bootstrap's interval of a mean lies within the values' range
+    (at three seeds it is the range); the t interval widens with the few degrees of freedom
+    (t_{0.975} = 4.30 at three seeds), the honest width for so few. Needs two values at least.
+    """
+    from scipy import stats as st
+    x = np.asarray(x, float).ravel()
+    if len(x) < 2:
+        raise ValueError(f'a t interval needs at least two values, got {len(x)}')
+    mean = float(x.mean())
+    half = float(st.t.ppf((1 + confidence) / 2, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
+    return Estimate(mean, mean - half, mean + half)
 
 
 def profile(scores, taus, reps=2_000, seed=0):

@@ -29,7 +29,7 @@ import os
 import numpy as np
 
 from tools import stats
-from tools.runs import OVERALL, atomic_output, describe, seed_score, write_text_atomic
+from tools.runs import OVERALL, atomic_output, describe, evaluation_se, seed_score, write_text_atomic
 
 TASK_ORDER = [f'{body}maze-{maze}-navigate-v0' for body in ('point', 'ant', 'humanoid')
               for maze in ('medium', 'large', 'giant', 'teleport')]
@@ -543,6 +543,94 @@ def _improvement_rows(columns, comparisons, scopes, estimates=None):
     return md, out
 
 
+def _train_log(path):
+    """{step: row} of a run's ``train.csv`` (cells as written, so equal means equal to the last digit); {} without one."""
+    try:
+        with open(os.path.join(path, 'train.csv'), newline='') as f:
+            return {row['step']: row for row in csv.DictReader(f)}
+    except (OSError, KeyError, csv.Error):
+        return {}
+
+
+def identical_networks(path_x, path_y):
+    """The networks (``training/<net>/...`` and ``validation/<net>/...`` columns) that two runs logged the same, to
+    the last digit, at every step both ``train.csv`` files have.
+
+    Two runs of one seed whose settings differ only in a later part of the agent share the rest: the warm-up
+    changes only the low actor, so the values, R and the high actor train the same with and without it. This is
+    that claim measured, not assumed (a network with only empty cells does not count as the same).
+    """
+    x, y = _train_log(path_x), _train_log(path_y)
+    steps = [s for s in x if s in y]
+    if not steps:
+        return set()
+    nets = collections.defaultdict(list)
+    for column in x[steps[0]]:
+        if column in y[steps[0]] and column.count('/') >= 2:
+            nets[column.split('/')[1]].append(column)
+    return {net for net, cols in nets.items()
+            if all(x[s][c] == y[s][c] for s in steps for c in cols) and any(x[s][c] != '' for s in steps for c in cols)}
+
+
+def _runs_by_seed(group):
+    return {r.flags.get('seed'): r for r in group.runs}
+
+
+def _paired_verdict(est):
+    if est.lo == est.hi:  # every seed's difference the same: no spread to judge by
+        return 'equal differences: no spread, no verdict'
+    return 'no detectable difference' if est.covers(0.0) else ('X higher' if est.lo > 0 else 'X lower')
+
+
+def _difference_se(runs_x, runs_y):
+    """The evaluation noise of one seed's X - Y (root mean over seeds of se_x^2 + se_y^2, ``evaluation_se``);
+    None where a run lacks what it needs."""
+    ses = [(evaluation_se(rx), evaluation_se(ry)) for rx, ry in zip(runs_x, runs_y)]
+    if any(a is None or b is None for a, b in ses):
+        return None
+    return math.sqrt(sum(a * a + b * b for a, b in ses) / len(ses))
+
+
+def _paired_rows(columns, comparisons):
+    """Per comparison and task, over the seeds both arms ran: each seed's X - Y, their mean with its t and bootstrap
+    intervals, and the networks the pairs share (:func:`identical_networks`, in every seed's pair)."""
+    cells = dict(columns)
+    md, out = [], []
+    for x_label, y_label in comparisons:
+        keys = [k for k, g in cells[x_label].items() if g is not None and cells[y_label].get(k) is not None]
+        for task, preset in sorted(keys, key=lambda k: (task_sort_key(k[0]), k[1])):
+            gx, gy = cells[x_label][(task, preset)], cells[y_label][(task, preset)]
+            sx, sy = gx.seed_scores(), gy.seed_scores()
+            seeds = sorted(set(sx) & set(sy))
+            if not has_interval(len(seeds)):
+                continue
+            diffs = np.array([sx[s] - sy[s] for s in seeds])
+            t_est, boot = stats.t_interval(diffs), stats.interval(diffs, 'mean', **BOOTSTRAP)
+            rx, ry = _runs_by_seed(gx), _runs_by_seed(gy)
+            shared = set.intersection(*(identical_networks(rx[s].path, ry[s].path) for s in seeds))
+            noise = _difference_se([rx[s] for s in seeds], [ry[s] for s in seeds])
+            md.append([f'{x_label} vs {y_label}', f'{task} ({preset})', _seeds_text(seeds),
+                       ', '.join(f'{100 * d:+.1f}' for d in diffs), f'{t_est.text()} ({_paired_verdict(t_est)})',
+                       boot.text(), '—' if noise is None else pct(noise), ', '.join(sorted(shared)) or 'none'])
+            for kind, est in (('paired_t', t_est), ('paired_bootstrap', boot)):
+                out.append([kind, x_label, y_label, task, preset, _seeds_text(seeds), len(seeds), len(seeds),
+                            *interval_csv_cells(est, len(seeds)), '', '', '', csv_num(t_est.point), ''])
+    return md, out
+
+
+PAIRED_TEXT = (
+    'X - Y seed by seed, over the seeds both arms ran: a seed fixes the data subsets, initial networks and '
+    'minibatches a setting leaves alone, so where a setting changes only part of the agent the rest trains the '
+    'same (identical networks: those whose every logged training and validation column is equal, to the last '
+    'digit, in both runs of every seed, from `train.csv`), and the per-seed differences are free of the '
+    'seed-to-seed spread of what is shared. Mean difference with its Student t 95 % interval (ddof = 1; '
+    't = 4.30 at three seeds) and rliable\'s percentile bootstrap of it (at three seeds, the range of the '
+    'differences: too narrow to lean on at so few seeds); "no detectable difference" when the t interval holds 0. '
+    'Evaluation noise: the standard error of one seed\'s difference from the evaluation episodes alone (binomial '
+    'per task, `tools.runs.evaluation_se`), what evaluating the same two policies again would scatter it by: '
+    'differences well inside it say the setting changed nothing the evaluation can see.')
+
+
 def _profile_figure(ctx, name, columns, scopes):
     """Performance profiles (share of runs x tasks above each success threshold) over the tasks every column has,
     one panel per (preset, suite)."""
@@ -575,11 +663,12 @@ def _profile_figure(ctx, name, columns, scopes):
     return write_figure(ctx, fig, f'{name}_profile.png', dpi=110)
 
 
-def interval_sections(ctx, name, columns, comparisons=(), per_seed=False):
+def interval_sections(ctx, name, columns, comparisons=(), per_seed=False, paired=False):
     """Interval estimates of a table's columns, and probabilities of improvement, with rliable.
 
     ``columns``: [(label, {(task, preset): Group or None})] in display order; ``comparisons``:
-    [(label X, label Y)]; ``per_seed``: put :func:`per_seed_section` first. Returns the sections for
+    [(label X, label Y)]; ``per_seed``: put :func:`per_seed_section` first; ``paired``: add the comparisons
+    seed by seed (:func:`_paired_rows`), for arms run at the same seeds. Returns the sections for
     :func:`write_outputs` (the profile figure among them, as a link) and writes ``<name>_stats.csv``
     (every estimate, per task and over tasks, with its interval and seeds).
     """
@@ -604,13 +693,22 @@ def interval_sections(ctx, name, columns, comparisons=(), per_seed=False):
             'mean difference (normal approximation with the pooled variance; a planning figure).\n\n'
             + md_table(['comparison', 'task', 'n (X, Y)', 'mean difference (points)', 'P(X > Y) [95 % CI]',
                         'seeds per arm to detect'], imp_md))))
+    paired_md, paired_csv = _paired_rows(columns, comparisons) if paired else ([], [])
+    if paired_md:
+        sections.append(('Paired by seed', PAIRED_TEXT + '\n\n' + md_table(
+            ['comparison', 'task', 'seeds', 'X - Y per seed (points)', 'mean difference [95 % t interval]',
+             '[95 % bootstrap]', 'evaluation noise of a difference (points, 1 s.e.)', 'identical networks'],
+            paired_md)))
     image = _profile_figure(ctx, name, columns, scopes)
     if image:
         sections.append(('Performance profile', f'![{os.path.basename(image)}]({os.path.basename(image)})'))
-    rows = _per_task_rows(columns) + agg_csv + imp_csv
+    rows = _per_task_rows(columns) + agg_csv + imp_csv + paired_csv
     buf = io.StringIO()
     buf.write(f'# command: {ctx.command}\n# commit: {ctx.commit}\n# point/lo/hi: mean (kind task, all tasks) or '
               f'P(X > Y) (kind improvement) with its 95 % bootstrap interval, success in %; iqm: interquartile mean\n')
+    if paired_csv:
+        buf.write('# kind paired_t / paired_bootstrap: the mean of the per-seed differences X - Y (points) with its '
+                  'Student t / bootstrap 95 % interval\n')
     writer = csv.writer(buf)
     writer.writerow(STATS_CSV)
     writer.writerows(rows)
