@@ -780,10 +780,12 @@ def test_table2_paired_by_seed_with_identical_networks(tmp_path):
     alone; a value column that differs in one seed's pair takes 'value' out)."""
     root, out = str(tmp_path / 'runs'), str(tmp_path / 'out')
     same = {'training/value/value_loss': '0.5', 'validation/value/value_loss': '0.6', 'training/novelty/r_high': '0.1'}
-    for seed, (on, off, long) in enumerate(((0.6, 0.5, 0.7), (0.4, 0.2, 0.8))):
-        for name, agent, success in (('dream_hiql', DREAM_CONFIG, on), ('nowarmup_all', dict(DREAM_CONFIG, warmup_steps=0), off),
-                                     ('warmup0.25x_all', dict(DREAM_CONFIG, warmup_steps=100), long)):
-            run = make_run(root, f'{TASK}__{name}__sd{seed}', seed, [0.0, success], [1, 400], agent=agent, mode='decoupled')
+    arms = (('dream_hiql', DREAM_CONFIG), ('nowarmup_all', dict(DREAM_CONFIG, warmup_steps=0)),
+            ('warmup0.25x_all', dict(DREAM_CONFIG, warmup_steps=100)))
+    for seed, successes in enumerate(((0.6, 0.5, 0.7), (0.4, 0.2, 0.8))):  # on, off, long
+        for (name, agent), success in zip(arms, successes):
+            run = make_run(root, f'{TASK}__{name}__sd{seed}', seed, [0.0, success], [1, 400], agent=agent,
+                           mode='decoupled')
             logged = dict(same, **{'training/low_actor/actor_loss': str(success)})
             if name == 'warmup0.25x_all' and seed == 1:
                 logged['validation/value/value_loss'] = '0.61'

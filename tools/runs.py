@@ -170,12 +170,14 @@ def evaluation_se(run) -> Optional[float]:
     ``eval_episodes`` episodes (var p (1 - p) / episodes); the score's evaluations count as independent.
     None without per-task columns or an episode count."""
     episodes = run.flags.get('eval_episodes')
+    if not episodes:
+        return None
     rows, _ = _scored_rows(run.evals)
     variances = []
     for row in rows:
         rates = [float(v) for k, v in row.items() if k.startswith('evaluation/task') and k.endswith('_success')
                  and v != '']
-        if not episodes or not rates:
+        if not rates:
             return None
         variances.append(sum(p * (1 - p) / episodes for p in rates) / len(rates) ** 2)
     return math.sqrt(sum(variances)) / len(rows)

@@ -544,7 +544,8 @@ def _improvement_rows(columns, comparisons, scopes, estimates=None):
 
 
 def _train_log(path):
-    """{step: row} of a run's ``train.csv`` (cells as written, so equal means equal to the last digit); {} without one."""
+    """{step: row} of a run's ``train.csv``, cells as written (so equal means equal to the last digit; unlike
+    ``tools.runs.read_eval_csv``, which parses numbers); {} without one."""
     try:
         with open(os.path.join(path, 'train.csv'), newline='') as f:
             return {row['step']: row for row in csv.DictReader(f)}
