@@ -338,6 +338,22 @@ def test_fig3_shows_only_swept_tasks_with_hiql_line(tmp_path):
     assert 'dashed: HIQL on D_high only' in read_md(str(tmp_path), 'fig3')
 
 
+def test_fig3_interval_columns_in_increasing_a_plus(tmp_path):
+    """A value only a later task ran (0.25; tasks go pointmaze first) takes its place among the others in the
+    interval sections, not after them."""
+    other = 'pointmaze-teleport-navigate-v0'
+    root = str(tmp_path / 'runs')
+    for task, values in ((other, (0.1, 0.5)), (TASK, (0.1, 0.25, 0.5))):
+        for a in values:
+            make_run(root, f'{task}__aplus{a}__sd0', 0, [0.0, a], [1, 400], agent=dict(DREAM_CONFIG, a_plus=a),
+                     mode='decoupled', env_name=task)
+    aggregate.main([root, f'--out_dir={tmp_path}', '--table=fig3', '--groups_csv='])
+    with open(tmp_path / 'fig3_stats.csv') as f:
+        rows = [r for r in csv.DictReader(line for line in f if not line.startswith('#')) if r['kind'] == 'all tasks']
+    assert [r['column'] for r in rows if 'antmaze' in r['task']] == ['a_plus=0.1', 'a_plus=0.25', 'a_plus=0.5']
+    assert [r['column'] for r in rows if 'pointmaze' in r['task']] == ['a_plus=0.1', 'a_plus=0.5']
+
+
 def test_seeds_flag_keeps_only_those_seeds(runs_root, tmp_path):
     aggregate.main([runs_root, f'--out_dir={tmp_path}', '--table=fig3', '--groups_csv=', '--seeds=0,1'])
     rows = tables.read_table_csv(str(tmp_path / 'fig3.csv'))

@@ -284,10 +284,12 @@ def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, ba
         ax.set_title(title)
         ax.legend(fontsize=7)
         images.append(write_figure(ctx, fig, f'{name}.png', dpi=120))
-    columns = collections.defaultdict(dict)
+    by_x = collections.defaultdict(dict)
     for (task, preset), points in series.items():
         for x, g in points:
-            columns[f'{SHORT.get(key, key.removeprefix("agent."))}={describe(x)}'][(task, preset)] = g
+            by_x[x][(task, preset)] = g
+    # in increasing x, so a value only one task ran (0.25 beside 0.2, 0.3) sits in its place, not last
+    columns = {f'{SHORT.get(key, key.removeprefix("agent."))}={describe(x)}': cells for x, cells in sorted(by_x.items())}
     comparisons = []
     if baseline is not None:
         base = {k: baseline(*k) for k in series}
