@@ -348,8 +348,7 @@ def test_fig3_interval_columns_in_increasing_a_plus(tmp_path):
             make_run(root, f'{task}__aplus{a}__sd0', 0, [0.0, a], [1, 400], agent=dict(DREAM_CONFIG, a_plus=a),
                      mode='decoupled', env_name=task)
     aggregate.main([root, f'--out_dir={tmp_path}', '--table=fig3', '--groups_csv='])
-    with open(tmp_path / 'fig3_stats.csv') as f:
-        rows = [r for r in csv.DictReader(line for line in f if not line.startswith('#')) if r['kind'] == 'all tasks']
+    rows = [r for r in tables.read_table_csv(str(tmp_path / 'fig3_stats.csv')) if r['kind'] == 'all tasks']
     assert [r['column'] for r in rows if 'antmaze' in r['task']] == ['a_plus=0.1', 'a_plus=0.25', 'a_plus=0.5']
     assert [r['column'] for r in rows if 'pointmaze' in r['task']] == ['a_plus=0.1', 'a_plus=0.5']
 
