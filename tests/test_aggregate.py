@@ -353,6 +353,26 @@ def test_fig3_interval_columns_in_increasing_a_plus(tmp_path):
     assert [r['column'] for r in rows if 'pointmaze' in r['task']] == ['a_plus=0.1', 'a_plus=0.5']
 
 
+def test_fig3_compares_each_a_plus_with_the_default(tmp_path):
+    """Besides HIQL on D_high, every other A_plus is set against the default 0.5 (the question "is there a best
+    A_plus"); 0.5 is not compared with itself."""
+    root = str(tmp_path / 'runs')
+    for seed in (0, 1):
+        for a, score in ((0.1, 0.2), (0.5, 0.5), (1.0, 0.9)):
+            make_run(root, f'{TASK}__aplus{a}__sd{seed}', seed, [0.0, score + seed / 10], [1, 400],
+                     agent=dict(DREAM_CONFIG, a_plus=a), mode='decoupled')
+        make_run(root, f'{TASK}__hiql__sd{seed}', seed, [0.0, 0.4 + seed / 10], [1, 400])
+    aggregate.main([root, f'--out_dir={tmp_path}', '--table=fig3', '--groups_csv='])
+    imp = [(r['column'], r['versus'], r['point']) for r in tables.read_table_csv(str(tmp_path / 'fig3_stats.csv'))
+           if r['kind'] == 'improvement']
+    assert [(x, y) for x, y, _ in imp] == [('a_plus=0.1', 'HIQL on D_high'), ('a_plus=0.5', 'HIQL on D_high'),
+                                            ('a_plus=1.0', 'HIQL on D_high'), ('a_plus=0.1', 'a_plus=0.5'),
+                                            ('a_plus=1.0', 'a_plus=0.5')]
+    # every seed of 0.1 below every seed of 0.5, every seed of 1.0 above: P = 0 and 1
+    assert [float(p) for x, y, p in imp if y == 'a_plus=0.5'] == [0.0, 1.0]
+    assert 'a_plus=1.0 vs a_plus=0.5' in read_md(str(tmp_path), 'fig3')
+
+
 def test_seeds_flag_keeps_only_those_seeds(runs_root, tmp_path):
     aggregate.main([runs_root, f'--out_dir={tmp_path}', '--table=fig3', '--groups_csv=', '--seeds=0,1'])
     rows = tables.read_table_csv(str(tmp_path / 'fig3.csv'))

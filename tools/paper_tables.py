@@ -255,9 +255,10 @@ def ablation(ctx):
 
 
 # --- figures --------------------------------------------------------------------------------------
-def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, baseline=None):
+def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, baseline=None, reference=None):
     """Success vs the signature ``key`` (Figs. 3 and 6): one line per (task, preset), bars the 95 % interval,
-    ``baseline(task, preset)`` (a group or None) dashed; its table, CSV and interval sections."""
+    ``baseline(task, preset)`` (a group or None) dashed; its table, CSV and interval sections. ``reference``:
+    an x (the agent's default) that every other x is also compared against."""
     series = series_by_task(groups, key)
     md_rows, csv_rows, images = [], [], []
     for (task, preset), points in series.items():
@@ -289,13 +290,17 @@ def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, ba
         for x, g in points:
             by_x[x][(task, preset)] = g
     # in increasing x, so a value only one task ran (0.25 beside 0.2, 0.3) sits in its place, not last
-    columns = {f'{SHORT.get(key, key.removeprefix("agent."))}={describe(x)}': cells for x, cells in sorted(by_x.items())}
+    label_of = {x: f'{SHORT.get(key, key.removeprefix("agent."))}={describe(x)}' for x in by_x}
+    columns = {label_of[x]: cells for x, cells in sorted(by_x.items())}
     comparisons = []
     if baseline is not None:
         base = {k: baseline(*k) for k in series}
         if any(b is not None for b in base.values()):
             columns['HIQL on D_high'] = base
             comparisons = [(label, 'HIQL on D_high') for label in columns if label != 'HIQL on D_high']
+    if reference in label_of:
+        # after the baseline's, so adding these leaves every earlier estimate's digits as they were
+        comparisons += [(label_of[x], label_of[reference]) for x in sorted(by_x) if x != reference]
     extra = interval_sections(ctx, name, list(columns.items()), comparisons) if series else []
     write_outputs(ctx, name, title, rule_caption(groups) + ' ' + caption, ['task', 'preset', xlabel, 'success (%)'],
                   md_rows, ['task', 'preset', key, *GROUP_CSV], csv_rows, groups, images=images, sections=extra)
@@ -320,8 +325,9 @@ def fig3(ctx):
     _sweep_figure(ctx, 'fig3', 'Fig. 3: DreamHIQL success vs A_plus', 'agent.a_plus', 'A_plus', groups,
                   'DreamHIQL with warm-up and all of D_low, A_minus = 0; dashed: HIQL on D_high only. Only tasks '
                   'where an A_plus other than 0.5 ran are shown. The paper prints no numbers for Fig. 3 '
-                  '(its text: success first rises then falls as A_plus goes 0.1 -> 1.0; 0.5 is robust).',
-                  baseline=_hiql_on_d_high(ctx))
+                  '(its text: success first rises then falls as A_plus goes 0.1 -> 1.0; 0.5 is robust). '
+                  'Each A_plus is compared with HIQL on D_high and with the default A_plus 0.5.',
+                  baseline=_hiql_on_d_high(ctx), reference=DREAM_DEFAULTS['agent.a_plus'])
 
 
 def fig6(ctx):
