@@ -781,6 +781,19 @@ def test_profile_panels_only_where_the_columns_meet(tmp_path):
     assert tables._profile_figure(ctx, 'u', columns[:1] + [('X', {point: None})], [('cpu', 'pointmaze')]) is None
 
 
+
+def test_profile_lines_stay_apart_past_ten_columns(tmp_path, monkeypatch):
+    """Fig. 3 on pointmaze has 11 columns (10 A_plus values and HIQL): the 11th must not repeat the 1st's look."""
+    point = ('pointmaze-teleport-navigate-v0', 'cpu')
+    columns = [(f'a_plus={i / 10:.1f}', {point: Cell([0.1 + i / 100, 0.2])}) for i in range(1, 11)]
+    columns.append(('HIQL on D_high', {point: Cell([0.2, 0.3])}))
+    ctx = tables.Context(command='test', commit='none', runs=[], groups=[], out_dir=str(tmp_path))
+    drawn = []
+    monkeypatch.setattr(tables, 'write_figure', lambda ctx, fig, filename, dpi: drawn.append(fig))
+    tables._profile_figure(ctx, 't', columns, tables.scopes_of(columns))
+    looks = [(line.get_color(), line.get_linestyle()) for line in drawn[0].axes[0].get_lines()]
+    assert len(looks) == 11 and len(set(looks)) == 11
+
 # --- Table 2's other warm-up lengths, and the mechanism ablations ------------------------------------
 def test_table2_long_warmup_row_and_all_of_d_low(tmp_path):
     """A warm-up other than one pass is its own row ('N updates'), compared with the default one; a run on

@@ -632,6 +632,9 @@ PAIRED_TEXT = (
     'differences well inside it say the setting changed nothing the evaluation can see.')
 
 
+LINESTYLES = ('-', '--', ':')
+
+
 def _profile_figure(ctx, name, columns, scopes):
     """Performance profiles (share of runs x tasks above each success threshold) over the tasks every column has,
     one panel per (preset, suite)."""
@@ -644,12 +647,14 @@ def _profile_figure(ctx, name, columns, scopes):
     drawn = False
     for ax, (preset, family) in zip(axes[0], scopes):
         tasks = shared_tasks(columns, (preset, family))
-        for label, cells in scope_columns(columns, (preset, family)):
+        for i, (label, cells) in enumerate(scope_columns(columns, (preset, family))):
             matrix, seeds = common_seed_matrix([cells[k] for k in tasks])
             if matrix is None:
                 continue
             prof, lo, hi = stats.profile(matrix, taus, seed=BOOTSTRAP['seed'])
-            line, = ax.plot(100 * taus, prof, label=f'{label} (n={len(seeds)})')
+            # past the 10 colours of the default cycle, a new line style keeps every column apart
+            line, = ax.plot(100 * taus, prof, linestyle=LINESTYLES[i // 10 % len(LINESTYLES)],
+                            label=f'{label} (n={len(seeds)})')
             ax.fill_between(100 * taus, lo, hi, alpha=0.15, color=line.get_color())
             drawn = True
         ax.set_xlabel('success threshold tau (%)')
