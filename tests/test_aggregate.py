@@ -781,7 +781,6 @@ def test_profile_panels_only_where_the_columns_meet(tmp_path):
     assert tables._profile_figure(ctx, 'u', columns[:1] + [('X', {point: None})], [('cpu', 'pointmaze')]) is None
 
 
-
 def test_profile_lines_stay_apart_past_ten_columns(tmp_path, monkeypatch):
     """Fig. 3 on pointmaze has 11 columns (10 A_plus values and HIQL): the 11th must not repeat the 1st's look."""
     point = ('pointmaze-teleport-navigate-v0', 'cpu')
@@ -793,6 +792,7 @@ def test_profile_lines_stay_apart_past_ten_columns(tmp_path, monkeypatch):
     tables._profile_figure(ctx, 't', columns, tables.scopes_of(columns))
     looks = [(line.get_color(), line.get_linestyle()) for line in drawn[0].axes[0].get_lines()]
     assert len(looks) == 11 and len(set(looks)) == 11
+
 
 # --- Table 2's other warm-up lengths, and the mechanism ablations ------------------------------------
 def test_table2_long_warmup_row_and_all_of_d_low(tmp_path):

@@ -643,18 +643,19 @@ def _profile_figure(ctx, name, columns, scopes):
         return None
     plt = pyplot()
     taus = np.linspace(0, 1, 51)
+    n_colours = len(plt.rcParams['axes.prop_cycle'])
     fig, axes = plt.subplots(1, len(scopes), figsize=(5.5 * len(scopes), 3.8), squeeze=False)
     drawn = False
     for ax, (preset, family) in zip(axes[0], scopes):
         tasks = shared_tasks(columns, (preset, family))
-        for i, (label, cells) in enumerate(scope_columns(columns, (preset, family))):
+        for label, cells in scope_columns(columns, (preset, family)):
             matrix, seeds = common_seed_matrix([cells[k] for k in tasks])
             if matrix is None:
                 continue
             prof, lo, hi = stats.profile(matrix, taus, seed=BOOTSTRAP['seed'])
-            # past the 10 colours of the default cycle, a new line style keeps every column apart
-            line, = ax.plot(100 * taus, prof, linestyle=LINESTYLES[i // 10 % len(LINESTYLES)],
-                            label=f'{label} (n={len(seeds)})')
+            # each time the colour cycle wraps, a new line style keeps every column apart
+            style = LINESTYLES[len(ax.get_lines()) // n_colours % len(LINESTYLES)]
+            line, = ax.plot(100 * taus, prof, linestyle=style, label=f'{label} (n={len(seeds)})')
             ax.fill_between(100 * taus, lo, hi, alpha=0.15, color=line.get_color())
             drawn = True
         ax.set_xlabel('success threshold tau (%)')
