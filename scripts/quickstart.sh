@@ -1,38 +1,59 @@
 #!/usr/bin/env bash
-# A small demonstration of the paper's comparison on PointMaze-medium, about 10 minutes on 2 CPU cores:
-#   1. generate a small near-expert dataset D_high (noise 0.5) and a small noisy one D_low (noise 30),
+# The paper's comparison at a small scale, on 2 CPU cores:
+#   1. generate a near-expert dataset D_high (noise 0.5) and a noisy one D_low (noise 30) for one maze,
 #      unless they exist already;
-#   2. train HIQL on D_high only, HIQL on D_high + D_low merged, and DreamHIQL (decoupled);
-#   3. print their success rates side by side.
-# It is a demonstration at a tiny scale (200 episodes per dataset, 10k updates, 10 episodes per task),
-# not a result: see results/ for the comparison at the CPU preset and the commands behind it.
+#   2. train HIQL on D_high only, HIQL on D_high + D_low merged, and DreamHIQL (decoupled), side by side;
+#   3. print their success rates, then what the committed CPU-preset results (results/cpu/table3.csv)
+#      say about the same maze.
+# The default setting and what it showed at seeds 0-2 are in results/quickstart/README.md, with the time.
+# Every setting is an environment variable: MAZE, EPISODES, STEPS, WIDTH, BATCH, EVAL_EPISODES, SEED.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
-DATA=${DATA:-data/quickstart}
-OUT=${OUT:-exp}
+DEFAULTS="pointmaze-medium 1000 30000 128 128 20"  # the setting of the committed seeds (results/quickstart/)
+read -r D_MAZE D_EPISODES D_STEPS D_WIDTH D_BATCH D_EVAL <<< "$DEFAULTS"
+MAZE=${MAZE:-$D_MAZE}
+EPISODES=${EPISODES:-$D_EPISODES}
+STEPS=${STEPS:-$D_STEPS}
+WIDTH=${WIDTH:-$D_WIDTH}
+BATCH=${BATCH:-$D_BATCH}
+EVAL_EPISODES=${EVAL_EPISODES:-$D_EVAL}
 SEED=${SEED:-0}
-STEPS=${STEPS:-10000}
-EPISODES=${EPISODES:-200}
-HIGH=pointmaze-medium-navigate-v0
-LOW=pointmaze-medium-navigate_noise30-v0
+DATA=${DATA:-data/quickstart/${MAZE}_ep${EPISODES}}
+OUT=${OUT:-exp}
+GROUP=${GROUP:-quickstart}
+HIGH=$MAZE-navigate-v0
+LOW=$MAZE-navigate_noise30-v0
 
-mkdir -p "$DATA"
-[ -f "$DATA/$HIGH.npz" ] || $PY data_gen/generate_locomaze.py --env_name=pointmaze-medium-v0 \
-  --dataset_type=navigate --noise=0.5 --num_episodes="$EPISODES" --max_episode_steps=1001 --seed=0 \
-  --save_path="$DATA/$HIGH.npz"
-[ -f "$DATA/$LOW.npz" ] || $PY data_gen/generate_locomaze.py --env_name=pointmaze-medium-v0 \
-  --dataset_type=navigate --noise=30 --num_episodes="$EPISODES" --max_episode_steps=1001 --seed=1 \
-  --save_path="$DATA/$LOW.npz"
+mkdir -p "$DATA" "$OUT/$GROUP"
+generate() {  # generate NOISE SEED FILE: one dataset, unless it is there
+  [ -f "$DATA/$3.npz" ] || $PY data_gen/generate_locomaze.py --env_name="$MAZE-v0" --dataset_type=navigate \
+    --noise="$1" --num_episodes="$EPISODES" --max_episode_steps=1001 --seed="$2" --save_path="$DATA/$3.npz" > "$DATA/$3.log" 2>&1 \
+    || { echo "error: generating $3 failed; its output is in $DATA/$3.log" >&2; return 1; }
+}
+generate 0.5 0 "$HIGH" & high=$!
+generate 30 1 "$LOW" & low=$!
+wait $high && wait $low
 
-COMMON=(--env_name=$HIGH --dataset_dir="$DATA" --preset=cpu --train_steps="$STEPS" --eval_interval="$STEPS"
-        --save_interval="$STEPS" --eval_episodes=10 --seed="$SEED" --save_dir="$OUT" --run_group=quickstart
-        --overwrite)
-$PY main.py "${COMMON[@]}" --agent=agents/hiql.py --run_name=hiql_dhigh_sd$SEED
-$PY main.py "${COMMON[@]}" --agent=agents/hiql.py --run_name=hiql_merged_sd$SEED --suboptimal_dataset_name=$LOW
-$PY main.py "${COMMON[@]}" --agent=agents/dream_hiql.py --run_name=dreamhiql_sd$SEED --suboptimal_dataset_name=$LOW
+HIDDEN="($WIDTH,$WIDTH)"
+COMMON=(--env_name=$HIGH --dataset_dir="$DATA" --preset=cpu --train_steps="$STEPS" --log_interval=1000
+        --eval_interval="$STEPS" --save_interval="$STEPS" --eval_episodes="$EVAL_EPISODES" --seed="$SEED"
+        --save_dir="$OUT" --run_group="$GROUP" --overwrite --progress=false
+        --agent.batch_size="$BATCH" --agent.actor_hidden_dims="$HIDDEN" --agent.value_hidden_dims="$HIDDEN")
+run() {  # run NAME AGENT ARGS...: one arm, its output in NAME.log (--agent before its --agent.KEY overrides)
+  local name=$1 agent=$2; shift 2
+  $PY main.py --agent="$agent" "${COMMON[@]}" --run_name="$name" "$@" > "$OUT/$GROUP/$name.log" 2>&1 \
+    || { echo "error: the $name run failed; its output is in $OUT/$GROUP/$name.log" >&2; return 1; }
+}
+echo "Training 3 agents on $MAZE (seed $SEED, $STEPS updates, ${WIDTH}x${WIDTH} MLPs, batch $BATCH) ..."
+run hiql_dhigh_sd$SEED agents/hiql.py & pids=($!)
+run hiql_merged_sd$SEED agents/hiql.py --suboptimal_dataset_name=$LOW & pids+=($!)
+run dreamhiql_sd$SEED agents/dream_hiql.py --suboptimal_dataset_name=$LOW --agent.novelty_hidden_dims="$HIDDEN" & pids+=($!)
+for pid in "${pids[@]}"; do wait "$pid"; done
 
+SEEDS_FLAG=()  # the committed seeds of this setting, where it is the default one
+[ "$MAZE $EPISODES $STEPS $WIDTH $BATCH $EVAL_EPISODES" = "$DEFAULTS" ] && SEEDS_FLAG=(--seeds=results/quickstart/runs)
 echo
-echo "Success rates (demonstration scale; see results/ for real comparisons):"
-$PY scripts/print_success.py "HIQL(D_high)=$OUT/quickstart/hiql_dhigh_sd$SEED" \
-  "HIQL(merged)=$OUT/quickstart/hiql_merged_sd$SEED" "DreamHIQL=$OUT/quickstart/dreamhiql_sd$SEED"
+$PY scripts/print_success.py "HIQL(D_high)=$OUT/$GROUP/hiql_dhigh_sd$SEED" \
+  "HIQL(merged)=$OUT/$GROUP/hiql_merged_sd$SEED" "DreamHIQL=$OUT/$GROUP/dreamhiql_sd$SEED" \
+  "${SEEDS_FLAG[@]}" --committed="$HIGH"
