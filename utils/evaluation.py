@@ -26,6 +26,11 @@ import numpy as np
 from envs.maze_utils import ScopedNumpyRNG
 
 
+# The per-step action key, compiled once: eager fold_in dispatches several primitives, about 1 ms a step,
+# which was most of a short evaluation's time; the compiled one gives the same bits.
+_step_key = jax.jit(jax.random.fold_in)
+
+
 def episode_seed(seed, task_id, episode):
     return int(np.random.SeedSequence([seed, task_id, episode]).generate_state(1)[0] % (2**31))
 
@@ -58,7 +63,7 @@ def run_episodes(agent, envs, task_id, episode_ids, seed, temperature, eval_gaus
     paths = None if trajectories is None else [[ob.copy()] for ob in obs]
     t = 0
     while active.any():
-        actions = np.asarray(agent.sample_actions(obs, goals, seed=jax.random.fold_in(key, t), temperature=temperature))
+        actions = np.asarray(agent.sample_actions(obs, goals, seed=_step_key(key, t), temperature=temperature))
         if eval_gaussian is not None:
             actions = np.clip(actions + noise_rng.normal(0, eval_gaussian, actions.shape), -1, 1)
         for i in np.nonzero(active)[0]:
