@@ -4,8 +4,8 @@ A preset sets agent config entries and run flags *only where the command line do
 explicit ``--agent.batch_size=...`` or ``--train_steps=...`` always wins. The resolved values are
 written to the run's ``flags.json``. Agent defaults stay the paper's (``--preset=none``).
 
-* ``cpu``: the documented small setting with which HIQL learns pointmaze-medium on 2 CPU cores in
-  about 15 minutes per seed (see README, "CPU preset"); evaluation as the benchmark (50 episodes).
+* ``cpu``: the documented small setting of every committed CPU result (README, "Training"); a HIQL
+  run on pointmaze-medium takes about 10 minutes on 2 idle cores; evaluation as the benchmark (50 episodes).
 * ``tiny``: seconds-long smoke runs for tests and CI; it learns nothing useful.
 """
 

@@ -17,7 +17,7 @@
 #           cell); its other cells are worth running (TASKS=antmaze-giant STEPS=table3) only if that run
 #           reaches 5 % at this preset
 #   export  copy the runs' logs back into results/cpu/runs, rebuild the tables and figures there and
-#           copy Table 1 into README.md (tools.sync_readme)
+#           refresh README.md's synced Table 3 (tools.sync_readme)
 #           (Figs. 4-5 from Table 1's HIQL and DreamHIQL runs: no runs of their own)
 # Environment: STEPS (default: all of the above, in that order), SEEDS ("0 1 2"), WORKERS (2),
 #   SAVE_DIR (~/dreamhiql_runs/sweeps), TASKS (pointmaze medium, large, teleport),
