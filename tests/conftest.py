@@ -1,8 +1,52 @@
-"""Shared fixtures."""
+"""Shared fixtures, and the test process's own JAX settings.
+
+The tests check behaviour (files, messages, losses against closed forms, equal results of two runs under
+the same settings), not speed, and most of their time is XLA compiling small networks. So this process
+compiles at XLA's cheapest optimisation level and keeps compiled programs in an on-disk cache that every
+in-process main.py run shares (the end-to-end tier checks determinism and resumption at the default
+level). Set before JAX starts: a ``JAX_COMPILATION_CACHE_DIR`` of your own is kept, and so is an
+``XLA_FLAGS`` (the cheap level is added to it unless it names a level itself)."""
+
+import os
 
 import pytest
 
-from tests.helpers import toy_rows, write_npz
+from tests.helpers import fast_subprocess_env, toy_rows, write_npz
+
+for _key, _value in fast_subprocess_env(os.path.join(os.environ.get('TMPDIR', '/tmp'),
+                                                     'dreamhiql-test-jax-cache')).items():
+    os.environ.setdefault(_key, _value)
+if 'optimization_level' not in os.environ['XLA_FLAGS']:
+    os.environ['XLA_FLAGS'] = fast_subprocess_env('')['XLA_FLAGS']
+
+
+POINTMAZE = 'pointmaze-medium-navigate-v0'
+POINTMAZE_NOISY = 'pointmaze-medium-navigate_noise30-v0'
+
+
+def _generate(path, noise, seed):
+    from data_gen.generate_locomaze import generate
+    generate('pointmaze-medium-v0', 'navigate', noise, 10, 101, seed=seed, save_path=str(path), progress=False)
+
+
+@pytest.fixture(scope='session')
+def pointmaze_dir(tmp_path_factory):
+    """A dataset dir with a tiny near-expert pointmaze-medium file only (10 episodes x 101 rows, noise 0.5):
+    its maze's noisy dataset is missing, as for a user who made only D_high."""
+    d = tmp_path_factory.mktemp('pointmaze')
+    _generate(d / f'{POINTMAZE}.npz', 0.5, seed=0)
+    return d
+
+
+@pytest.fixture(scope='session')
+def pointmaze_pair_dir(pointmaze_dir, tmp_path_factory):
+    """The same near-expert file beside a tiny noisy one (10 x 101, noise 30): both datasets of the maze."""
+    import shutil
+    d = tmp_path_factory.mktemp('pointmaze_pair')
+    for name in os.listdir(pointmaze_dir):
+        shutil.copy(pointmaze_dir / name, d / name)
+    _generate(d / f'{POINTMAZE_NOISY}.npz', 30.0, seed=1)
+    return d
 
 
 @pytest.fixture

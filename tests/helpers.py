@@ -1,4 +1,7 @@
-"""Tiny hand-made datasets whose observations encode their own row index (shared by the tests)."""
+"""Shared test helpers: tiny hand-made datasets whose observations encode their own row index, subprocess
+environments, checkpoint readers, and main.py run inside the test process."""
+
+import os
 
 import numpy as np
 
@@ -83,3 +86,148 @@ def checkpoint_state(run_dir, pattern='checkpoint.*'):
 def agent_params(state):
     """The network parameters of a checkpoint dict (the agent's state dict sits under ``agent`` in some formats)."""
     return state.get('agent', state)['network']['params']
+
+
+class MainResult:
+    """What a main.py run left behind: its exit code and its printed output."""
+
+    def __init__(self, returncode, stdout, stderr):
+        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
+
+
+def run_main_in_process(argv):
+    """``python main.py ARGV`` inside this process, through the same parser, checks and ``main`` as the command
+    line: a :class:`MainResult` with the exit code (0, or what ``sys.exit`` was given) and the captured output.
+
+    The test process also holds absl flags of other entry points (the generator's ``--env_name``, ...), which
+    main.py defines too; they are set aside while main.py's own flags are defined and parsed, then put back, so
+    both kinds of test share one process. JAX's compiled functions stay cached between runs, which is what
+    makes this cheaper than a subprocess (no interpreter start, no import, no recompilation)."""
+    import contextlib
+    import importlib
+    import io
+    import signal
+    import sys
+
+    from absl import flags
+
+    from utils.presets import explicit_agent_keys
+    from utils.validation import precheck_agent_flags
+
+    names = _project_flag_names(flags.FLAGS)
+    set_aside = {name: flags.FLAGS[name] for name in names}
+    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGTERM, signal.SIGINT)}
+    for name in names:
+        delattr(flags.FLAGS, name)
+    out, err, code = io.StringIO(), io.StringIO(), 0
+    old_argv, old_cwd = sys.argv, os.getcwd()
+    try:
+        # As ``python main.py``: the agent file and its --agent.KEY overrides are checked, and main.py's flags
+        # defined (the agent config flag reads sys.argv when it is defined), before anything is parsed.
+        sys.argv = [os.path.join(REPO_ROOT, 'main.py'), *argv]
+        os.chdir(REPO_ROOT)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                precheck_agent_flags(argv, explicit_agent_keys(argv))
+                main = importlib.reload(sys.modules['main']) if 'main' in sys.modules else importlib.import_module('main')
+                main.one_line_flags_parser(sys.argv)
+                main.main([])
+            except SystemExit as e:
+                code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+    finally:
+        sys.argv = old_argv
+        os.chdir(old_cwd)
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
+        for name in _project_flag_names(flags.FLAGS):
+            delattr(flags.FLAGS, name)
+        for name, flag in set_aside.items():
+            flags.FLAGS[name] = flag
+    return MainResult(code, out.getvalue(), err.getvalue())
+
+
+REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+_ABSL_OWN_FLAGS = []
+
+
+def _project_flag_names(flag_values):
+    """The flags defined by this project's modules, not by absl itself (logging, --flagfile, --help...).
+    absl's own are read once, from the modules that defined them, before any flag was set aside and put back
+    (a flag put back is registered without its module)."""
+    if not _ABSL_OWN_FLAGS:
+        _ABSL_OWN_FLAGS.extend(name for name in flag_values
+                               if flag_values.find_module_defining_flag(name, default='').startswith('absl.'))
+    return [name for name in flag_values if name not in _ABSL_OWN_FLAGS]
+
+
+# --- main.py in tests ------------------------------------------------------------------------------
+
+TINY_MAIN_FLAGS = ('--preset=tiny', '--progress=false', '--eval_tasks=1', '--eval_episodes=1')
+
+
+def main_command(*args, tiny=TINY_MAIN_FLAGS):
+    import sys
+    return [sys.executable, os.path.join(REPO_ROOT, 'main.py'), *tiny, *args]
+
+
+def run_main(*args, tiny=TINY_MAIN_FLAGS, env=None, check=False, timeout=600):
+    """main.py with the tiny preset (``tiny``: the flags put first): in this process unless ``env`` is given,
+    then as a subprocess with that environment (e.g. :func:`fast_subprocess_env`). ``check``: fail the test
+    with the run's output unless it exits with 0."""
+    import subprocess
+    if env is None:
+        proc = run_main_in_process([*tiny, *args])
+    else:
+        proc = subprocess.run(main_command(*args, tiny=tiny), cwd=REPO_ROOT, capture_output=True, text=True,
+                              timeout=timeout, env=env)
+    if check and proc.returncode != 0:
+        raise AssertionError(f'main.py failed ({proc.returncode}):\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}')
+    return proc
+
+
+def assert_user_error(proc, *fragments):
+    """docs/errors.md: exit code 2, no traceback, and the message is one line starting with 'error:' that
+    holds every fragment."""
+    assert proc.returncode == 2, (proc.returncode, proc.stdout[-2000:], proc.stderr[-2000:])
+    assert 'Traceback' not in proc.stderr, proc.stderr
+    lines = [line for line in proc.stderr.strip().splitlines() if line.strip()]
+    message = lines[-1]
+    assert message.startswith('error: ') and [line for line in lines if 'error:' in line] == [message], lines
+    for fragment in fragments:
+        assert fragment in message, (fragment, message)
+
+
+def saved_figures():
+    """A context manager: every matplotlib figure saved inside the block (``Figure.savefig``, which ``pyplot``'s
+    savefig calls too), as {file name: Figure}; the files are written as before. A test reads the plotted data
+    back from the Figure, so a picture with the wrong data fails even though a PNG of the usual size exists."""
+    import contextlib
+
+    from matplotlib.figure import Figure
+
+    @contextlib.contextmanager
+    def recording():
+        saved, original = {}, Figure.savefig
+
+        def savefig(fig, fname, *args, **kwargs):
+            saved[os.path.basename(os.fspath(fname))] = fig
+            return original(fig, fname, *args, **kwargs)
+
+        Figure.savefig = savefig
+        try:
+            yield saved
+        finally:
+            Figure.savefig = original
+
+    return recording()
+
+
+class StraightAtGoal:
+    """A deterministic stand-in policy that walks straight at the goal's position: on pointmaze-medium it
+    reaches task 1's goal in under 200 steps and fails tasks whose straight line meets a wall."""
+
+    def sample_actions(self, observations, goals, seed=None, temperature=0.0):
+        d = np.asarray(goals)[:, :2] - np.asarray(observations)[:, :2]
+        return np.clip(d / (np.linalg.norm(d, axis=1, keepdims=True) + 1e-6), -1, 1)

@@ -16,7 +16,10 @@ import subprocess
 import sys
 import time
 
+import matplotlib.colors as mcolors
+import numpy as np
 import pytest
+from matplotlib.collections import PathCollection
 
 from tools import aggregate, cells, export_runs, stats, sweep, tables
 from tools.runs import ROLLING_CHECKPOINTS, find_run_dirs, has_rolling_checkpoint, load_run, run_status, seed_score
@@ -27,6 +30,14 @@ HIQL_CONFIG = dict(agent_name='hiql', batch_size=32, discount=0.99, high_alpha=3
                    value_hidden_dims=[32, 32])
 DREAM_CONFIG = dict(HIQL_CONFIG, agent_name='dream_hiql', decoupled_datasets=True, a_minus=0.0, a_plus=0.5,
                     warmup_steps=32)  # one pass over 1000 D_high transitions at batch 32
+
+
+@pytest.fixture(autouse=True)
+def fewer_bootstrap_resamples(monkeypatch):
+    """tools.aggregate's default of 10000 resamples per estimate is most of these tests' time; they check
+    tables and files, not interval digits at that precision (tests/test_stats.py checks the estimates).
+    A test that passes --reps keeps its own."""
+    monkeypatch.setattr(stats, 'REPS', 500)
 
 
 def make_run(root, name, seed, overall, steps, agent=HIQL_CONFIG, train_steps=400, mode='single', write_eval=True,
@@ -198,11 +209,66 @@ def test_groups_hand_computed(runs_root):
 
 
 # --- the written tables -----------------------------------------------------------------------------
+def recording_figures(mp):
+    """Record every figure tools.tables writes (still writing it) into the returned {file name: Figure}."""
+    figures, save = {}, tables.save_figure
+
+    def record(fig, path, dpi):
+        figures[os.path.basename(path)] = fig
+        return save(fig, path, dpi)
+
+    mp.setattr(tables, 'save_figure', record)
+    return figures
+
+
 @pytest.fixture(scope='module')
-def aggregated(runs_root, tmp_path_factory):
+def aggregated_run(runs_root, tmp_path_factory):
+    """(out_dir, {file name: Figure}) of ``--table=all`` over :func:`runs_root`."""
     out = str(tmp_path_factory.mktemp('results'))
-    aggregate.main([runs_root, f'--out_dir={out}', '--table=all', '--reps=2000'])
-    return out
+    with pytest.MonkeyPatch.context() as mp:
+        figures = recording_figures(mp)
+        aggregate.main([runs_root, f'--out_dir={out}', '--table=all', '--reps=2000'])
+    return out, figures
+
+
+@pytest.fixture(scope='module')
+def aggregated(aggregated_run):
+    return aggregated_run[0]
+
+
+@pytest.fixture(scope='module')
+def aggregated_figures(aggregated_run):
+    return aggregated_run[1]
+
+
+TAUS = np.linspace(0, 1, 51)  # tools.tables._profile_figure's thresholds
+
+
+def assert_profile(ax, label, scores, band=True):
+    """The line ``label`` is the share of ``scores`` above each tau (x in %), inside its band: with two or three
+    runs the 95 % band is [all runs at the lowest, all at the highest] (each all-equal resample has mass >= 1/27
+    > 2.5 %), with one run the line itself."""
+    (line,) = [line for line in ax.get_lines() if line.get_label() == label]
+    scores = np.asarray(scores, float)
+    off_ties = np.abs(TAUS[:, None] - scores[None, :]).min(axis=1) > 1e-9  # a tie is the float's to decide
+    np.testing.assert_allclose(line.get_xdata(), 100 * TAUS)
+    shares = (scores[None, :] > TAUS[:, None]).mean(axis=1)
+    np.testing.assert_array_equal(np.asarray(line.get_ydata())[off_ties], shares[off_ties])
+    if band:
+        (fill,) = [c for c in ax.collections if np.allclose(c.get_facecolor()[0][:3], mcolors.to_rgb(line.get_color()))]
+        vertices = np.concatenate([path.vertices for path in fill.get_paths()])
+        for x, lo, hi, keep in zip(100 * TAUS, scores.min() > TAUS, scores.max() > TAUS, off_ties):
+            ys = vertices[np.isclose(vertices[:, 0], x), 1]
+            if keep:
+                expected = (float(lo), float(hi)) if len(scores) > 1 else (shares[x == 100 * TAUS][0],) * 2
+                assert (ys.min(), ys.max()) == expected, (label, x)
+
+
+def errorbar_points(container):
+    """(x, y, lower end, upper end) of the points of a matplotlib errorbar container."""
+    x, y = (np.asarray(v, float) for v in container.lines[0].get_data())
+    segments = container.lines[2][0].get_segments()
+    return x, y, np.array([seg[:, 1].min() for seg in segments]), np.array([seg[:, 1].max() for seg in segments])
 
 
 def test_table1_markdown_and_csv(aggregated):
@@ -271,6 +337,17 @@ def test_table2_and_table3(aggregated):
     assert [table[0][f'dream_hiql_{k}'] for k in ('ci_lo', 'ci_hi')] == ['70', '90']
 
 
+def test_table3_profile_plots_each_arms_seeds(aggregated, aggregated_figures):
+    """table3_profile.png: one panel (one antmaze task), each arm's seeds' shares above tau with their bands."""
+    (ax,) = aggregated_figures['table3_profile.png'].axes
+    assert ax.get_title() == '1 antmaze task(s), tiny'
+    assert [line.get_label() for line in ax.get_lines()] == ['HIQL merged (n=1)', 'HIQL on D_high (n=3)',
+                                                             'DreamHIQL (n=3)']
+    assert_profile(ax, 'HIQL merged (n=1)', [0.4])  # one seed: no band, the line itself
+    assert_profile(ax, 'HIQL on D_high (n=3)', [np.mean(v[-3:]) for v in HIQL_CURVES.values()])
+    assert_profile(ax, 'DreamHIQL (n=3)', list(DREAM_FINAL.values()))
+
+
 def test_table3_probability_of_improvement(aggregated):
     """Every DreamHIQL seed (0.9, 0.8, 0.7) beats every HIQL seed (0.6, 0.5, 0.6) and the merged run (0.4):
     P(X > Y) = 1 in every resample, so [1.00, 1.00]; the t-test planning figure is 2 seeds per arm
@@ -306,7 +383,42 @@ def test_table3_per_seed_section(aggregated):
                        '1.00 (one seed in an arm: no interval, no verdict)']
 
 
-def test_figures_written(aggregated):
+def assert_figures_plot_the_tables(aggregated, figures):
+    """Fig. 3, Figs. 4-5 and the learning curves drawn from the runs' numbers (the CSVs' and the hand-made runs')."""
+    hiql_scores = [np.mean(v[-3:]) for v in HIQL_CURVES.values()]  # 0.6, 0.5, 0.6
+    dream_scores = list(DREAM_FINAL.values())  # 0.9, 0.8, 0.7
+    # Fig. 3: success vs A_plus (0.3: one seed, no bar; 0.5: three seeds, bar [min, max]) and HIQL dashed
+    (ax,) = figures['fig3.png'].axes
+    (container,) = ax.containers
+    x, y, lo, hi = errorbar_points(container)
+    np.testing.assert_allclose(x, [0.3, 0.5])
+    np.testing.assert_allclose(np.stack([y, lo, hi]), [[30, 80], [30, 70], [30, 90]])
+    (hiql,) = [line for line in ax.get_lines() if line.get_label().startswith('HIQL on D_high')]
+    np.testing.assert_allclose(hiql.get_ydata(), [100 * np.mean(hiql_scores)] * 2)
+    assert hiql.get_linestyle() == '--'
+    # Figs. 4-5: DreamHIQL - HIQL at teleport's 45 free cells, bar the two std (ddof=0) in quadrature
+    (ax,) = figures['figs45_antmaze.png'].axes
+    (container,) = ax.containers
+    x, y, lo, hi = errorbar_points(container)
+    diff, sd = np.mean(dream_scores) - np.mean(hiql_scores), np.hypot(np.std(dream_scores), np.std(hiql_scores))
+    np.testing.assert_allclose(np.stack([x, y, lo, hi]), [[45], [100 * diff], [100 * (diff - sd)], [100 * (diff + sd)]])
+    paper = tables.read_table_csv(os.path.join(aggregated, 'figs45.csv'))[0]['paper']
+    (scatter,) = [c for c in ax.collections if isinstance(c, PathCollection)]  # the paper's point
+    np.testing.assert_allclose(scatter.get_offsets(), [[45, float(paper)]])
+    # learning curves: the mean over seeds at each step, per agent panel
+    panels = {ax.get_title(): ax for ax in figures[f'curves_{TASK}_tiny.png'].axes}
+    curves = {(ax_title, line.get_label()): line for ax_title, ax in panels.items() for line in ax.get_lines()}
+    hiql = curves[('HIQL', 'default (n=3)')]
+    np.testing.assert_allclose(hiql.get_xdata(), STEPS5)
+    np.testing.assert_allclose(hiql.get_ydata(), 100 * np.mean(list(HIQL_CURVES.values()), axis=0))
+    dream = curves[('DreamHIQL (Ours)', 'a_plus=0.5, warmup_steps=32, n_low=None (n=3)')]
+    np.testing.assert_allclose(dream.get_xdata(), STEPS3)
+    np.testing.assert_allclose(dream.get_ydata(), [0, 100 * np.mean(dream_scores) / 2, 100 * np.mean(dream_scores)])
+    merged = curves[('HIQL merged', 'default (n=1)')]
+    np.testing.assert_allclose(merged.get_ydata(), [0, 30, 40])
+
+
+def test_figures_written(aggregated, aggregated_figures):
     fig3 = tables.read_table_csv(os.path.join(aggregated, 'fig3.csv'))
     assert [(r['agent.a_plus'], r['mean'], r['n']) for r in fig3] == [('0.3', '30', '1'), ('0.5', '80', '3')]
     figs45 = tables.read_table_csv(os.path.join(aggregated, 'figs45.csv'))
@@ -315,6 +427,7 @@ def test_figures_written(aggregated):
     assert float(figs45[0]['improvement_std']) == pytest.approx(math.hypot(8.165, 4.714), abs=1e-2)
     for png in ('fig3.png', 'figs45_antmaze.png', f'curves_{TASK}_tiny.png'):
         assert os.path.getsize(os.path.join(aggregated, png)) > 1000
+    assert_figures_plot_the_tables(aggregated, aggregated_figures)
     assert os.path.exists(os.path.join(aggregated, 'fig6.md'))  # no ratio runs: an empty table, still written
     curves = tables.read_table_csv(os.path.join(aggregated, 'curves.csv'))
     hiql = [r for r in curves if r['agent'] == 'hiql']
@@ -596,6 +709,7 @@ def test_failed_cell_fails_the_sweep(tmp_path):
 
 @pytest.mark.parametrize('script,n_cells', [('table1.sh', 7), ('table2.sh', 21), ('table3.sh', 3), ('fig3.sh', 10),
                                           ('fig6.sh', 3), ('figs45.sh', 2), ('ablation.sh', 6)])
+@pytest.mark.e2e
 def test_sweep_scripts_dry_run(script, n_cells, tmp_path):
     env = dict(os.environ, DRY_RUN='1', SEEDS='0', TASKS='pointmaze-teleport', SCALE='cpu',
                SAVE_DIR=str(tmp_path), PYTHON=sys.executable)
@@ -608,6 +722,7 @@ def test_sweep_scripts_dry_run(script, n_cells, tmp_path):
     assert os.listdir(tmp_path) == []  # a dry run creates nothing
 
 
+@pytest.mark.e2e
 def test_cpu_results_pipeline_dry_run(tmp_path):
     script = os.path.join(REPO, 'scripts', 'sweeps', 'cpu_results.sh')
     env = dict(os.environ, DRY_RUN='1', SEEDS='0', TASKS='pointmaze-teleport-navigate-v0',
@@ -624,6 +739,7 @@ def test_cpu_results_pipeline_dry_run(tmp_path):
     assert bad.returncode == 2 and 'unknown step: tabel1' in bad.stderr and bad.stdout == ''
 
 
+@pytest.mark.e2e
 def test_cpu_results_export_step_writes_every_table(tmp_path):
     """STEPS=export: the sweep's logs are copied to OUT/runs and every table and figure is built there."""
     from tools import mechanism
@@ -667,6 +783,7 @@ def test_ray_missing_gives_install_hint(tmp_path, monkeypatch):
         sweep.main(sweep_argv(str(tmp_path), '--ray_address=local', '--dry_run_cmd=true'), echo=lambda _: None)
 
 
+@pytest.mark.e2e
 def test_ray_local_cluster_runs_two_cells(tmp_path):
     pytest.importorskip('ray', reason='ray is optional (requirements-sweeps.txt); the Ray path is not tested here')
     save = str(tmp_path / 'exp')
@@ -774,10 +891,19 @@ def test_profile_panels_only_where_the_columns_meet(tmp_path):
     point, ant = ('pointmaze-medium-navigate-v0', 'cpu'), ('antmaze-medium-navigate-v0', 'cpu')
     columns = [('HIQL', {point: Cell([0.5, 0.6]), ant: Cell([0.4, 0.5])}), ('DreamHIQL', {point: Cell([0.6, 0.7])})]
     ctx = tables.Context(command='test', commit='none', runs=[], groups=[], out_dir=str(tmp_path))
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), pytest.MonkeyPatch.context() as mp:
         warnings.simplefilter('error')  # an empty panel's legend() warns
+        figures = recording_figures(mp)
         path = tables._profile_figure(ctx, 't', columns, tables.scopes_of(columns))
-    assert os.path.getsize(path) > 1000
+    assert path == str(tmp_path / 't_profile.png') and os.path.exists(path)
+    # DreamHIQL has no ant maze cell at all, so HIQL's ant maze panel is HIQL's alone; each panel its own runs
+    ant_ax, point_ax = figures['t_profile.png'].axes
+    assert (ant_ax.get_title(), point_ax.get_title()) == ('1 antmaze task(s), cpu', '1 pointmaze task(s), cpu')
+    assert [line.get_label() for line in ant_ax.get_lines()] == ['HIQL (n=2)']
+    assert_profile(ant_ax, 'HIQL (n=2)', [0.4, 0.5])
+    assert [line.get_label() for line in point_ax.get_lines()] == ['HIQL (n=2)', 'DreamHIQL (n=2)']
+    assert_profile(point_ax, 'HIQL (n=2)', [0.5, 0.6])
+    assert_profile(point_ax, 'DreamHIQL (n=2)', [0.6, 0.7])
     assert tables._profile_figure(ctx, 'u', columns[:1] + [('X', {point: None})], [('cpu', 'pointmaze')]) is None
 
 
@@ -899,6 +1025,7 @@ def test_ablation_table_switch_rows_and_mechanism_metrics(tmp_path):
     assert '70.0 [60.0, 80.0] (n=2)' in t1 and 'settings match' not in t1
 
 
+@pytest.mark.e2e
 def test_ablation_script_reads_the_committed_constant_and_adds_xy_on_ant_mazes(tmp_path):
     env = dict(os.environ, DRY_RUN='1', SEEDS='0', SCALE='cpu', SAVE_DIR=str(tmp_path), PYTHON=sys.executable)
     script = os.path.join(REPO, 'scripts', 'sweeps', 'ablation.sh')

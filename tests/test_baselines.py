@@ -443,6 +443,7 @@ def run_script(*args, **env):
     return out.stdout.strip().splitlines()
 
 
+@pytest.mark.e2e
 def test_hyperparameters_script_dry_run():
     lines = run_script('0 1')
     assert len(lines) == 2 * 8 * 7  # seeds x tasks x agents

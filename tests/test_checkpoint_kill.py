@@ -1,9 +1,12 @@
 """A SIGKILL in the middle of a checkpoint write leaves the previous checkpoint intact.
 
-A child process writes a large checkpoint over and over with ``utils.flax_utils.atomic_write_bytes`` (the
-writer behind the agent checkpoints and the generated dataset files); the test kills it while a write is
-half done and checks that the file at the checkpoint's path is still the last complete version, byte for
-byte, and that the cut-short write stayed in its temporary file.
+Two writers, each in a child process that writes version after version until the test kills it while a
+write is half done: ``utils.run_dir.save_rolling`` on a real HIQL agent at the default network sizes, the
+call main.py makes for its rolling ``checkpoint.msgpack``, and ``utils.flax_utils.atomic_write_bytes`` on a
+large pickle (the writer behind the agent checkpoints and the generated dataset files). Either way the
+file at the checkpoint's path must still be the last complete version, byte for byte (and, for the rolling
+checkpoint, load back through ``utils.run_dir.load_rolling``), and the cut-short write must have stayed in
+its temporary file.
 """
 
 import os
@@ -14,6 +17,7 @@ import sys
 import time
 
 import numpy as np
+import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PAYLOAD_BYTES = 64 * 2**20  # large enough that one write takes many milliseconds
@@ -50,12 +54,13 @@ def partly_written(paths, full_size):
     return False
 
 
-def kill_mid_write(path, full_size, timeout=120):
-    """Start a writer and SIGKILL it while a write is half done (its temporary file, or the checkpoint itself
-    for a writer that is not atomic, holds part of a version). Returns the temporary file's path, and whether
-    the kill landed inside a write (False when the write finished between the last look and the kill)."""
+def kill_mid_write(child, args, path, full_size, timeout=300):
+    """Start the writer ``child`` (Python code run with ``args``) and SIGKILL it while a write is half done (its
+    temporary file, or the checkpoint itself for a writer that is not atomic, holds part of a version). Returns
+    the temporary file's path, and whether the kill landed inside a write (False when the write finished between
+    the last look and the kill)."""
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([ROOT, os.environ.get('PYTHONPATH', '')]).rstrip(os.pathsep))
-    proc = subprocess.Popen([sys.executable, '-c', CHILD, path, str(PAYLOAD_BYTES)], cwd=ROOT, env=env,
+    proc = subprocess.Popen([sys.executable, '-c', child, *args], cwd=ROOT, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     tmp = f'{path}.tmp.{proc.pid}'  # atomic_write_bytes's temporary file
     deadline = time.time() + timeout
@@ -76,16 +81,22 @@ def kill_mid_write(path, full_size, timeout=120):
     return tmp, partly_written([tmp, path], full_size)
 
 
+def killed_inside_a_write(child, args, path, full_size, directory):
+    """:func:`kill_mid_write` until a kill lands inside a write (five tries, each from an empty directory)."""
+    for _ in range(5):
+        tmp, inside_a_write = kill_mid_write(child, args, path, full_size)
+        if inside_a_write:
+            return tmp
+        for name in os.listdir(directory):
+            os.remove(os.path.join(directory, name))
+    raise AssertionError('no kill landed inside a write in five tries')
+
+
+@pytest.mark.e2e  # the atomic writer on a synthetic file; the fast tier kills the real rolling-checkpoint save
 def test_sigkill_during_a_checkpoint_write_keeps_the_previous_file(tmp_path):
     path = str(tmp_path / 'checkpoint.pkl')
     full_size = len(content(0, PAYLOAD_BYTES))
-    for _ in range(5):
-        tmp, inside_a_write = kill_mid_write(path, full_size)
-        if inside_a_write:
-            break
-        for name in os.listdir(tmp_path):  # start the next try from an empty directory
-            os.remove(tmp_path / name)
-    assert inside_a_write, 'no kill landed inside a write in five tries'
+    tmp = killed_inside_a_write(CHILD, [path, str(PAYLOAD_BYTES)], path, full_size, tmp_path)
     with open(path, 'rb') as f:
         data = f.read()
     state = pickle.loads(data)  # loads ...
@@ -98,3 +109,69 @@ def test_sigkill_during_a_checkpoint_write_keeps_the_previous_file(tmp_path):
     assert 0 < len(partial) < full_size
     assert partial == content(version + 1, PAYLOAD_BYTES)[:len(partial)]
     assert sorted(os.listdir(tmp_path)) == sorted(['checkpoint.pkl', os.path.basename(tmp)])
+
+
+# --- the rolling checkpoint, written the way main.py writes it ------------------------------------
+
+
+def rolling_agent():
+    """HIQL at its default sizes (three layers of 512): a rolling checkpoint of about 45 MB."""
+    import jax.numpy as jnp
+
+    from agents.hiql import HIQLAgent, get_config
+    return HIQLAgent.create(0, jnp.zeros((1, 2)), jnp.zeros((1, 2)), get_config())
+
+
+def rolling_meta(version):
+    """What version ``version`` saves besides the agent: its step, a host RNG and the training seconds."""
+    return dict(step=version, host_rng=np.random.default_rng(version), train_time=float(version))
+
+
+ROLLING_CHILD = """
+import sys
+
+from tests.test_checkpoint_kill import rolling_agent, rolling_meta
+from utils import run_dir as rundir
+
+agent, version = rolling_agent(), 0
+while True:
+    rundir.save_rolling(agent, sys.argv[1], **rolling_meta(version))
+    version += 1
+"""
+
+
+def test_sigkill_during_main_py_s_rolling_checkpoint_keeps_the_previous_one(tmp_path):
+    import jax
+
+    from utils import run_dir as rundir
+
+    agent = rolling_agent()  # the child's agent: same seed, same parameters
+    run_dir = tmp_path / 'run'
+    os.makedirs(run_dir)
+    path = str(run_dir / rundir.ROLLING_CHECKPOINT)
+
+    def version_bytes(version):
+        """The bytes save_rolling writes for ``version`` (written here to a directory of their own)."""
+        other = tmp_path / f'reference_{version}'
+        os.makedirs(other, exist_ok=True)
+        rundir.save_rolling(agent, str(other), **rolling_meta(version))
+        with open(other / rundir.ROLLING_CHECKPOINT, 'rb') as f:
+            return f.read()
+
+    # the versions differ in a few bytes of meta data only: a write is partial well below any version's size
+    full_size = len(version_bytes(0)) - 4096
+    tmp = killed_inside_a_write(ROLLING_CHILD, [str(run_dir)], path, full_size, run_dir)
+    restored, meta = rundir.load_rolling(agent, str(run_dir))  # loads: its checksum matches its contents
+    version = meta['step']
+    assert meta == dict(step=version, host_rng=np.random.default_rng(version).bit_generator.state,
+                        train_time=float(version))
+    with open(path, 'rb') as f:
+        assert f.read() == version_bytes(version)  # a complete version, byte for byte
+    params = (restored.network.params, agent.network.params)
+    assert all(np.array_equal(a, b) for a, b in zip(*(jax.tree_util.tree_leaves(p) for p in params)))
+    # the killed write was the next version, cut short in its temporary file; it replaced nothing
+    with open(tmp, 'rb') as f:
+        partial = f.read()
+    assert 0 < len(partial) < full_size
+    assert partial == version_bytes(version + 1)[:len(partial)]
+    assert sorted(os.listdir(run_dir)) == sorted([rundir.ROLLING_CHECKPOINT, os.path.basename(tmp)])

@@ -8,12 +8,14 @@ import os
 import subprocess
 import sys
 
+import matplotlib.image as mimage
 import numpy as np
 import pytest
 
 from didactic import optimal_weight as ow
 from didactic import random_walk_1d as rw
 from didactic import value_estimation_2d as v2
+from tests.helpers import saved_figures
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -191,25 +193,117 @@ def test_count_weighted_combination():
     assert -10.0 <= out[0, 2] <= 0.0
 
 
+# ----------------------------------------------------------------------------- the figures' data
+
+# Each script at small settings: the command line's flags and the same settings for its run().
+V2_CONFIG = dict(grid_size=6, goal=(4.0, 4.0), goal_radius=1.0, expert_noise=1.0, suboptimal_noise=10.0,
+                 num_expert=3, num_suboptimal=3, horizon=15, gamma=0.95)
+SCRIPTS = {
+    'didactic.optimal_weight': (
+        ['--p_values=0.5,2', '--num_trials=200', '--num_plot_p=20', '--n2=20'],
+        lambda out: ow.run(1.0, 1.0, 1.0, 1.0, 20, [0.5, 2.0], 200, 0.01, 100.0, 20, 0, out),
+        ['optimal_weight.png']),
+    'didactic.random_walk_1d': (
+        ['--n=4', '--N=3', '--p2_values=0.2,0.8', '--num_repeats=5'],
+        lambda out: rw.run(4, 3, 1.0, 1.0, 0.8, [0.2, 0.8], 5, 0, out),
+        ['random_walk_1d.png']),
+    'didactic.value_estimation_2d': (
+        ['--grid_size=6', '--goal_x=4', '--goal_y=4', '--num_expert=3', '--num_suboptimal=3', '--horizon=15',
+         '--num_repeats=2'],
+        lambda out: v2.run(V2_CONFIG, ['mc', 'shortest_path'], 2, 0, out),
+        ['value_estimation_2d_mc.png', 'value_estimation_2d_shortest_path.png']),
+}
+
+
+def labelled(ax, prefix):
+    return [line for line in ax.get_lines() if line.get_label().startswith(prefix)]
+
+
+def check_optimal_weight(figs, rows):
+    """Left: w*(p) of each setting (Eq. 7's minimiser and paper Eq. 11) on the p grid, and the numerical
+    minimiser at the marker p; right: Eq. 7's MSE(w) at p = 4 and the two w* lines."""
+    left, right = figs['optimal_weight.png'].axes[:2]
+    ps, marker_ps = np.geomspace(0.01, 100.0, 20), np.geomspace(0.01, 100.0, 9)
+    settings = [(1.0, 1.0, 1.0, 1.0), (0.0, 0.0, 1.0, 1.0), (2.0, 2.0, 1.0, 1.0)]
+    ours, paper = labelled(left, 'w* (Eq. 7 minimiser)'), labelled(left, 'paper Eq. 11')
+    markers = [line for line in left.get_lines() if line.get_marker() == 'o' and len(line.get_xdata())]
+    assert len(ours) == len(paper) == len(markers) == 3
+    for consts, a, b, m in zip(settings, ours, paper, markers):
+        np.testing.assert_allclose(a.get_xdata(), ps)
+        np.testing.assert_allclose(a.get_ydata(), ow.w_star_p(ps, *consts), rtol=1e-12)
+        np.testing.assert_allclose(b.get_ydata(), ow.w_star_paper_eq11(ps, *consts), rtol=1e-12)
+        np.testing.assert_allclose(m.get_xdata(), marker_ps)
+        np.testing.assert_allclose(m.get_ydata(), [ow.numerical_w_star(p * 20, 20, *consts) for p in marker_ps])
+    (mse,) = labelled(right, 'Eq. 7')
+    ws = np.linspace(-0.5, 1.5, 201)
+    np.testing.assert_allclose(mse.get_xdata(), ws)
+    np.testing.assert_allclose(mse.get_ydata(), ow.mse_of_weight(ws, *ow.bias_variance_terms(80, 20, 1, 1, 1, 1)))
+    (w_line,) = labelled(right, 'w* ours')
+    np.testing.assert_allclose(w_line.get_xdata(), [ow.w_star(80, 20, 1, 1, 1, 1)] * 2)
+    (eq10,) = labelled(right, 'paper Eq. 10')
+    np.testing.assert_allclose(eq10.get_xdata(), [ow.w_star_paper_eq10(80, 20, 1, 1, 1, 1)] * 2)
+
+
+def check_random_walk(figs, rows):
+    """Left: each estimator's MSE +- s.e. against p2, as the returned rows hold them; right: the visit counts."""
+    left, right = figs['random_walk_1d.png'].axes[:2]
+    assert len(left.containers) == 3
+    for container, name in zip(left.containers, ('policy1', 'policy2', 'combined')):
+        line = container.lines[0]
+        np.testing.assert_allclose(np.asarray(line.get_xdata(), float), [r['p2'] for r in rows])
+        np.testing.assert_allclose(np.asarray(line.get_ydata(), float), [r[name] for r in rows])
+        bar = container.lines[2][0].get_segments()  # the error bars: from m - se to m + se
+        np.testing.assert_allclose([seg[1, 1] - seg[0, 1] for seg in bar], [2 * r[name + '_se'] for r in rows])
+    lines = right.get_lines()
+    np.testing.assert_allclose(lines[0].get_xdata(), np.arange(-4, 5))
+    np.testing.assert_allclose(lines[0].get_ydata(), rows[0]['counts1'])
+    np.testing.assert_allclose([line.get_ydata() for line in lines[1:]], [r['counts2'] for r in rows])
+
+
+def check_value_2d(figs, per_repeat):
+    """The ground-truth map, each map's MSE in its title against what is drawn, and the MSE bars."""
+    truth = v2.ground_truth_values(6, np.array(V2_CONFIG['goal']), 1.0, 0.95)
+    for name in ('mc', 'shortest_path'):
+        fig = figs[f'value_estimation_2d_{name}.png']
+        maps = fig.axes[:4]
+        np.testing.assert_array_equal(maps[0].images[0].get_array(), truth.T)
+        for ax in maps[1:]:
+            drawn = np.asarray(ax.images[0].get_array()).T
+            assert drawn.shape == truth.shape
+            assert f'MSE {v2.mse(drawn, truth):.2f} (repeat 0)' in ax.get_title()
+        (bars,) = [ax for ax in fig.axes if ax.patches]
+        heights = [patch.get_height() for patch in bars.patches]
+        np.testing.assert_allclose(heights, [per_repeat[name][k].mean() for k in ('expert', 'suboptimal',
+                                                                                   'combined')])
+
+
+CHECKS = {'didactic.optimal_weight': check_optimal_weight, 'didactic.random_walk_1d': check_random_walk,
+          'didactic.value_estimation_2d': check_value_2d}
+
+
+@pytest.mark.parametrize('module', sorted(SCRIPTS))
+def test_figures_plot_what_the_scripts_computed(tmp_path, module):
+    _, run, pngs = SCRIPTS[module]
+    with saved_figures() as figs:
+        result, paths = run(str(tmp_path))
+    assert sorted(figs) == sorted(pngs) and paths == [str(tmp_path / p) for p in pngs]
+    CHECKS[module](figs, result)
+
+
 # ----------------------------------------------------------------------------- smoke: the scripts
 
-@pytest.mark.parametrize('module,flags,pngs', [
-    ('didactic.optimal_weight',
-     ['--p_values=0.5,2', '--num_trials=200', '--num_plot_p=20', '--n2=20'],
-     ['optimal_weight.png']),
-    ('didactic.random_walk_1d',
-     ['--n=4', '--N=3', '--p2_values=0.2,0.8', '--num_repeats=5'],
-     ['random_walk_1d.png']),
-    ('didactic.value_estimation_2d',
-     ['--grid_size=6', '--goal_x=4', '--goal_y=4', '--num_expert=3', '--num_suboptimal=3',
-      '--horizon=15', '--num_repeats=2'],
-     ['value_estimation_2d_mc.png', 'value_estimation_2d_shortest_path.png']),
-])
-def test_script_runs_end_to_end(tmp_path, module, flags, pngs):
+@pytest.mark.parametrize('module', sorted(SCRIPTS))
+@pytest.mark.e2e
+def test_script_runs_end_to_end(tmp_path, module):
+    """The command line draws the same pictures as run() with the same settings (whose data the test above
+    checks), pixel for pixel."""
+    flags, run, pngs = SCRIPTS[module]
     env = dict(os.environ, MPLBACKEND='Agg')
-    result = subprocess.run([sys.executable, '-m', module, f'--out_dir={tmp_path}', *flags],
+    result = subprocess.run([sys.executable, '-m', module, f'--out_dir={tmp_path / "cli"}', *flags],
                             cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr[-2000:]
+    with saved_figures() as figs:
+        values, _ = run(str(tmp_path / 'here'))
+    CHECKS[module](figs, values)
     for name in pngs:
-        path = tmp_path / name
-        assert path.exists() and path.stat().st_size > 1000
+        np.testing.assert_array_equal(mimage.imread(tmp_path / 'cli' / name), mimage.imread(tmp_path / 'here' / name))

@@ -56,6 +56,7 @@ def numpy_batch(high, low, config, seed=0):
                                                                                        np.random.default_rng(seed)))
 
 
+@pytest.mark.e2e  # 3000 full updates: a training run's worth, so in the long tier with the subprocess runs
 def test_novelty_ratio_converges_to_targets_and_density_ratio(two_regions):
     from utils.datasets import JaxDualSampler, device_arrays
     from utils.train_loop import fused_updates
@@ -120,9 +121,10 @@ def test_value_gradients_stay_in_their_own_networks(two_regions):
     config = tiny_config()
     agent = make_agent(high, config)
     batch = numpy_batch(high, low, config)
-    exploit = jax.grad(lambda p: agent.value_loss(batch, p)[0])(agent.network.params)
-    explore = jax.grad(lambda p: agent.value_loss(batch['suboptimal'], p, prefix='explore_')[0])(agent.network.params)
-    novelty = jax.grad(lambda p: agent.novelty_loss(batch, p)[0])(agent.network.params)
+    grad = lambda loss: jax.jit(jax.grad(loss))(agent.network.params)  # noqa: E731  (compiled: eager is slow)
+    exploit = grad(lambda p: agent.value_loss(batch, p)[0])
+    explore = grad(lambda p: agent.value_loss(batch['suboptimal'], p, prefix='explore_')[0])
+    novelty = grad(lambda p: agent.novelty_loss(batch, p)[0])
     assert nonzero_modules(exploit) == {'modules_goal_rep', 'modules_value'}
     assert nonzero_modules(explore) == {'modules_explore_goal_rep', 'modules_explore_value'}
     assert nonzero_modules(novelty) == {'modules_novelty'}
@@ -231,6 +233,42 @@ def test_constant_novelty_is_the_fixed_weight_mix(two_regions):
         make_agent(high, tiny_config(novelty='constant', novelty_constant=1.5))
 
 
+def test_constant_novelty_holds_through_real_updates(two_regions):
+    """novelty='constant' through real updates: each update's low actor reads the fixed-weight mix of the values it
+    was computed with (logged R, advantage and explore share), and afterwards the mix still uses the constant at
+    every state. The network is left to its own loss (the docstring: it still trains and is logged): update for
+    update its parameters are those of a 'learned' run on the same batches, so the constant neither freezes it nor
+    feeds it."""
+    high, low = two_regions
+    config = tiny_config(warmup_steps=0, novelty='constant', novelty_constant=0.3)
+    agent, learned = make_agent(high, config), make_agent(high, tiny_config(warmup_steps=0))
+    start = agent.network.params['modules_novelty']
+    for seed in range(2):
+        batch = numpy_batch(high, low, config, seed=seed)
+        e, e1, x, x1, _, _ = parts(agent, batch)  # the values this update's loss reads (pre-step parameters)
+        agent, info = agent.update(batch)
+        learned, learned_info = learned.update(batch)
+        adv = 0.7 * (e1 - e) + 0.3 * (x1 - x)
+        assert float(info['low_actor/r_mean']) == pytest.approx(0.3, abs=1e-6)  # a float32 mean of 0.3s
+        np.testing.assert_allclose(float(info['low_actor/adv_mix']), adv.mean(), rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(float(info['low_actor/adv']), adv.mean(), rtol=1e-5, atol=1e-6)
+        explore, exploit = np.abs(0.3 * (x1 - x)).mean(), np.abs(0.7 * (e1 - e)).mean()
+        np.testing.assert_allclose(float(info['low_actor/explore_share']), explore / (exploit + explore), rtol=1e-5)
+        np.testing.assert_allclose(float(info['novelty/loss']), float(learned_info['novelty/loss']), rtol=1e-6)
+        jax.tree_util.tree_map(lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-7),
+                               agent.network.params['modules_novelty'], learned.network.params['modules_novelty'])
+    assert int(agent.network.step) == 3
+    moved = jax.tree_util.tree_map(lambda a, b: float(jnp.abs(a - b).max()), start,
+                                   agent.network.params['modules_novelty'])
+    assert max(jax.tree_util.tree_leaves(moved)) > 1e-4  # the network trained
+    probe = jnp.asarray(np.random.default_rng(3).uniform(-5, 5, (64, 2)), jnp.float32)  # in and outside the data
+    np.testing.assert_array_equal(agent.mixing_weight(probe), np.full(64, 0.3, np.float32))
+    assert not np.allclose(agent.novelty(probe), 0.3)
+    adv, _ = agent.low_actor_advantage(batch)
+    e, e1, x, x1, _, _ = parts(agent, batch)
+    np.testing.assert_allclose(np.asarray(adv), 0.7 * (e1 - e) + 0.3 * (x1 - x), rtol=1e-5, atol=1e-6)
+
+
 def test_novelty_input_xy_reads_only_the_position(two_regions):
     high, low = (padded(d, 3, seed) for d, seed in zip(two_regions, (1, 2)))
     obs = jnp.asarray(high['observations'][:64])
@@ -271,6 +309,61 @@ def test_low_actor_data_both_trains_on_d_low_rows(two_regions):
     assert set(jax_batch['suboptimal']) == set(sub)
     _, info = agent.update(batch)
     assert np.isfinite(float(info['low_actor/actor_loss']))
+
+
+def marked_rows(episode_lengths, mark, seed):
+    """Episodes whose observation is (stored row index, episode id, ``mark``): every sampled row names its origin."""
+    from tests.helpers import toy_rows
+    from utils.datasets import Dataset, to_layout
+    rows = toy_rows(episode_lengths, obs_dim=3, seed=seed)
+    rows['observations'][:, 2] = mark
+    return Dataset(to_layout(rows)), np.repeat(np.cumsum(episode_lengths), episode_lengths) - 2
+
+
+def check_low_actor_rows(sub, last_valid, k):
+    """D_low rows with their own subgoals: s_t a transition of D_low, s_{t+1} its next row and the goal
+    s_{min(t+k, last transition of its episode)} of the same episode (the final stored state is never one)."""
+    obs, nxt, goals = (np.asarray(sub[key]) for key in ('observations', 'next_observations', 'low_actor_goals'))
+    assert (obs[:, 2] == 1).all() and (nxt[:, 2] == 1).all() and (goals[:, 2] == 1).all()  # all from D_low
+    t = obs[:, 0].astype(int)
+    assert (t <= last_valid[t]).all()  # a transition, not an episode's final stored state
+    np.testing.assert_array_equal(nxt[:, 0], t + 1)
+    expected = np.minimum(t + k, last_valid[t])
+    np.testing.assert_array_equal(goals[:, 0], expected)
+    np.testing.assert_array_equal(goals[:, 1], obs[:, 1])  # inside its own episode
+    assert (expected < t + k).any() and (expected == t + k).any()  # both sides of the clamp were drawn
+
+
+def test_low_actor_data_both_takes_d_low_subgoals_from_d_low(two_regions):
+    """low_actor_data='both': the low actor's batch is D_high's rows then D_low's, each with its own subgoal
+    s_{min(t+k, end)} from its own dataset (both samplers), and the loss an update takes is the mean over both
+    halves: the D_high half's loss and the D_low half's, each as the default agent computes it on that half."""
+    from utils.datasets import JaxDualSampler, device_arrays
+    high, high_last = marked_rows([6, 9, 12, 7, 10] * 4, mark=0, seed=0)
+    low, low_last = marked_rows([8, 11, 7, 10, 9] * 4, mark=1, seed=1)
+    config = tiny_config(warmup_steps=0, low_actor_data='both', subgoal_steps=3)
+    n, k = config.batch_size, config.subgoal_steps
+    batch = numpy_batch(high, low, config)
+    check_low_actor_rows(batch['suboptimal'], low_last, k)
+    data = jax.device_put(dict(high=device_arrays(high), low=device_arrays(low)))
+    check_low_actor_rows(JaxDualSampler(config).sample(n, jax.random.PRNGKey(0), data)['suboptimal'], low_last, k)
+    # D_high's rows keep D_high's subgoals
+    t = np.asarray(batch['observations'][:, 0]).astype(int)
+    assert (np.asarray(batch['observations'][:, 2]) == 0).all()
+    np.testing.assert_array_equal(np.asarray(batch['low_actor_goals'][:, 0]), np.minimum(t + k, high_last[t]))
+
+    merged = dreamhiql_low_actor_batch(batch)
+    for key in ('observations', 'next_observations', 'actions', 'low_actor_goals'):
+        np.testing.assert_array_equal(merged[key][:n], batch[key])
+        np.testing.assert_array_equal(merged[key][n:], batch['suboptimal'][key])
+    agent = DreamHIQLAgent.create(0, high['observations'][:1], high['actions'][:1], config)
+    default = agent.replace(config=agent.config.copy({'low_actor_data': 'high'}))
+    params = agent.network.params
+    on_high = default.low_actor_loss(batch, params)[0]
+    on_low = default.low_actor_loss(dict(batch, **{key: batch['suboptimal'][key] for key in merged}), params)[0]
+    _, info = agent.update(batch)
+    np.testing.assert_allclose(float(info['low_actor/actor_loss']), (on_high + on_low) / 2, rtol=1e-5)
+    assert abs(float(on_high - on_low)) > 1e-3  # the two halves differ, so a missing half would show
 
 
 def test_unknown_switch_value_is_refused(two_regions):
@@ -401,3 +494,19 @@ class TableConstantR(TableAgent):
     """The table's values with the agent's own constant R (``novelty='constant'``)."""
 
     mixing_weight = DreamHIQLAgent.mixing_weight
+
+
+def test_explore_share_under_mix_advantage_on_the_hand_made_case(small_dream_agent):
+    """mix='advantage' weighs both sides of a transition by R(s_t), so explore_share is
+    mean |R (X' - X)| / (mean |(1 - R) (E' - E)| + mean |R (X' - X)|)."""
+    agent = TableAgent(rng=small_dream_agent.rng, network=small_dream_agent.network,
+                       config=small_dream_agent.config.copy({'mix': 'advantage'}))
+    obs = lambda ids: jnp.asarray([[i, 0.0] for i in ids], jnp.float32)  # noqa: E731
+    batch = dict(observations=obs([0, 2]), next_observations=obs([1, 3]), low_actor_goals=obs([0, 0]))
+    adv, info = agent.low_actor_advantage(batch)
+    # 0 -> 1: R = 0.2, E' - E = 1, X' - X = 4: A = 0.8 * 1 + 0.2 * 4 = 1.6; exploit term 0.8, explore term 0.8.
+    # 2 -> 3: R = 0.5, E' - E = 0, X' - X = -2: A = 0.5 * 0 + 0.5 * (-2) = -1.0; exploit term 0, explore term 1.0.
+    np.testing.assert_allclose(np.asarray(adv), [1.6, -1.0], rtol=1e-6)
+    assert float(info['explore_share']) == pytest.approx(0.9 / 1.3, rel=1e-6)  # 9/13; 'value' gives 0.95 here
+    assert float(info['adv_mix']) == pytest.approx(0.3, rel=1e-6)
+    assert float(info['r_mean']) == pytest.approx(0.35, rel=1e-6)

@@ -223,6 +223,7 @@ def expert_runs(tmp_path_factory):
     return root, run_a
 
 
+@pytest.mark.e2e
 def test_cli_maps_every_flag_and_fails_in_one_line(tmp_path):
     """The CLI path up to ``train`` (flags -> settings, agent overrides), on an error that stops before any work."""
     cmd = [sys.executable, os.path.join(ROOT, 'data_gen', 'train_expert.py'), f'--save_dir={tmp_path}', '--resume',

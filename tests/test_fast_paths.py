@@ -5,6 +5,7 @@ import numpy as np
 
 from agents.hiql import HIQLAgent
 from envs.env_utils import make_env
+from tests.helpers import StraightAtGoal
 from tests.test_hiql import tiny_setup
 from utils.datasets import JaxHGCSampler, device_arrays
 from utils.evaluation import evaluate
@@ -31,18 +32,10 @@ def test_vmapped_two_seed_run_matches_two_single_seed_runs():
             np.testing.assert_allclose(a, np.asarray(b)[i], rtol=2e-4, atol=2e-5)
 
 
-class TowardsGoal:
-    """A deterministic policy that walks straight at the goal: it succeeds on some tasks, fails on others."""
-
-    def sample_actions(self, observations, goals, seed=None, temperature=0.0):
-        d = np.asarray(goals)[:, :2] - np.asarray(observations)[:, :2]
-        return np.clip(d / (np.linalg.norm(d, axis=1, keepdims=True) + 1e-6), -1, 1)
-
-
 def test_batched_evaluation_equals_sequential_for_a_deterministic_policy():
     for env_name, task_id in (('pointmaze-medium-v0', 3), ('pointmaze-teleport-v0', 3)):
         envs = [make_env(env_name) for _ in range(4)]
-        batched = evaluate(TowardsGoal(), envs, task_id, num_episodes=6, seed=1)  # waves of 4 and 2 episodes
-        sequential = evaluate(TowardsGoal(), envs[:1], task_id, num_episodes=6, seed=1)
+        batched = evaluate(StraightAtGoal(), envs, task_id, num_episodes=6, seed=1)  # waves of 4 and 2 episodes
+        sequential = evaluate(StraightAtGoal(), envs[:1], task_id, num_episodes=6, seed=1)
         assert batched == sequential, (env_name, batched, sequential)
         assert 0 < batched['episode_length'] <= 1000

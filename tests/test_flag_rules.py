@@ -1,17 +1,20 @@
 """Every entry point answers bad input in one line (utils/flag_rules.py, utils/validation.py).
 
 Property tests (hypothesis, derandomised: the same examples on every run): flag values drawn from a
-mix of valid, boundary and invalid values of the right and wrong types are either accepted by their
-rule or rejected with exactly one line naming the flag; end to end, each script started with a
-drawn bad value exits with code 2 and one ``error:`` line, no traceback. Also: every flag of every
-script has a rule or a stated reason not to, and docs/errors.md's "Flag values" section is the
-tables' own rendering.
+mix of valid, boundary and invalid values of the right and wrong types are accepted exactly when the
+rule's declared bounds (``Rule.bounds``: the factory's kind, ends and options; a definition written
+here for the few hand-made rules) allow them, and otherwise rejected with exactly one line naming the
+flag and the value; end to end, each script started with a drawn bad value exits with code 2 and one
+``error:`` line, no traceback. Also: every flag of every script has a rule or a stated reason not to,
+and docs/errors.md's "Flag values" section is the tables' own rendering.
 """
 
+import math
 import os
 import re
 import subprocess
 import sys
+import uuid
 
 import numpy as np
 import pytest
@@ -42,6 +45,105 @@ VALUES = st.one_of(
 )
 
 
+# --- the verdict a rule's declared bounds give, computed without calling the rule ---------------------
+
+
+def _can_create_in(path):
+    """Whether a directory can be made at ``path``'s nearest existing ancestor (tried: permission bits can lie)."""
+    path = os.path.abspath(os.path.expanduser(path))
+    while not os.path.lexists(path):
+        path = os.path.dirname(path)
+    if not os.path.isdir(path):
+        return False
+    probe = os.path.join(path, f'.oracle-{uuid.uuid4().hex}')
+    try:
+        os.mkdir(probe)
+    except OSError:
+        return False
+    os.rmdir(probe)
+    return True
+
+
+def _in_interval(v, b):
+    if type(v) not in (int, float) or not math.isfinite(v):  # bools, strings, nan and inf are no numbers here
+        return False
+    above = b['low'] is None or (v > b['low'] if b['low_open'] else v >= b['low'])
+    below = b['high'] is None or (v < b['high'] if b['high_open'] else v <= b['high'])
+    return above and below
+
+
+def _registered(env_id):
+    return env_id in flag_rules._env_ids()
+
+
+def _dataset_env(v):
+    """OGBench's dataset -> environment rule (drop the type token), written out: None if ``v`` is no such name."""
+    parts = v.split('-')
+    return '-'.join(parts[:-2] + parts[-1:]) if len(parts) >= 4 and parts[-1].startswith('v') else None
+
+
+def _online_envs():
+    from data_gen.online_envs import ONLINE_ENVS
+    return ONLINE_ENVS
+
+
+def _is_str(v):
+    return type(v) is str
+
+
+# What each factory's bounds allow. A string kind's flag is parsed by absl as a string, so it is judged on
+# strings only (name_part's test lets a list through, which no parser hands over).
+DECLARED = {
+    'integer': lambda v, b: type(v) is int and v >= b['low'] and (b['high'] is None or v <= b['high']),
+    'number': lambda v, b: _in_interval(v, b),
+    'one_of': lambda v, b: any(type(v) is type(o) and v == o for o in b['options']),
+    'list_of': lambda v, b: (isinstance(v, (list, tuple)) and len(v) > 0
+                             and all(_is_str(x) and x in b['options'] for x in v)),
+    'name': lambda v, b: v not in ('', '.', '..') and '/' not in v and '\0' not in v if _is_str(v) else None,
+    'existing_dir': lambda v, b: _is_str(v) and os.path.isdir(os.path.expanduser(v)),
+    'writable_dir': lambda v, b: _is_str(v) and v != '' and _can_create_in(v),
+    'writable_file': lambda v, b: (_is_str(v) and v != '' and not os.path.isdir(os.path.expanduser(v))
+                                   and _can_create_in(os.path.dirname(os.path.abspath(os.path.expanduser(v))))),
+}
+
+
+def hidden_dims(v):
+    return isinstance(v, (list, tuple)) and len(v) > 0 and all(type(x) is int and x > 0 for x in v)
+
+
+# The rules made by hand in utils/flag_rules.py (no factory, so no bounds): their "allowed" text, written out.
+HAND_MADE = {
+    ('main.py', 'env_name'): lambda v: _is_str(v) and _dataset_env(v) is not None and _registered(_dataset_env(v)),
+    ('main.py', 'dataset_dir'): lambda v: _is_str(v) and v != '' and not os.path.isfile(os.path.expanduser(v)),
+    ('main.py', 'actor_hidden_dims'): hidden_dims,
+    ('main.py', 'value_hidden_dims'): hidden_dims,
+    ('main.py', 'novelty_hidden_dims'): hidden_dims,
+    ('data_gen/generate_locomaze.py', 'env_name'): lambda v: (_is_str(v) and v.split('-')[0] in flag_rules.MAZE_BODIES
+                                                             and _registered(v)),
+    ('data_gen/train_expert.py', 'env_name'): lambda v: _is_str(v) and v in _online_envs(),
+    ('data_gen/report.py', 'dataset_paths'): lambda v: (isinstance(v, (list, tuple)) and 1 <= len(v) <= 2 and all(
+        _is_str(p) and os.path.isfile(os.path.expanduser(p)) for p in v)),
+    # positional arguments: argparse hands over a list of strings
+    ('tools/aggregate.py', 'roots'): lambda v: (all(_is_str(p) and os.path.isdir(p) for p in v) and len(v) > 0
+                                               if isinstance(v, (list, tuple)) else None),
+}
+
+
+def declared_verdict(script, name, rule, value):
+    """True/False: whether ``value`` is inside the rule's declared bounds; None where they do not say."""
+    if value is None:
+        return rule.optional
+    if rule.bounds is None:
+        return HAND_MADE[script, name](value)
+    return DECLARED[rule.bounds['kind']](value, rule.bounds)
+
+
+def test_every_rule_has_declared_bounds_or_a_hand_written_definition():
+    for script, _, name, rule in RULES:
+        assert (rule.bounds is None) == ((script, name) in HAND_MADE), (script, name)
+        assert rule.bounds is None or rule.bounds['kind'] in DECLARED, (script, name, rule.bounds)
+
+
 @settings(max_examples=1500, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow])
 @given(entry=st.sampled_from(RULES), value=VALUES)
@@ -49,18 +151,58 @@ def test_every_rule_accepts_or_answers_in_one_line(entry, value, tmp_path_factor
     script, prefix, name, rule = entry
     os.chdir(tmp_path_factory.getbasetemp())  # relative paths drawn as values resolve in a scratch directory
     try:
-        accepted = rule.ok(value)
-        assert isinstance(accepted, bool)
+        expected = declared_verdict(script, name, rule, value)
         try:
             check_flags({name: value}, {name: rule}, prefix)
         except UserError as e:
             message = str(e)
-            assert not accepted
-            assert '\n' not in message and message.startswith(f'{prefix}{name} must be '), message
+            assert expected in (False, None), (script, name, value, message)
+            # docs/errors.md's form: --FLAG must be ALLOWED (got VALUE); FIX.
+            fix = f'; {rule.fix}' if rule.fix else ''
+            assert message == f'{prefix}{name} must be {rule.allowed} (got {value!r}){fix}.', message
+            assert '\n' not in message
         else:
-            assert accepted
+            assert expected in (True, None), (script, name, value)
     finally:
         os.chdir(ROOT)
+
+
+def at_the_ends(rule):
+    """Values on, just inside and just outside each declared end of ``rule`` (and its options)."""
+    b = rule.bounds or {}
+    if b.get('kind') in ('integer', 'number'):
+        ends = [e for e in (b['low'], b['high']) if e is not None]
+        step = 1 if b['kind'] == 'integer' else 1e-9
+        return [x for e in ends for x in (e - step, e, e + step, float(e), e - 0.5, e + 0.5)] + [True, False]
+    if b.get('kind') in ('one_of', 'list_of'):
+        options = list(b['options'])
+        return options + [[o] for o in options] + [options, options[0] + 'x', [options[0] + 'x'], '', []]
+    if b.get('kind') == 'name':
+        return ['ok', '', '.', '..', 'a/b', 'a\0b', '...']
+    if rule.bounds is None:  # the hand-made rules: values on either side of each of their definitions
+        main_py = os.path.join(ROOT, 'main.py')
+        return ['pointmaze-medium-navigate-v0', 'antmaze-large-navigate_noise2-v0', 'pointmaze-medium-v0',
+                'antmaze-giant-v0', 'cube-single-v0', 'nope-maze-navigate-v0', 'online-ant-xy-v0', 'online-x-v0',
+                '', '.', ROOT, main_py, [main_py], [main_py, main_py], [main_py] * 3, [ROOT], [ROOT, main_py], [],
+                (1,), (512, 512), (0,), (512, 0), (-1,), (), [2], (2.0,), (True,)]
+    return []
+
+
+def test_every_rule_at_its_declared_ends():
+    """Each rule judged on its own ends (a flipped ``<`` or a moved end shows here, whatever the draw)."""
+    checked = 0
+    for script, prefix, name, rule in RULES:
+        for value in at_the_ends(rule):
+            expected = declared_verdict(script, name, rule, value)
+            if expected is None:
+                continue
+            assert rule.ok(value) == expected, (script, name, rule.allowed, value)
+            if not expected:
+                with pytest.raises(UserError) as e:
+                    check_flags({name: value}, {name: rule}, prefix)
+                assert f'{prefix}{name} must be {rule.allowed} (got {value!r})' in str(e.value)
+            checked += 1
+    assert checked > 500
 
 
 def test_rules_on_hand_picked_values():
@@ -186,7 +328,9 @@ def bad_flag(script):
     return st.tuples(st.sampled_from(entries), st.sampled_from(BAD_TEXT))
 
 
-@pytest.mark.parametrize('script', sorted(COMMANDS))
+# main.py's case stays in the fast tier: the guard of the exit-code wiring; the other scripts' in the e2e tier.
+@pytest.mark.parametrize('script', [s if s == 'main.py' else pytest.param(s, marks=pytest.mark.e2e)
+                                    for s in sorted(COMMANDS)])
 def test_a_bad_value_ends_in_one_line_and_exit_2(script, tmp_path):
     @settings(max_examples=3, deadline=None, derandomize=True, database=None,
               suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.filter_too_much])
@@ -204,6 +348,7 @@ def test_a_bad_value_ends_in_one_line_and_exit_2(script, tmp_path):
     check()
 
 
+@pytest.mark.e2e
 def test_device_check_script_passes_a_bad_value_through_in_one_line(tmp_path):
     proc = subprocess.run(['bash', os.path.join(ROOT, 'scripts', 'device_check.sh'), '--train_budget_s=-1'],
                           cwd=ROOT, capture_output=True, text=True, timeout=300, env=fast_subprocess_env(tmp_path / "jax_cache"))

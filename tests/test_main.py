@@ -1,15 +1,16 @@
-"""main.py end to end on a tiny generated dataset, through the real command line."""
+"""main.py end to end on a tiny generated dataset: run inside the test process through main.py's own parser,
+checks and ``main`` (the fast tier), and through the real command line where the process boundary is the point
+(exit codes, XLA's default optimisation level; the ``e2e`` marker)."""
 
 import json
 import os
 import subprocess
-import sys
 from importlib import metadata
 
 import numpy as np
 import pytest
 
-from data_gen.generate_locomaze import generate
+from tests import helpers
 from tests.helpers import default_xla_subprocess_env, fast_subprocess_env, run_files
 from utils.log_utils import read_csv
 
@@ -18,15 +19,13 @@ CACHE_ROOT = os.environ.get('TMPDIR', '/tmp')
 ENV = fast_subprocess_env(os.path.join(CACHE_ROOT, 'dreamhiql-test-jax-cache'))
 # XLA's default optimisation level (the code real runs execute), for the determinism check.
 DEFAULT_XLA_ENV = default_xla_subprocess_env(os.path.join(CACHE_ROOT, 'dreamhiql-test-jax-cache-default-xla'))
-DATASET = 'pointmaze-medium-navigate-v0'
+DATASET = 'pointmaze-medium-navigate-v0'  # in tests/conftest.py's pointmaze_pair_dir
 
 
 @pytest.fixture(scope='module')
-def dataset_dir(tmp_path_factory):
-    d = tmp_path_factory.mktemp('data')
-    generate('pointmaze-medium-v0', 'navigate', 0.5, 10, 101, seed=0, save_path=str(d / f'{DATASET}.npz'),
-             progress=False)
-    return str(d)
+def dataset_dir(pointmaze_pair_dir):
+    """Both tiny pointmaze-medium datasets (tests/conftest.py)."""
+    return str(pointmaze_pair_dir)
 
 
 def git_head():
@@ -41,13 +40,12 @@ def git_head():
     return head.stdout.strip() + ('-dirty' if dirty else '')
 
 
+TINY = ('--preset=tiny', '--progress=false', '--eval_tasks=2', '--eval_episodes=1')
+
+
 def run_main(*args, check=True, env=None):
-    cmd = [sys.executable, os.path.join(ROOT, 'main.py'), '--preset=tiny', '--progress=false', '--eval_tasks=2',
-           '--eval_episodes=2', *args]
-    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600, env=ENV if env is None else env)
-    if check and proc.returncode != 0:
-        raise AssertionError(f'main.py failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}')
-    return proc
+    """main.py with the tiny preset and two evaluation tasks: in this process, or a subprocess given ``env``."""
+    return helpers.run_main(*args, tiny=TINY, env=env, check=check)
 
 
 def without_time_columns(rows):
@@ -92,6 +90,7 @@ def test_same_seed_gives_identical_logs(two_runs):
     assert_identical_logs(two_runs[0], ['run0', 'run1'])
 
 
+@pytest.mark.e2e
 def test_same_seed_gives_identical_logs_at_default_xla_optimisation(dataset_dir, tmp_path):
     """The same check with XLA's default optimisation level (the other runs here use the cheapest one)."""
     assert 'optimization_level' not in DEFAULT_XLA_ENV['XLA_FLAGS'] and 'optimization_level' in ENV['XLA_FLAGS']
@@ -101,6 +100,7 @@ def test_same_seed_gives_identical_logs_at_default_xla_optimisation(dataset_dir,
     assert_identical_logs(str(tmp_path), ['opt0', 'opt1'])
 
 
+@pytest.mark.e2e  # two vmapped seeds compile their own program; tests/test_fast_paths.py checks the same in-process
 def test_num_seeds_writes_one_run_dir_per_seed_matching_single_runs(two_runs, dataset_dir, tmp_path):
     proc = run_main(f'--dataset_dir={dataset_dir}', f'--save_dir={tmp_path}', '--run_name=multi', '--seed=1',
                     '--num_seeds=2')
@@ -128,7 +128,8 @@ def test_explicit_override_beats_preset_and_host_sampler_runs(dataset_dir, tmp_p
 
 
 def test_missing_dataset_names_the_generate_command(tmp_path):
-    proc = run_main(f'--dataset_dir={tmp_path}', f'--save_dir={tmp_path}', check=False)
+    """Through the real command line: the one-line error and exit code 2 of the process itself."""
+    proc = run_main(f'--dataset_dir={tmp_path}', f'--save_dir={tmp_path}', check=False, env=ENV)
     assert proc.returncode == 2
     err = proc.stderr.strip().splitlines()
     assert len(err) == 1 and err[0].startswith('error: ') and 'does not exist' in err[0]
@@ -149,9 +150,7 @@ def test_existing_run_directory_is_not_overwritten(two_runs, dataset_dir):
 
 @pytest.fixture(scope='module')
 def noisy_path(dataset_dir):
-    path = os.path.join(dataset_dir, 'pointmaze-medium-navigate_noise30-v0.npz')
-    generate('pointmaze-medium-v0', 'navigate', 30.0, 10, 101, seed=1, save_path=path, progress=False)
-    return path
+    return os.path.join(dataset_dir, 'pointmaze-medium-navigate_noise30-v0.npz')
 
 
 def test_dream_hiql_decoupled_end_to_end(dataset_dir, noisy_path, tmp_path):

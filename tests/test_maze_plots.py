@@ -8,11 +8,11 @@ import matplotlib.image as mimage
 import numpy as np
 import pytest
 
-from tests.helpers import fast_subprocess_env
-
-from data_gen.generate_locomaze import generate
-from envs.env_utils import make_env
+from envs.env_utils import env_name_from_dataset, make_env
+from tests.helpers import StraightAtGoal, fast_subprocess_env, run_main, saved_figures
 from tools.plot_maps import grid_observations
+from utils.agent_maps import make_maps, read_run
+from utils.datasets import load_dataset, take_episodes
 from utils.evaluation import evaluate
 from utils.maze_plots import MazeGeometry, maze_grid, plot_map_groups, plot_paths
 
@@ -112,14 +112,6 @@ def test_locomotion_grid_states_take_the_rest_from_the_nearest_dataset_state():
     assert grid_observations(np.ones((4, 2)), 2).shape == (4, 2)  # PointMaze: the position is the observation
 
 
-class StraightAtGoal:
-    """Deterministic: walk straight at the goal (reaches it on task 1 of pointmaze-medium in under 200 steps)."""
-
-    def sample_actions(self, observations, goals, seed=None, temperature=0.0):
-        d = np.asarray(goals)[:, :2] - np.asarray(observations)[:, :2]
-        return np.clip(d / (np.linalg.norm(d, axis=1, keepdims=True) + 1e-6), -1, 1)
-
-
 def test_evaluation_records_paths_only_when_asked_and_the_same_in_lockstep():
     envs = [make_env('pointmaze-medium-v0') for _ in range(3)]
     plain = evaluate(StraightAtGoal(), envs, 1, num_episodes=4, seed=1)
@@ -137,18 +129,14 @@ def test_evaluation_records_paths_only_when_asked_and_the_same_in_lockstep():
             assert np.linalg.norm(a['observations'][-1] - a['goal']) <= 1.0  # ends at the goal (point tolerance 1)
 
 
-# --- end to end: main.py --preset=tiny, then main.py --plot_maps and tools/plot_maps.py ------------------
-# Subprocesses use tests.helpers.fast_subprocess_env (a shared compilation cache, cheap XLA optimisation).
+# --- end to end: main.py --preset=tiny (in this process), then main.py --plot_maps and tools/plot_maps.py ------
+# tools/plot_maps.py runs as a subprocess (tests.helpers.fast_subprocess_env) in the e2e tier.
 
 
 @pytest.fixture(scope='module')
-def tiny_data(tmp_path_factory):
-    d = tmp_path_factory.mktemp('data')
-    generate('pointmaze-medium-v0', 'navigate', 0.5, 10, 101, seed=0, save_path=str(d / f'{DATASET}.npz'),
-             progress=False)
-    generate('pointmaze-medium-v0', 'navigate', 30.0, 10, 101, seed=1,
-             save_path=str(d / 'pointmaze-medium-navigate_noise30-v0.npz'), progress=False)
-    return str(d), fast_subprocess_env(tmp_path_factory.mktemp('jax_cache'))
+def tiny_data(pointmaze_pair_dir, tmp_path_factory):
+    """Both tiny pointmaze-medium datasets (tests/conftest.py) and a subprocess environment."""
+    return str(pointmaze_pair_dir), fast_subprocess_env(tmp_path_factory.mktemp('jax_cache'))
 
 
 def run(args, env):
@@ -163,23 +151,85 @@ def tiny_runs(tiny_data, tmp_path_factory):
     """Two-update runs (evaluations after updates 1 and 2, one episode of task 1): HIQL with --plot_maps, DreamHIQL."""
     data_dir, env = tiny_data
     save_dir = tmp_path_factory.mktemp('exp')
-    common = [os.path.join(ROOT, 'main.py'), '--preset=tiny', '--progress=false', '--train_steps=2', '--log_interval=2',
-              '--eval_interval=2', '--save_interval=2', '--eval_tasks=1', '--eval_episodes=1',
+    common = ['--train_steps=2', '--log_interval=2', '--eval_interval=2', '--save_interval=2',
               f'--dataset_dir={data_dir}', f'--save_dir={save_dir}']
-    run([*common, '--run_name=hiql', '--plot_maps'], env)
-    run([*common, '--run_name=dream', '--agent=agents/dream_hiql.py',
-         '--suboptimal_dataset_name=pointmaze-medium-navigate_noise30-v0', '--suboptimal_transitions=300'], env)
+    run_main(*common, '--run_name=hiql', '--plot_maps', check=True)
+    run_main(*common, '--run_name=dream', '--agent=agents/dream_hiql.py',
+             '--suboptimal_dataset_name=pointmaze-medium-navigate_noise30-v0', '--suboptimal_transitions=300', check=True)
     return save_dir / 'Debug' / 'hiql', save_dir / 'Debug' / 'dream', env
 
 
-def test_main_plot_maps_writes_task1_maps_at_each_evaluation(tiny_runs):
+def drawn_maps(run_dir, step, task_id, grid_per_cell, out_dir, prefix):
+    """make_maps of ``run_dir``'s params_<step> in this process: (agent, run_info, env, {file name: Figure})."""
+    from tools.plot_maps import load_agent
+    run_info = read_run(str(run_dir))
+    env = make_env(env_name_from_dataset(run_info['flags']['env_name']))
+    agent, step = load_agent(str(run_dir), run_info, env, step)
+    with saved_figures() as figures:
+        make_maps(agent, [env], run_info, step, task_id, str(out_dir), prefix, grid_per_cell)
+    return agent, run_info, env, figures
+
+
+def shown(ax):
+    return np.ma.filled(ax.images[0].get_array().astype(float), np.nan)
+
+
+def check_map_figures(figures, name, agent, run_info, env, task_id, grid_per_cell):
+    """The pictures ``<name>_{value, density or novelty, paths}.png`` show this agent and this run's data: V (and
+    V_explore, V_mix, R) at the grid points towards the task's goal, the datasets' visit densities and the
+    evaluation episodes' paths, each worked out here from the agent, the dataset files and a re-run evaluation."""
+    run_flags, data = run_info['flags'], run_info['data']
+    grid = maze_grid(MazeGeometry.from_env(env), grid_per_cell)
+    episodes = []
+    evaluate(agent, [env], task_id, run_flags['eval_episodes'], seed=run_flags['seed'],
+             temperature=run_flags['eval_temperature'], eval_gaussian=run_flags['eval_gaussian'], trajectories=episodes)
+    obs = grid.xy.astype(np.float32)  # PointMaze: the position is the observation
+    goals = np.broadcast_to(np.asarray(episodes[0]['goal'], np.float32), obs.shape)
+    exploit = np.asarray(agent.mean_value(obs, goals))
+    close = dict(rtol=1e-4, atol=1e-5)
+    value_axes = figures[f'{name}_value.png'].axes
+    d_high = load_dataset(data['train_path'])['observations'][:, :2]
+    if hasattr(agent, 'novelty'):
+        r, explore = np.asarray(agent.novelty(obs)), np.asarray(agent.mean_value(obs, goals, prefix='explore_'))
+        for ax, values in zip(value_axes[:3], (exploit, explore, (1 - r) * exploit + r * explore)):
+            np.testing.assert_allclose(shown(ax), grid.image(values), **close)
+        novelty_axes = figures[f'{name}_novelty.png'].axes
+        np.testing.assert_allclose(shown(novelty_axes[0]), grid.image(r), **close)
+        d_low, _ = take_episodes(load_dataset(data['suboptimal_path']), data['suboptimal_requested_transitions'],
+                                 run_flags['suboptimal_seed'])
+        density_axes = novelty_axes[1:3]
+        densities = [grid.density(d_high), grid.density(d_low['observations'][:, :2])]
+    else:
+        np.testing.assert_allclose(shown(value_axes[0]), grid.image(exploit), **close)
+        density_axes, densities = figures[f'{name}_density.png'].axes[:1], [grid.density(d_high)]
+    for ax, density in zip(density_axes, densities):
+        visited = np.nan_to_num(density) > 0  # an unvisited free pixel is drawn in the "under" colour
+        np.testing.assert_allclose(shown(ax)[visited], density[visited], rtol=1e-6)
+        assert (shown(ax)[~visited & np.isfinite(density)] < ax.images[0].norm.vmin).all()
+    lines = figures[f'{name}_paths.png'].axes[0].lines
+    assert len(lines) == len(episodes) == run_flags['eval_episodes']
+    for line, ep in zip(lines, episodes):
+        np.testing.assert_allclose(np.stack(line.get_data(), axis=1), ep['observations'][:, :2])
+        assert line.get_color() == ('tab:green' if ep['success'] > 0 else 'tab:red')
+
+
+def same_pixels(a, b):
+    np.testing.assert_array_equal(mimage.imread(str(a)), mimage.imread(str(b)))
+
+
+def test_main_plot_maps_writes_task1_maps_at_each_evaluation(tiny_runs, tmp_path):
     hiql, dream, _ = tiny_runs
     pngs = sorted(f for f in os.listdir(hiql) if f.endswith('.png'))
     assert pngs == sorted(f'maps_step{s}_task1_{p}.png' for s in (1, 2) for p in ('value', 'density', 'paths'))
-    assert mimage.imread(str(hiql / pngs[0])).shape[0] > 100
     assert not any(f.endswith('.png') for f in os.listdir(dream))  # without --plot_maps: no pictures
+    # step 2's pictures are those of the step 2 checkpoint drawn here, whose data is checked
+    agent, run_info, env, figures = drawn_maps(hiql, 2, 1, 8, tmp_path, 'maps')
+    check_map_figures(figures, 'maps_step2_task1', agent, run_info, env, 1, 8)
+    for picture in ('value', 'density', 'paths'):
+        same_pixels(hiql / f'maps_step2_task1_{picture}.png', tmp_path / f'maps_step2_task1_{picture}.png')
 
 
+@pytest.mark.e2e
 def test_plot_tool_draws_hiql_and_dream_hiql_runs(tiny_runs, tmp_path):
     hiql, dream, env = tiny_runs
     widths = {}
@@ -189,6 +239,12 @@ def test_plot_tool_draws_hiql_and_dream_hiql_runs(tiny_runs, tmp_path):
         expected = [str(tmp_path / f'{run_dir.name}_step2_task2_{p}.png') for p in ('value', maps, 'paths')]
         assert proc.stdout.split() == expected and all(os.path.exists(p) for p in expected)
         widths[run_dir.name] = mimage.imread(expected[0]).shape[1]
+        # the tool's pictures are those drawn here from the same checkpoint, whose data is checked
+        here = tmp_path / 'here'
+        agent, run_info, map_env, figures = drawn_maps(run_dir, None, 2, 4, here, run_dir.name)
+        check_map_figures(figures, f'{run_dir.name}_step2_task2', agent, run_info, map_env, 2, 4)
+        for path in expected:
+            same_pixels(path, here / os.path.basename(path))
     # DreamHIQL's value picture holds three panels (V_exploit, V_explore, V_mix), HIQL's one.
     assert widths['dream'] > 2.5 * widths['hiql']
-    assert len(os.listdir(tmp_path)) == 6
+    assert len([f for f in os.listdir(tmp_path) if f.endswith('.png')]) == 6

@@ -1,4 +1,8 @@
-"""Bad input gets one clear line and exit code 2; faults lose nothing; a killed run resumes exactly."""
+"""Bad input gets one clear line and exit code 2; faults lose nothing; a killed run resumes exactly.
+
+main.py runs inside the test process (``run``: its own parser, checks and ``main``, output captured) for
+the checks of what it says and writes; signals, SIGKILL and exit codes of the process itself go through
+the real command line (``run(..., subprocess=True)`` and ``Popen``; the ``e2e`` marker)."""
 
 import json
 import os
@@ -10,9 +14,8 @@ import time
 import numpy as np
 import pytest
 
-from data_gen.generate_locomaze import generate
-from tests.helpers import (agent_params, checkpoint_state, default_xla_subprocess_env, fast_subprocess_env,
-                           read_run_file, run_files, toy_rows, write_npz)
+from tests.helpers import (agent_params, assert_user_error, checkpoint_state, default_xla_subprocess_env,
+                           fast_subprocess_env, main_command, read_run_file, run_files, run_main, toy_rows, write_npz)
 from utils.log_utils import read_csv
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -24,31 +27,18 @@ DEFAULT_XLA_ENV = default_xla_subprocess_env(os.path.join(CACHE_ROOT, 'dreamhiql
 
 
 @pytest.fixture(scope='module')
-def data_dir(tmp_path_factory):
-    d = tmp_path_factory.mktemp('data')
-    generate('pointmaze-medium-v0', 'navigate', 0.5, 6, 101, seed=0, save_path=str(d / f'{NAME}.npz'), progress=False)
-    return d
+def data_dir(pointmaze_dir):
+    """The tiny near-expert pointmaze-medium file alone (tests/conftest.py): its noisy dataset is missing."""
+    return pointmaze_dir
 
 
 def main_cmd(*args):
-    return [sys.executable, os.path.join(ROOT, 'main.py'), '--preset=tiny', '--progress=false', '--eval_tasks=1',
-            '--eval_episodes=1', *args]
+    return main_command(*args)
 
 
-def run(*args, timeout=600, env=None):
-    return subprocess.run(main_cmd(*args), cwd=ROOT, capture_output=True, text=True, timeout=timeout,
-                          env=ENV if env is None else env)
-
-
-def assert_user_error(proc, *fragments):
-    """docs/errors.md: exit code 2, no traceback, and the message is one line starting with 'error:'."""
-    assert proc.returncode == 2, (proc.returncode, proc.stdout[-2000:], proc.stderr[-2000:])
-    assert 'Traceback' not in proc.stderr, proc.stderr
-    lines = [line for line in proc.stderr.strip().splitlines() if line.strip()]
-    message = lines[-1]
-    assert message.startswith('error: ') and [line for line in lines if 'error:' in line] == [message], lines
-    for fragment in fragments:
-        assert fragment in message, (fragment, message)
+def run(*args, timeout=600, env=None, subprocess=False):
+    """main.py with the tiny preset, in this process; as a subprocess with ``subprocess=True`` or an ``env``."""
+    return run_main(*args, env=ENV if subprocess and env is None else env, timeout=timeout)
 
 
 def write_bad(path, **changes):
@@ -166,6 +156,7 @@ OTHER_ENTRY_POINTS = {
 
 
 @pytest.mark.parametrize('case', sorted(OTHER_ENTRY_POINTS))
+@pytest.mark.e2e
 def test_other_entry_points_print_one_error_line(case, tmp_path):
     args, code, message = OTHER_ENTRY_POINTS[case]
     args = [arg.replace('{tmp}', str(tmp_path)) for arg in args]
@@ -206,6 +197,7 @@ def checkpoint_step(run_dir):
 
 # The cheap XLA level that the other subprocess tests use, and XLA's default level (fewer steps: it compiles
 # longer), at which real runs execute.
+@pytest.mark.e2e
 @pytest.mark.parametrize('xla,train_steps', [('fast', 400), ('default', 200)])
 def test_killed_run_resumes_to_identical_parameters(data_dir, tmp_path, xla, train_steps):
     env = ENV if xla == 'fast' else DEFAULT_XLA_ENV
@@ -243,6 +235,41 @@ def test_killed_run_resumes_to_identical_parameters(data_dir, tmp_path, xla, tra
     assert strip(ref_rows) == strip(got_rows)
 
 
+class Killed(BaseException):
+    """Stands for SIGKILL inside the test process: not an Exception, so nothing in main.py catches it."""
+
+
+def test_run_stopped_after_a_checkpoint_resumes_to_identical_parameters(data_dir, tmp_path, monkeypatch):
+    """In this process, the path the SIGKILL test reaches through a subprocess: the run dies right after
+    the real rolling-checkpoint save of step 100 wrote its file; ``--resume`` continues from that file and
+    ends with the parameters and evaluations of a run that was never stopped."""
+    from utils import run_dir as rundir
+
+    train_steps = 200
+    common = [f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', *long_run_flags(train_steps)]
+    reference = run(*common, '--run_name=ref')
+    assert reference.returncode == 0, reference.stderr[-3000:]
+    save_rolling = rundir.save_rolling
+
+    def save_then_die(agent, run_dir, step, *args):
+        save_rolling(agent, run_dir, step, *args)
+        if step == 100:
+            raise Killed
+    monkeypatch.setattr(rundir, 'save_rolling', save_then_die)
+    with pytest.raises(Killed):
+        run(*common, '--run_name=killed')
+    monkeypatch.setattr(rundir, 'save_rolling', save_rolling)
+    run_dir = tmp_path / 'Debug' / 'killed'
+    assert checkpoint_step(run_dir) == 100 and not run_files(run_dir, f'params_{train_steps}.*')
+    resumed = run(*common, '--run_name=killed', '--resume')
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert 'Resuming from step 100' in resumed.stdout
+    assert_same_tree(final_params(tmp_path / 'Debug' / 'ref', train_steps), final_params(run_dir, train_steps))
+    strip = lambda rows: [{k: v for k, v in r.items() if not k.startswith('time/')} for r in rows]  # noqa: E731
+    for log in ('eval.csv', 'train.csv'):
+        assert strip(read_csv(str(run_dir / log))) == strip(read_csv(str(tmp_path / 'Debug' / 'ref' / log))), log
+
+
 def wait_for_train_rows(run_dir, rows, poll_s, timeout_s=300):
     """Until the run has logged ``rows`` train.csv rows (or ``timeout_s`` passed)."""
     deadline = time.time() + timeout_s
@@ -251,6 +278,7 @@ def wait_for_train_rows(run_dir, rows, poll_s, timeout_s=300):
         time.sleep(poll_s)
 
 
+@pytest.mark.e2e
 def test_sigterm_saves_and_exits_cleanly(data_dir, tmp_path):
     run_dir = tmp_path / 'Debug' / 'term'
     proc = subprocess.Popen(main_cmd(f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', *LONG, '--run_name=term'),
@@ -288,6 +316,7 @@ def test_unreadable_checkpoint_on_resume(data_dir, tmp_path):
         assert_user_error(run(*common, '--resume'), path, 'unreadable', 'pass --overwrite to restart the run')
 
 
+@pytest.mark.e2e
 def test_second_signal_exits_at_once_without_a_checkpoint(data_dir, tmp_path):
     """docs/errors.md: a second SIGTERM exits as soon as Python sees it, without finishing the chunk or writing a
     checkpoint. The signals arrive during the evaluation at step 20 (many short calls, so Python sees each one

@@ -97,20 +97,45 @@ def test_improvement_direction_and_exact_three_by_three():
     draws = [stats.probability_of_improvement(np.array(a)[:, None], np.array(b)[:, None])
              for a in itertools.product(x, repeat=3) for b in itertools.product(y, repeat=3)]
     lo, hi = np.quantile(draws, [0.025, 0.975], method='inverted_cdf')
+    # The atoms are k/9. P(P <= 0) = 2.06 % and P(P <= 1/9) = 3.29 % put the 2.5 % quantile inside the atom 1/9,
+    # 0.44 points (about three Monte Carlo standard deviations at 10k resamples) from its lower edge; the 97.5 %
+    # quantile lies deep in the atom 1 (mass 14 %). So 10k resamples (seed 0) land on the exact bounds.
+    assert (lo, hi) == (pytest.approx(1 / 9), 1.0)
+    assert np.mean(np.isclose(draws, 0)) == pytest.approx(5 / 243) and np.mean(np.array(draws) <= 1 / 9 + 1e-9) \
+        == pytest.approx(8 / 243)
     est = stats.improvement(x, y, reps=REPS)
     assert est.point == pytest.approx(6 / 9)  # pairs with x > y: 0.2>0.1, 0.5>0.1, 0.5>0.4, 0.8>all three
-    assert est.lo == pytest.approx(lo, abs=1 / 9 + 1e-9) and est.hi == pytest.approx(hi, abs=1 / 9 + 1e-9)
+    assert (est.lo, est.hi) == (pytest.approx(1 / 9, abs=1e-12), 1.0)  # a 90 % interval would start at 2/9
     swapped = stats.improvement(y, x, reps=REPS)
     assert swapped.point == pytest.approx(1 - est.point)
+    assert (swapped.lo, swapped.hi) == (0.0, pytest.approx(8 / 9, abs=1e-12))  # P(Y > X) = 1 - P(X > Y) per resample
     better = stats.improvement([0.7, 0.8, 0.9], [0.1, 0.2, 0.3])
     assert (better.point, better.lo, better.hi) == (1.0, 1.0, 1.0) and 'better' in stats.improvement_text(better)
 
 
+def exact_profile_band(scores, taus):
+    """(lowest, highest) share of runs above each tau over every stratified resample (runs within each task)."""
+    runs, tasks = scores.shape
+    shares = []
+    for picks in itertools.product(itertools.product(range(runs), repeat=runs), repeat=tasks):
+        resample = np.stack([scores[list(p), t] for t, p in enumerate(picks)], axis=1)
+        shares.append([(resample > tau).mean() for tau in taus])
+    return np.min(shares, axis=0), np.max(shares, axis=0)
+
+
 def test_profile_point_is_share_above_tau():
+    """Two runs of two tasks: 4 x 4 equally likely resamples, each of mass 1/16 > 2.5 %, so the 95 % band is
+    exactly the lowest and highest share over them. Task 1 (0.1, 0.3) moves the share at tau = 0.2, task 2
+    (0.5, 0.9) at tau = 0.6; at tau = 0.3 and 0.4 no resample changes it (a resampling of tasks would)."""
     scores = np.array([[0.1, 0.5], [0.3, 0.9]])
-    prof, lo, hi = stats.profile(scores, [0.0, 0.2, 0.4, 0.95])
-    assert list(prof) == [1.0, 0.75, 0.5, 0.0]
-    assert np.all(lo <= prof) and np.all(prof <= hi)
+    taus = [0.0, 0.2, 0.3, 0.4, 0.6, 0.95]
+    prof, lo, hi = stats.profile(scores, taus)
+    assert list(prof) == [1.0, 0.75, 0.5, 0.5, 0.25, 0.0]  # strictly above: 0.3 is not above tau = 0.3
+    band = exact_profile_band(scores, taus)
+    np.testing.assert_array_equal(band[0], [1.0, 0.5, 0.5, 0.5, 0.0, 0.0])
+    np.testing.assert_array_equal(band[1], [1.0, 1.0, 0.5, 0.5, 0.5, 0.0])
+    np.testing.assert_array_equal(lo, band[0])
+    np.testing.assert_array_equal(hi, band[1])
 
 
 def test_same_seed_same_digits_and_global_rng_untouched():
@@ -163,11 +188,16 @@ def test_one_seed_arms_get_no_verdict_and_leave_the_over_tasks_row():
          ('maze-c', 'cpu'): Cell([0.9])}
     y = {('maze-a', 'cpu'): Cell([0.1, 0.2, 0.3]), ('maze-b', 'cpu'): Cell([0.1, 0.2, 0.3]),
          ('maze-c', 'cpu'): Cell([0.1])}
-    md, _ = tables._improvement_rows([('X', x), ('Y', y)], [('X', 'Y')], [('cpu', 'maze')])
-    rows = {row[1]: row for row in md}
-    assert rows['maze-c (cpu)'][4] == '1.00 (one seed in an arm: no interval, no verdict)'
-    assert rows['maze-a (cpu)'][4].endswith('(better)')
-    assert rows['all 2 maze tasks (cpu)'][2] == '3, 3' and rows['all 2 maze tasks (cpu)'][4].startswith('1.00')
+    md, out = tables._improvement_rows([('X', x), ('Y', y)], [('X', 'Y')], [('cpu', 'maze')])
+    # Every X seed beats every Y seed in maze-a and maze-b: P(X > Y) = 1 in every resample, so [1.00, 1.00];
+    # the over-tasks row is over those two (mean difference (50 + 40) / 2).
+    assert md == [['X vs Y', 'maze-a (cpu)', '3, 3', '+50.0', '1.00 [1.00, 1.00] (better)', '2'],
+                  ['X vs Y', 'maze-b (cpu)', '3, 3', '+40.0', '1.00 [1.00, 1.00] (better)', '2'],
+                  ['X vs Y', 'maze-c (cpu)', '1, 1', '+80.0', '1.00 (one seed in an arm: no interval, no verdict)',
+                   '—'],
+                  ['X vs Y', 'all 2 maze tasks (cpu)', '3, 3', '+45.0', '1.00 [1.00, 1.00] (better)', '—']]
+    assert [row[3] for row in out] == ['maze-a', 'maze-b', 'maze-c', '2 maze tasks']
+    assert [row[8:11] for row in out] == [['1', '1', '1']] * 2 + [['1', '', '']] + [['1', '1', '1']]  # point, lo, hi
 
 
 def test_estimates_over_tasks_stay_within_a_suite():
@@ -180,7 +210,8 @@ def test_estimates_over_tasks_stay_within_a_suite():
     assert tables.scopes_of([('X', x)]) == [('cpu', 'antmaze'), ('cpu', 'pointmaze')]
     md, _ = tables._aggregate_rows([('X', x)], tables.scopes_of([('X', x)]))
     assert [row[:5] for row in md] == [['X', 'antmaze', 'cpu', 1, '0,1'], ['X', 'pointmaze', 'cpu', 2, '0,1']]
-    assert md[0][5].startswith('90.0 ') and md[1][5].startswith('40.0 ')
+    # every resample of constant runs is the runs: zero-width intervals, the IQM of two equal values the same
+    assert [row[5:] for row in md] == [['90.0 [90.0, 90.0]'] * 2, ['40.0 [40.0, 40.0]'] * 2]
 
 
 def test_one_seed_prints_no_interval():
@@ -194,4 +225,5 @@ def test_one_seed_prints_no_interval():
     assert out[0][8:14] == ['40', '', '', '40', '', '']  # CSV: the point, no bounds
     two = {('pointmaze-a', 'cpu'): Cell([0.5, 0.7])}
     md, _ = tables._aggregate_rows([('X', two)], tables.scopes_of([('X', two)]))
-    assert md[0][5].startswith('60.0 [') and md[0][5].endswith(']')
+    # resamples of (0.5, 0.7): both 0.5 or both 0.7 with probability 1/4 each, so the band is [50, 70]
+    assert md[0][5:] == ['60.0 [50.0, 70.0]'] * 2

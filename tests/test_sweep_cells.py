@@ -112,6 +112,7 @@ def test_hyperparameters_sh_is_the_override_table():
         assert rest == expected, (task, agent)
 
 
+@pytest.mark.e2e
 def test_hyperparameters_sh_runs_the_commands_of_table1_sweep(tmp_path, monkeypatch):
     """At the paper scale, scripts/hyperparameters.sh and scripts/sweeps/table1.sh run the same cells
     with the same flags (flag values compared as numbers), apart from where the sweep files the run."""

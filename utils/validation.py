@@ -122,11 +122,14 @@ def check_fits(needed, what, fix):
 @dataclasses.dataclass(frozen=True)
 class Rule:
     """What one flag's value must be: ``test(value)`` is true for an allowed value (a TypeError or
-    ValueError inside it counts as false); ``allowed`` says it in words; ``fix`` how to get there."""
+    ValueError inside it counts as false); ``allowed`` says it in words; ``fix`` how to get there.
+    ``bounds``: what the factory below was asked for (kind, ends, options), kept so that a test can
+    judge values against the declared bounds without calling ``test``."""
     test: Callable[[Any], bool]
     allowed: str
     fix: str = ''
     optional: bool = False  # None (the flag's "unset") is allowed too
+    bounds: Any = dataclasses.field(default=None, compare=False)
 
     def ok(self, value):
         if value is None:
@@ -148,7 +151,8 @@ def is_integer(v):
 def integer_at_least(low, fix='', optional=False, high=None):
     """An integer (not a bool) >= ``low`` (and <= ``high``): '> 0' for low=1, 'in low..high' with a high end."""
     allowed = f'in {low}..{high}' if high is not None else ('> 0' if low == 1 else f'>= {low}')
-    return Rule(lambda v: is_integer(v) and v >= low and (high is None or v <= high), allowed, fix, optional)
+    return Rule(lambda v: is_integer(v) and v >= low and (high is None or v <= high), allowed, fix, optional,
+                dict(kind='integer', low=low, high=high))
 
 
 def positive_int(fix='', optional=False, high=None):
@@ -176,23 +180,26 @@ def number_in(low=None, high=None, low_open=False, high_open=False, fix='', opti
         allowed = f"{'>' if low_open else '>='} {low:g}"
     else:
         allowed = f"{'<' if high_open else '<='} {high:g}"
-    return Rule(test, allowed, fix, optional)
+    return Rule(test, allowed, fix, optional,
+                dict(kind='number', low=low, high=high, low_open=low_open, high_open=high_open))
 
 
 def one_of(options, fix='', optional=False):
     options = tuple(options)
-    return Rule(lambda v: v in options, f"one of {', '.join(map(str, options))}", fix, optional)
+    return Rule(lambda v: v in options, f"one of {', '.join(map(str, options))}", fix, optional,
+                dict(kind='one_of', options=options))
 
 
 def list_of(options, fix=''):
     """A non-empty comma-separated list (absl DEFINE_list) whose items are all in ``options``."""
     options = tuple(options)
     return Rule(lambda v: len(v) > 0 and all(x in options for x in v),
-                f"a comma-separated list of {', '.join(options)}", fix)
+                f"a comma-separated list of {', '.join(options)}", fix, bounds=dict(kind='list_of', options=options))
 
 
 def existing_dir(fix='', optional=False):
-    return Rule(lambda v: os.path.isdir(os.path.expanduser(v)), 'an existing directory', fix, optional)
+    return Rule(lambda v: os.path.isdir(os.path.expanduser(v)), 'an existing directory', fix, optional,
+                dict(kind='existing_dir'))
 
 
 def _creatable(path):
@@ -216,7 +223,8 @@ def _creatable(path):
 
 
 def writable_dir(fix='', optional=False):
-    return Rule(lambda v: v != '' and _creatable(v), 'a writable directory (created if missing)', fix, optional)
+    return Rule(lambda v: v != '' and _creatable(v), 'a writable directory (created if missing)', fix, optional,
+                dict(kind='writable_dir'))
 
 
 def writable_file(fix='', optional=False):
@@ -224,13 +232,13 @@ def writable_file(fix='', optional=False):
     def test(v):
         path = os.path.abspath(os.path.expanduser(v))
         return v != '' and not os.path.isdir(path) and _creatable(os.path.dirname(path))
-    return Rule(test, 'a file path in a writable directory', fix, optional)
+    return Rule(test, 'a file path in a writable directory', fix, optional, dict(kind='writable_file'))
 
 
 def name_part(fix='', optional=False):
     """A run group or run name: one non-empty path component."""
     return Rule(lambda v: v not in ('', '.', '..') and '/' not in v and '\0' not in v,
-                'a non-empty name without "/"', fix, optional)
+                'a non-empty name without "/"', fix, optional, dict(kind='name'))
 
 
 def check_flags(values, rules, prefix='--'):
