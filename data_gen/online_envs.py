@@ -29,11 +29,7 @@ import gymnasium
 import mujoco
 import numpy as np
 
-ONLINE_ENVS = {
-    # name: (registered base id, resample interval, reward)
-    'online-ant-xy-v0': ('online-ant-v0', 100, 'displacement'),
-    'online-humanoid-xy-v0': ('online-humanoid-v0', 200, 'humanoid'),
-}
+from envs.env_utils import ONLINE_ENVS  # name: (registered base id, resample interval, reward)
 MJ_STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # time, qpos, qvel, act, ctrl, applied forces, warm start
 
 

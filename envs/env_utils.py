@@ -16,6 +16,12 @@ DEFAULT_NOISE = dict(pointmaze=0.5, antmaze=0.2, humanoidmaze=0.2)
 SUBOPTIMAL_NOISE = dict(pointmaze=30.0, antmaze=2.0, humanoidmaze=2.0)
 # Locomotion experts the collection needs (data_gen/train_expert.py makes them): (checkpoint dir, step).
 EXPERTS = dict(antmaze=('experts/ant', 400_000), humanoidmaze=('experts/humanoid', 40_000_000))
+# The direction-conditioned online tasks the experts train on (data_gen/online_envs.py builds them):
+# name -> (registered base id, direction resample interval, reward).
+ONLINE_ENVS = {
+    'online-ant-xy-v0': ('online-ant-v0', 100, 'displacement'),
+    'online-humanoid-xy-v0': ('online-humanoid-v0', 200, 'humanoid'),
+}
 
 
 def navigate_size(body, maze):

@@ -83,7 +83,7 @@ def _dataset_env(v):
 
 
 def _online_envs():
-    from data_gen.online_envs import ONLINE_ENVS
+    from envs.env_utils import ONLINE_ENVS
     return ONLINE_ENVS
 
 

@@ -93,7 +93,7 @@ GENERATE = dict(
 
 
 def _online_envs():
-    from data_gen.online_envs import ONLINE_ENVS
+    from envs.env_utils import ONLINE_ENVS
 
     return sorted(ONLINE_ENVS)
 
