@@ -12,13 +12,13 @@ default setting, and in how many seeds the merged data is below each of the othe
 ``_stats.csv``) say about TASK: each arm's mean with its interval, and the probabilities of improvement.
 """
 
-import csv
 import os
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
+from tools.tables import read_table_csv  # noqa: E402
 from utils.log_utils import read_csv  # noqa: E402
 
 TABLE3 = os.path.join(ROOT, 'results', 'cpu', 'table3.csv')
@@ -78,14 +78,9 @@ def seed_lines(runs_dir):
     return lines
 
 
-def read_rows(path):
-    with open(path, newline='') as f:
-        return list(csv.DictReader(line for line in f if not line.startswith('#')))
-
-
 def committed_lines(task, table_path=TABLE3):
     """Lines saying what the committed CPU-preset Table 3 holds for ``task`` (none if it has no row)."""
-    rows = [r for r in read_rows(table_path) if r['task'] == task]
+    rows = [r for r in read_table_csv(table_path) if r['task'] == task]
     if not rows:
         return []
     row = rows[0]
@@ -95,7 +90,7 @@ def committed_lines(task, table_path=TABLE3):
     lines = [f'Committed CPU-preset result on {task} (50k updates, 2x256 MLPs, batch 256; '
              f'{os.path.relpath(table_path, ROOT)}): ' + ', '.join(cells) + '.']
     stats_path = table_path.replace('.csv', '_stats.csv')
-    for r in read_rows(stats_path) if os.path.exists(stats_path) else []:
+    for r in read_table_csv(stats_path) if os.path.exists(stats_path) else []:
         if r['kind'] == 'improvement' and r['task'] == task:
             lines.append(f"  P({r['column']} > {r['versus']}) = {float(r['point']):.2f} "
                          f"[{float(r['lo']):.2f}, {float(r['hi']):.2f}]")

@@ -101,8 +101,8 @@ def run_main_in_process(argv):
 
     The test process also holds absl flags of other entry points (the generator's ``--env_name``, ...), which
     main.py defines too; they are set aside while main.py's own flags are defined and parsed, then put back, so
-    both kinds of test share one process. JAX's compiled functions stay cached between runs, which is what
-    makes this cheaper than a subprocess (no interpreter start, no import, no recompilation)."""
+    both kinds of test share one process. It is cheaper than a subprocess: no interpreter start and no imports;
+    programs compiled by an earlier run come from the on-disk compilation cache tests/conftest.py sets up."""
     import contextlib
     import importlib
     import io

@@ -2,7 +2,7 @@
 
 main.py runs inside the test process (``run``: its own parser, checks and ``main``, output captured) for
 the checks of what it says and writes; signals, SIGKILL and exit codes of the process itself go through
-the real command line (``run(..., subprocess=True)`` and ``Popen``; the ``e2e`` marker)."""
+the real command line (``run(..., env=...)`` and ``Popen``; the ``e2e`` marker)."""
 
 import json
 import os
@@ -32,13 +32,9 @@ def data_dir(pointmaze_dir):
     return pointmaze_dir
 
 
-def main_cmd(*args):
-    return main_command(*args)
-
-
-def run(*args, timeout=600, env=None, subprocess=False):
-    """main.py with the tiny preset, in this process; as a subprocess with ``subprocess=True`` or an ``env``."""
-    return run_main(*args, env=ENV if subprocess and env is None else env, timeout=timeout)
+def run(*args, timeout=600, env=None):
+    """main.py with the tiny preset, in this process; as a subprocess with the environment ``env``."""
+    return run_main(*args, env=env, timeout=timeout)
 
 
 def write_bad(path, **changes):
@@ -206,7 +202,7 @@ def test_killed_run_resumes_to_identical_parameters(data_dir, tmp_path, xla, tra
     reference = run(*common, '--run_name=ref', env=env)
     assert reference.returncode == 0, reference.stderr[-3000:]
     run_dir = tmp_path / 'Debug' / 'killed'
-    proc = subprocess.Popen(main_cmd(*common, '--run_name=killed'), cwd=ROOT, stdout=subprocess.DEVNULL,
+    proc = subprocess.Popen(main_command(*common, '--run_name=killed'), cwd=ROOT, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, env=env)
     deadline = time.time() + 300
     while time.time() < deadline:  # wait until a few checkpoints exist, then kill between two of them
@@ -281,7 +277,7 @@ def wait_for_train_rows(run_dir, rows, poll_s, timeout_s=300):
 @pytest.mark.e2e
 def test_sigterm_saves_and_exits_cleanly(data_dir, tmp_path):
     run_dir = tmp_path / 'Debug' / 'term'
-    proc = subprocess.Popen(main_cmd(f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', *LONG, '--run_name=term'),
+    proc = subprocess.Popen(main_command(f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', *LONG, '--run_name=term'),
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
     wait_for_train_rows(run_dir, 2, poll_s=0.05)
     proc.send_signal(signal.SIGTERM)
@@ -323,7 +319,7 @@ def test_second_signal_exits_at_once_without_a_checkpoint(data_dir, tmp_path):
     promptly; five sequential episodes of up to 1000 steps take seconds): the train.csv row of step 20 is
     written just before that evaluation starts, and the rolling checkpoint is then still the one of step 1."""
     run_dir = tmp_path / 'Debug' / 'twice'
-    proc = subprocess.Popen(main_cmd(f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', '--run_name=twice',
+    proc = subprocess.Popen(main_command(f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', '--run_name=twice',
                                      '--train_steps=400', '--log_interval=20', '--eval_interval=20',
                                      '--save_interval=400', '--eval_episodes=5', '--eval_num_envs=1'),
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
