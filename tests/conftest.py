@@ -53,3 +53,14 @@ def pointmaze_pair_dir(pointmaze_dir, tmp_path_factory):
 def toy_file(tmp_path):
     """Two episodes of 5 stored rows (the worked example of OGBench's loader)."""
     return write_npz(tmp_path / 'toy-maze-navigate-v0.npz', toy_rows([5, 5]))
+
+
+# The files that compile the most, first. With `-n 2` each worker takes whole files in collection order
+# (pytest.ini: --dist loadfile --no-loadscope-reorder), so the long files start early and the two workers end
+# together instead of one waiting for the other's last long file.
+SLOW_FILES_FIRST = ('test_dream_hiql.py', 'test_main.py', 'test_reliability.py', 'test_baselines.py', 'test_hiql.py')
+
+
+def pytest_collection_modifyitems(items):
+    rank = {name: i for i, name in enumerate(SLOW_FILES_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: each file keeps its own order

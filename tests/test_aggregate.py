@@ -38,6 +38,7 @@ def fewer_bootstrap_resamples(monkeypatch):
     tables and files, not interval digits at that precision (tests/test_stats.py checks the estimates).
     A test that passes --reps keeps its own."""
     monkeypatch.setattr(stats, 'REPS', 500)
+    monkeypatch.setattr(stats, 'PROFILE_REPS', 500)
 
 
 def make_run(root, name, seed, overall, steps, agent=HIQL_CONFIG, train_steps=400, mode='single', write_eval=True,
@@ -227,7 +228,8 @@ def aggregated_run(runs_root, tmp_path_factory):
     out = str(tmp_path_factory.mktemp('results'))
     with pytest.MonkeyPatch.context() as mp:
         figures = recording_figures(mp)
-        aggregate.main([runs_root, f'--out_dir={out}', '--table=all', '--reps=2000'])
+        mp.setattr(stats, 'PROFILE_REPS', 500)  # a module fixture: set up before the autouse one above
+        aggregate.main([runs_root, f'--out_dir={out}', '--table=all', '--reps=500'])
     return out, figures
 
 
@@ -282,7 +284,7 @@ def test_table1_markdown_and_csv(aggregated):
     assert rows[1][8] == '80.0 [70.0, 90.0] (n=3) · paper 52'
     assert rows[1][2] == '— · paper 26 · OGBench 26 ± 3'  # GCBC's only run has no eval.csv
     assert 'last three evaluations' in text and '3 runs here), else the final evaluation (3 runs here)' in text
-    assert 'ddof=0' in text and "rliable's stratified bootstrap, 2000 resamples" in text
+    assert 'ddof=0' in text and "rliable's stratified bootstrap, 500 resamples" in text
     assert 'Command: `python -m tools.aggregate ' in text and 'Commit: `' in text
     # the same cells transposed (an agent per row), the section the README shows
     by_agent = md_rows(text.split('## By agent', 1)[1])

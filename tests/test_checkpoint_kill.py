@@ -92,7 +92,7 @@ def killed_inside_a_write(child, args, path, full_size, directory):
     raise AssertionError('no kill landed inside a write in five tries')
 
 
-@pytest.mark.e2e  # the atomic writer on a synthetic file; the fast tier kills the real rolling-checkpoint save
+@pytest.mark.e2e  # the atomic writer on a synthetic file (the real rolling-checkpoint save: the next test)
 def test_sigkill_during_a_checkpoint_write_keeps_the_previous_file(tmp_path):
     path = str(tmp_path / 'checkpoint.pkl')
     full_size = len(content(0, PAYLOAD_BYTES))
@@ -140,6 +140,7 @@ while True:
 """
 
 
+@pytest.mark.e2e  # a child process killed mid-write; the fast tier resumes after the real save in-process
 def test_sigkill_during_main_py_s_rolling_checkpoint_keeps_the_previous_one(tmp_path):
     import jax
 

@@ -118,13 +118,16 @@ def nonzero_modules(grads):
 
 def test_value_gradients_stay_in_their_own_networks(two_regions):
     high, low = two_regions
-    config = tiny_config()
+    config = tiny_config(warmup_steps=0)  # the warm-up plays no part here; this config's update is compiled once
     agent = make_agent(high, config)
     batch = numpy_batch(high, low, config)
-    grad = lambda loss: jax.jit(jax.grad(loss))(agent.network.params)  # noqa: E731  (compiled: eager is slow)
-    exploit = grad(lambda p: agent.value_loss(batch, p)[0])
-    explore = grad(lambda p: agent.value_loss(batch['suboptimal'], p, prefix='explore_')[0])
-    novelty = grad(lambda p: agent.novelty_loss(batch, p)[0])
+
+    @jax.jit  # one compiled program for the three gradients (eager is slow)
+    def grads(params):
+        return (jax.grad(lambda p: agent.value_loss(batch, p)[0])(params),
+                jax.grad(lambda p: agent.value_loss(batch['suboptimal'], p, prefix='explore_')[0])(params),
+                jax.grad(lambda p: agent.novelty_loss(batch, p)[0])(params))
+    exploit, explore, novelty = grads(agent.network.params)
     assert nonzero_modules(exploit) == {'modules_goal_rep', 'modules_value'}
     assert nonzero_modules(explore) == {'modules_explore_goal_rep', 'modules_explore_value'}
     assert nonzero_modules(novelty) == {'modules_novelty'}
@@ -279,12 +282,11 @@ def test_novelty_input_xy_reads_only_the_position(two_regions):
     state = make_agent(high, tiny_config())
     assert state.network.params['modules_novelty']['MLP_0']['Dense_0']['kernel'].shape[0] == 5
     assert not np.allclose(state.novelty(obs), state.novelty(moved))
-    _, info = xy.update(numpy_batch(high, low, tiny_config(novelty_input='xy')))
-    assert np.isfinite(float(info['novelty/loss']))
+    loss, _ = xy.novelty_loss(numpy_batch(high, low, tiny_config(novelty_input='xy')), xy.network.params)
+    assert np.isfinite(float(loss))
 
 
 def test_low_actor_data_both_trains_on_d_low_rows(two_regions):
-    from utils.datasets import JaxDualSampler, device_arrays
     high, low = two_regions
     config = tiny_config(warmup_steps=0, low_actor_data='both')
     agent = make_agent(high, config)
@@ -303,12 +305,7 @@ def test_low_actor_data_both_trains_on_d_low_rows(two_regions):
     default = make_agent(high, tiny_config(warmup_steps=0))
     np.testing.assert_array_equal(default.low_actor_loss(batch, default.network.params)[0],
                                   default.low_actor_loss(other, default.network.params)[0])
-    # the device sampler agrees on the keys
-    data = jax.device_put(dict(high=device_arrays(high), low=device_arrays(low)))
-    jax_batch = JaxDualSampler(config).sample(n, jax.random.PRNGKey(0), data)
-    assert set(jax_batch['suboptimal']) == set(sub)
-    _, info = agent.update(batch)
-    assert np.isfinite(float(info['low_actor/actor_loss']))
+    # (the device sampler's D_low rows, and an update's loss over both halves: the next test)
 
 
 def marked_rows(episode_lengths, mark, seed):
@@ -346,7 +343,9 @@ def test_low_actor_data_both_takes_d_low_subgoals_from_d_low(two_regions):
     batch = numpy_batch(high, low, config)
     check_low_actor_rows(batch['suboptimal'], low_last, k)
     data = jax.device_put(dict(high=device_arrays(high), low=device_arrays(low)))
-    check_low_actor_rows(JaxDualSampler(config).sample(n, jax.random.PRNGKey(0), data)['suboptimal'], low_last, k)
+    jax_batch = JaxDualSampler(config).sample(n, jax.random.PRNGKey(0), data)
+    assert set(jax_batch['suboptimal']) == set(batch['suboptimal'])  # the two samplers agree on the keys
+    check_low_actor_rows(jax_batch['suboptimal'], low_last, k)
     # D_high's rows keep D_high's subgoals
     t = np.asarray(batch['observations'][:, 0]).astype(int)
     assert (np.asarray(batch['observations'][:, 2]) == 0).all()

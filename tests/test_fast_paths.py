@@ -2,6 +2,7 @@
 
 import jax
 import numpy as np
+import pytest
 
 from agents.hiql import HIQLAgent
 from envs.env_utils import make_env
@@ -12,6 +13,7 @@ from utils.evaluation import evaluate
 from utils.train_loop import fused_updates, fused_updates_seeds
 
 
+@pytest.mark.e2e  # three fused loops compiled (two single seeds, one vmapped): a training run's worth of compiling
 def test_vmapped_two_seed_run_matches_two_single_seed_runs():
     dataset, config, _ = tiny_setup()
     sampler, data = JaxHGCSampler(config), jax.device_put(device_arrays(dataset))

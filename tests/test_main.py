@@ -154,10 +154,13 @@ def noisy_path(dataset_dir):
 
 
 def test_dream_hiql_decoupled_end_to_end(dataset_dir, noisy_path, tmp_path):
+    """A two-dataset agent given no D_low flag reads its maze's noisy dataset (the paper's D_low) beside D_high."""
     run_main(f'--dataset_dir={dataset_dir}', f'--save_dir={tmp_path}', '--run_name=d', '--agent=agents/dream_hiql.py',
-             '--suboptimal_dataset_name=pointmaze-medium-navigate_noise30-v0', '--suboptimal_transitions=300')
+             '--suboptimal_transitions=300')
     flags = json.load(open(tmp_path / 'Debug' / 'd' / 'flags.json'))
     assert flags['data']['mode'] == 'decoupled' and flags['data']['suboptimal_transitions'] == 300
+    assert flags['data']['suboptimal_path'] == noisy_path
+    assert flags['data']['suboptimal_dataset_name'] == 'pointmaze-medium-navigate_noise30-v0'
     assert flags['agent']['warmup_steps'] == 1000 // 32 + 1  # one pass over D_high (1000 transitions, batch 32)
     rows = read_csv(str(tmp_path / 'Debug' / 'd' / 'train.csv'))
     row = rows[-1]
@@ -173,11 +176,3 @@ def test_baseline_with_suboptimal_dataset_trains_on_the_merge(dataset_dir, noisy
              f'--suboptimal_dataset_path={noisy_path}', '--suboptimal_ratio=0.5', '--train_steps=10')
     data = json.load(open(tmp_path / 'Debug' / 'm' / 'flags.json'))['data']
     assert data['mode'] == 'merged' and data['merged_transitions'] == 1000 + 500
-
-
-def test_two_dataset_agent_reads_the_mazes_noisy_dataset_by_default(dataset_dir, noisy_path, tmp_path):
-    run_main(f'--dataset_dir={dataset_dir}', f'--save_dir={tmp_path}', '--run_name=dd', '--agent=agents/dream_hiql.py',
-             '--train_steps=10')
-    data = json.load(open(tmp_path / 'Debug' / 'dd' / 'flags.json'))['data']
-    assert data['mode'] == 'decoupled' and data['suboptimal_path'] == noisy_path
-    assert data['suboptimal_dataset_name'] == 'pointmaze-medium-navigate_noise30-v0'

@@ -217,6 +217,7 @@ def same_pixels(a, b):
     np.testing.assert_array_equal(mimage.imread(str(a)), mimage.imread(str(b)))
 
 
+@pytest.mark.e2e  # two main.py runs with maps: the pictures' data is checked by hand-built maps above
 def test_main_plot_maps_writes_task1_maps_at_each_evaluation(tiny_runs, tmp_path):
     hiql, dream, _ = tiny_runs
     pngs = sorted(f for f in os.listdir(hiql) if f.endswith('.png'))

@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 REPS = 10_000  # bootstrap resamples per estimate (rliable's default is 50k; tools.aggregate --reps sets it)
+PROFILE_REPS = 2_000  # resamples of a performance profile's band (51 thresholds each: slower per resample)
 CONFIDENCE = 0.95
 
 
@@ -124,9 +125,11 @@ def t_interval(x, confidence=CONFIDENCE):
     return Estimate(mean, mean - half, mean + half)
 
 
-def profile(scores, taus, reps=2_000, seed=0):
-    """(share of runs x tasks with score > tau, lower, upper) for each tau: a performance profile with its band."""
+def profile(scores, taus, reps=None, seed=0):
+    """(share of runs x tasks with score > tau, lower, upper) for each tau: a performance profile with its band
+    (``reps`` resamples, default :data:`PROFILE_REPS`)."""
     from rliable import library as rly
+    reps = PROFILE_REPS if reps is None else reps
     with seeded_global_numpy(seed):
         prof, cis = rly.create_performance_profile({'x': _matrix(scores)}, np.asarray(taus, float), reps=reps,
                                                    confidence_interval_size=CONFIDENCE)
