@@ -38,9 +38,9 @@ import shlex
 
 from envs.env_utils import SUBOPTIMAL_NOISE, env_name_from_dataset, suboptimal_dataset_name
 
-SCALES = ('paper', 'cpu')
-DEFAULT_SEEDS = dict(paper='0 1 2 3 4 5 6 7', cpu='0 1 2')  # the paper: 8 seeds per cell
-SCALE_ARGS = dict(paper=['--eval_episodes=50'], cpu=['--preset=cpu'])
+SCALES = ('paper', 'cpu', 'cpu_long')
+DEFAULT_SEEDS = dict(paper='0 1 2 3 4 5 6 7', cpu='0 1 2', cpu_long='0 1 2')  # the paper: 8 seeds per cell
+SCALE_ARGS = dict(paper=['--eval_episodes=50'], cpu=['--preset=cpu'], cpu_long=['--preset=cpu_long'])
 
 # OGBench's per-task overrides for navigate datasets (OGBench's impls/hyperparameters.sh).
 ALPHA = dict(

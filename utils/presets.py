@@ -6,6 +6,8 @@ written to the run's ``flags.json``. Agent defaults stay the paper's (``--preset
 
 * ``cpu``: the documented small setting of every committed CPU result (README, "Training"); a HIQL
   run on pointmaze-medium takes about 10 minutes on 2 idle cores; evaluation as the benchmark (50 episodes).
+* ``cpu_long``: the ``cpu`` preset trained five times longer (250k updates, an evaluation every 25k): how
+  the comparison moves with training length; an AntMaze cell takes about 3-4 hours two at a time.
 * ``tiny``: seconds-long smoke runs for tests and CI; it learns nothing useful.
 """
 
@@ -15,6 +17,12 @@ PRESETS = {
         agent=dict(batch_size=256, actor_hidden_dims=(256, 256), value_hidden_dims=(256, 256),
                    novelty_hidden_dims=(256, 256)),
         run=dict(train_steps=50_000, log_interval=1_000, eval_interval=25_000, save_interval=50_000,
+                 eval_episodes=50),
+    ),
+    'cpu_long': dict(
+        agent=dict(batch_size=256, actor_hidden_dims=(256, 256), value_hidden_dims=(256, 256),
+                   novelty_hidden_dims=(256, 256)),
+        run=dict(train_steps=250_000, log_interval=1_000, eval_interval=25_000, save_interval=250_000,
                  eval_episodes=50),
     ),
     'tiny': dict(
