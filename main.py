@@ -53,8 +53,8 @@ flags.DEFINE_string('env_name', 'pointmaze-medium-navigate-v0', 'Dataset name (O
 flags.DEFINE_string('save_dir', 'exp/', 'Root directory of run directories.')
 flags.DEFINE_string('restore_path', None, 'Run directory to restore the agent from.')
 flags.DEFINE_integer('restore_epoch', None, 'Checkpoint step to restore.')
-flags.DEFINE_bool('allow_pickle', False, 'Also open pickle checkpoints (OGBench\'s params_<step>.pkl, an older '
-                  'checkpoint.pkl); unpickling can run code, so only for files you trust.')
+flags.DEFINE_bool('allow_pickle', False, 'Also open OGBench\'s pickle params_<step>.pkl under --restore_path; '
+                  'unpickling can run code, so only for files you trust.')
 flags.DEFINE_integer('train_steps', 1_000_000, 'Number of gradient updates.')
 flags.DEFINE_integer('log_interval', 5_000, 'Logging interval (train and validation metrics).')
 flags.DEFINE_integer('eval_interval', 100_000, 'Evaluation interval (also evaluates after step 1).')
@@ -73,7 +73,7 @@ flags.DEFINE_string('suboptimal_dataset_path', None, 'Explicit path of the noisy
 flags.DEFINE_integer('suboptimal_transitions', None, 'Use this many D_low transitions (whole episodes).')
 flags.DEFINE_float('suboptimal_ratio', None, 'Use |D_low| = ratio * |D_high| transitions (whole episodes).')
 flags.DEFINE_integer('suboptimal_seed', 0, 'Seed of the episode order that picks the D_low subset.')
-flags.DEFINE_string('preset', 'none', 'Run preset: none (paper defaults), cpu, tiny (utils/presets.py).')
+flags.DEFINE_string('preset', 'none', 'Run preset: none (paper defaults), cpu, cpu_long, tiny (utils/presets.py).')
 flags.DEFINE_enum('sampler', 'device', ['device', 'host'],
                   'device: data on the device, all updates between two log points in one jitted loop; host: '
                   'numpy batches, one jitted update per step (the reference loop).')
@@ -149,8 +149,7 @@ def setup(config):
         raise UserError(str(e)) from None
     run = Run(seeds, run_dirs, env_name, env, data, keys, seed_agents, host_rng=np.random.default_rng(FLAGS.seed))
     if FLAGS.resume and rundir.has_checkpoint(run_dirs[0]):
-        run.seed_agents, run.start_step, run.start_train_time, host_rng = rundir.resume(seed_agents, run_dirs,
-                                                                                             FLAGS.allow_pickle)
+        run.seed_agents, run.start_step, run.start_train_time, host_rng = rundir.resume(seed_agents, run_dirs)
         if host_rng is not None:
             run.host_rng.bit_generator.state = host_rng
         print(f'Resuming from step {run.start_step}.')

@@ -31,7 +31,7 @@ from agents import agents  # noqa: E402
 from agents.dream_hiql import get_config as dream_config  # noqa: E402
 from agents.hiql import get_config as hiql_config  # noqa: E402
 from envs.env_utils import make_env  # noqa: E402
-from tools.runs import atomic_output  # noqa: E402
+from utils.files import atomic_output  # noqa: E402
 from utils.data_setup import assemble  # noqa: E402
 from utils.datasets import Dataset, to_layout  # noqa: E402
 from utils.evaluation import evaluate  # noqa: E402

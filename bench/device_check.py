@@ -31,7 +31,8 @@ from absl import flags
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from tools.runs import atomic_output, read_eval_csv, write_text_atomic  # noqa: E402
+from tools.runs import read_eval_csv  # noqa: E402
+from utils.files import atomic_output, write_text_atomic  # noqa: E402
 from utils import flag_rules  # noqa: E402
 from utils.environment import checkout_commit  # noqa: E402
 from utils.validation import run_absl  # noqa: E402

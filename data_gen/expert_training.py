@@ -20,7 +20,8 @@ import tqdm
 
 from data_gen.expert_utils import ReplayBuffer, create_expert, evaluate_expert, read_flags_json
 from data_gen.online_envs import ONLINE_ENVS, get_env_state, make_online_env, set_env_state
-from utils.flax_utils import atomic_write_bytes, save_agent
+from utils.files import atomic_write_bytes
+from utils.flax_utils import save_agent
 from utils.log_utils import CsvLogger, write_json
 
 RESUME_FILE = 'resume.pkl'

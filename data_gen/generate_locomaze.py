@@ -38,7 +38,8 @@ from absl import flags
 from envs.env_utils import make_env
 from envs.maze_utils import MazeOracle, ScopedNumpyRNG, bfs_distances, free_cells, vertex_cells
 from utils import flag_rules
-from utils.flax_utils import CheckpointError, atomic_write_bytes
+from utils.files import atomic_write_bytes
+from utils.flax_utils import CheckpointError
 from utils.validation import run_absl
 
 DATASET_TYPES = ('navigate', 'stitch', 'explore', 'path')

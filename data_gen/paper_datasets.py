@@ -148,12 +148,8 @@ def _files(names):
 
 
 def sha256(path):
-    import hashlib
-    h = hashlib.sha256()
-    with open(path, 'rb') as f:
-        for block in iter(lambda: f.read(1 << 20), b''):
-            h.update(block)
-    return h.hexdigest()
+    from utils.files import sha256_file
+    return sha256_file(path)
 
 
 def read_checksums(path=CHECKSUMS):
@@ -167,7 +163,7 @@ def record_checksums(names, path=CHECKSUMS):
     """Add (or replace) the sha256 of the named datasets' files in ``results/datasets/checksums.sha256``."""
     table = read_checksums(path)
     table.update({name: sha256(p) for name, p in _files(names)})
-    from tools.runs import write_text_atomic
+    from utils.files import write_text_atomic
     write_text_atomic(path, ''.join(f'{digest}  {name}\n' for name, digest in sorted(table.items())))
 
 

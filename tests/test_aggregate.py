@@ -153,7 +153,7 @@ def test_run_status(runs_root):
 
 def test_export_runs_copies_logs_only(runs_root, tmp_path):
     group = os.path.join(runs_root, 'table1_tiny')
-    checkpoint = os.path.join(group, f'{TASK}__hiql__sd0', 'checkpoint.pkl')
+    checkpoint = os.path.join(group, f'{TASK}__hiql__sd0', 'checkpoint.msgpack')
     environment = os.path.join(group, f'{TASK}__hiql__sd0', 'environment.json')
     with open(checkpoint, 'wb') as f:
         f.write(b'not copied')
@@ -579,7 +579,7 @@ def test_dry_run_skips_finished_and_restarts_unfinished(tmp_path):
     lines = []
     sweep.main(sweep_argv(save, '--dry_run', '--unfinished=resume'), echo=lines.append)
     assert lines[2].endswith('--overwrite')
-    checkpoint = os.path.join(save, 't_cpu', 'pointmaze-medium-navigate-v0__gcbc__sd0', 'checkpoint.pkl')
+    checkpoint = os.path.join(save, 't_cpu', 'pointmaze-medium-navigate-v0__gcbc__sd0', 'checkpoint.msgpack')
     open(checkpoint, 'w').close()
     os.utime(checkpoint, (time.time() - 3600,) * 2)
     lines = []

@@ -2,7 +2,7 @@
 
 Two writers, each in a child process that writes version after version until the test kills it while a
 write is half done: ``utils.run_dir.save_rolling`` on a real HIQL agent at the default network sizes, the
-call main.py makes for its rolling ``checkpoint.msgpack``, and ``utils.flax_utils.atomic_write_bytes`` on a
+call main.py makes for its rolling ``checkpoint.msgpack``, and ``utils.files.atomic_write_bytes`` on a
 large pickle (the writer behind the agent checkpoints and the generated dataset files). Either way the
 file at the checkpoint's path must still be the last complete version, byte for byte (and, for the rolling
 checkpoint, load back through ``utils.run_dir.load_rolling``), and the cut-short write must have stayed in
@@ -33,7 +33,7 @@ CHILD = """
 import sys
 
 from tests.test_checkpoint_kill import content
-from utils.flax_utils import atomic_write_bytes
+from utils.files import atomic_write_bytes
 
 path, size = sys.argv[1], int(sys.argv[2])
 version = 0

@@ -1,4 +1,5 @@
-"""Checkpoint files (utils/flax_utils.py): msgpack parameters and training checkpoints, pickle only on request."""
+"""Checkpoint files (utils/flax_utils.py): msgpack parameters and training checkpoints in one envelope with a
+checksum; pickle only for OGBench's own files, on request."""
 
 import os
 import pickle
@@ -10,8 +11,8 @@ import pytest
 
 from agents.sac import get_config
 from data_gen.expert_utils import create_expert
-from utils.flax_utils import (CheckpointError, CheckpointNotFoundError, PickleRefusedError, load_checkpoint,
-                              load_legacy_checkpoint, restore_agent, save_agent, save_checkpoint)
+from utils.flax_utils import (CHECKPOINT_FORMAT, CHECKPOINT_VERSION, CheckpointError, CheckpointNotFoundError,
+                              PickleRefusedError, load_checkpoint, restore_agent, save_agent, save_checkpoint)
 
 TINY = dict(batch_size=4, actor_hidden_dims=(8, 8), value_hidden_dims=(8, 8))
 
@@ -73,13 +74,33 @@ def test_save_and_restore_agent_round_trip_is_bit_identical(trained, tmp_path):
     assert os.path.basename(path) == 'params_7.msgpack' and os.listdir(tmp_path) == ['params_7.msgpack']
     restored = restore_agent(tiny_agent(seed=5), str(tmp_path), 7)
     assert_same_state(restored, trained)
-    # The file is the plain state dict, readable with flax alone.
+    # The envelope (format, version, step, checksum) around the agent's state dict, readable with flax alone.
     with open(path, 'rb') as f:
-        state = flax.serialization.msgpack_restore(f.read())
+        envelope = flax.serialization.msgpack_restore(f.read())
+    assert sorted(envelope) == ['agent', 'format', 'meta', 'sha256', 'version']
+    assert (envelope['format'], envelope['version'], envelope['meta']) == (CHECKPOINT_FORMAT, CHECKPOINT_VERSION,
+                                                                           '{"step": 7}')
+    state = flax.serialization.msgpack_restore(envelope['agent'])
     np.testing.assert_array_equal(state['rng'], np.asarray(trained.rng))
     # The restored agent's arrays are its own (writable), as after a pickle load.
     leaf = restored.network.params['modules_actor']['mean_net']['kernel']
     assert isinstance(leaf, np.ndarray) and leaf.flags.writeable
+
+
+def test_a_bare_state_dict_file_still_restores(trained, tmp_path):
+    """params files written before the envelope (the committed experts/ant among them) hold the bare state dict."""
+    state = flax.serialization.to_state_dict(jax.device_get(trained))
+    (tmp_path / 'params_6.msgpack').write_bytes(flax.serialization.msgpack_serialize(state))
+    assert_same_state(restore_agent(tiny_agent(seed=5), str(tmp_path), 6), trained)
+
+
+def test_a_flipped_bit_in_the_parameters_is_caught_by_the_checksum(trained, tmp_path):
+    data = bytearray(open(save_agent(trained, str(tmp_path), 2), 'rb').read())
+    data[len(data) // 2] ^= 0x01  # inside the parameters: msgpack still parses, only the checksum notices
+    (tmp_path / 'params_2.msgpack').write_bytes(bytes(data))
+    with pytest.raises(CheckpointError, match='checksum') as error:
+        restore_agent(tiny_agent(seed=5), str(tmp_path), 2)
+    assert_one_line(error)
 
 
 def test_pickle_params_are_refused_without_the_flag(trained, tmp_path):
@@ -179,21 +200,14 @@ def test_corrupt_or_truncated_training_checkpoint_raises_one_error(trained, tmp_
     assert_one_line(error)
 
 
-def test_legacy_rolling_checkpoint_needs_allow_pickle(trained, tmp_path):
-    rng, _ = host_rng_meta()
+def test_a_pickle_rolling_checkpoint_is_refused_and_not_opened(trained, tmp_path):
+    """The project's own checkpoints are msgpack only: an older version's pickled checkpoint.pkl is refused, and
+    not opened (a hostile pickle does nothing)."""
+    marker = tmp_path / 'opened'
     path = tmp_path / 'checkpoint.pkl'
-    state = dict(agent=flax.serialization.to_state_dict(jax.device_get(trained)), step=40,
-                 host_rng=rng.bit_generator.state, train_time=1.5)
-    path.write_bytes(pickle.dumps(state))
-    for load in (load_legacy_checkpoint, load_checkpoint):
-        with pytest.raises(PickleRefusedError) as error:
-            load(str(path), tiny_agent(seed=5))
-        assert_one_line(error)
-        assert '--allow_pickle' in str(error.value) and 'run arbitrary code' in str(error.value)
-        agent, loaded = load(str(path), tiny_agent(seed=5), allow_pickle=True)
-        assert_same_state(agent, trained)
-        assert loaded == dict(step=40, host_rng=rng.bit_generator.state, train_time=1.5)
-    path.write_bytes(pickle.dumps(state)[:200])
+    path.write_bytes(pickle.dumps(dict(agent=WritesAFile(str(marker)), step=40)))
     with pytest.raises(CheckpointError) as error:
-        load_legacy_checkpoint(str(path), tiny_agent(seed=5), allow_pickle=True)
+        load_checkpoint(str(path), tiny_agent(seed=5))
     assert_one_line(error)
+    assert 'pickle' in str(error.value) and str(path) in str(error.value)
+    assert not marker.exists()

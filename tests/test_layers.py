@@ -1,10 +1,11 @@
 """docs/architecture.md's layer rule, read from the imports themselves (function-level ones included):
-utils/ and agents/ import neither data_gen/ nor tools/, envs/ imports nothing of the project, and main.py
-nothing from tools/."""
+envs/ imports nothing of the project, utils/ neither data_gen/ nor tools/, agents/ only utils/, main.py
+nothing from tools/, and utils/files.py (atomic writes, checksums) only the standard library."""
 
 import ast
 import glob
 import os
+import sys
 
 import pytest
 
@@ -24,7 +25,8 @@ def imported_packages(path):
     return names
 
 
-@pytest.mark.parametrize('layer,forbidden', [('utils', {'data_gen', 'tools'}), ('agents', {'data_gen', 'tools'}),
+@pytest.mark.parametrize('layer,forbidden', [('utils', {'data_gen', 'tools'}),
+                                             ('agents', set(PROJECT) - {'agents', 'utils'}),
                                              ('envs', set(PROJECT) - {'envs'}), ('main.py', {'tools'})])
 def test_a_layer_imports_only_layers_below_it(layer, forbidden):
     files = [os.path.join(ROOT, layer)] if layer.endswith('.py') else glob.glob(os.path.join(ROOT, layer, '*.py'))
@@ -37,3 +39,19 @@ def test_the_import_reader_sees_imports_inside_functions(tmp_path):
     path = tmp_path / 'm.py'
     path.write_text('import os\n\ndef f():\n    from data_gen.online_envs import X\n')
     assert imported_packages(str(path)) == {'os', 'data_gen'}
+
+
+def test_the_file_writer_needs_only_the_standard_library():
+    """Checkpoints, logs, datasets and the results tools all write through utils/files.py: importing it must
+    not pull in flax or JAX (a results tool or a data script reading it stays light)."""
+    names = imported_packages(os.path.join(ROOT, 'utils', 'files.py'))
+    assert names and names <= set(sys.stdlib_module_names), sorted(names - set(sys.stdlib_module_names))
+
+
+def test_every_writer_uses_the_one_atomic_rename():
+    """No second copy of the temporary-file-and-rename: os.replace appears in utils/files.py alone."""
+    files = [f for layer in PROJECT for f in (glob.glob(os.path.join(ROOT, layer, '**', '*.py'), recursive=True)
+                                              or glob.glob(os.path.join(ROOT, f'{layer}.py')))]
+    assert len(files) > 30
+    renaming = {os.path.relpath(f, ROOT) for f in files if 'os.replace' in open(f).read()}
+    assert renaming == {os.path.join('utils', 'files.py')}

@@ -347,27 +347,24 @@ def test_resume_with_nothing_to_resume_starts_a_fresh_run(data_dir, tmp_path):
     assert [r['step'] for r in read_csv(tmp_path / 'Debug' / 'fresh' / 'eval.csv')] == [1, 2]
 
 
-def test_a_legacy_pickle_checkpoint_resumes_only_with_allow_pickle(data_dir, tmp_path):
-    """An older run's rolling checkpoint.pkl is refused (pickle can run code) unless --allow_pickle says so."""
+def test_an_older_pickle_checkpoint_is_not_resumed(data_dir, tmp_path):
+    """A run directory whose rolling checkpoint is an older version's pickled checkpoint.pkl: --resume (with or
+    without --allow_pickle, which is for OGBench's params files) names the missing checkpoint.msgpack."""
     import json
     import pickle
 
     from flax.serialization import msgpack_restore
 
-    common = [f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', '--run_name=old', '--train_steps=4',
-              '--log_interval=2', '--eval_interval=4', '--save_interval=4']
-    first = run(*common[:-4], '--train_steps=2', '--log_interval=2', '--eval_interval=2', '--save_interval=2')
+    common = [f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', '--run_name=old', '--train_steps=2',
+              '--log_interval=2', '--eval_interval=2', '--save_interval=2']
+    first = run(*common)
     assert first.returncode == 0, first.stderr[-3000:]
     run_dir = tmp_path / 'Debug' / 'old'
     new_path = run_dir / 'checkpoint.msgpack'
-    # Rewrite the rolling checkpoint in the older pickle layout, as an earlier version left it.
-    payload = msgpack_restore(new_path.read_bytes())
-    meta = json.loads(payload['meta'])
-    legacy = dict(agent=msgpack_restore(payload['agent']), **meta)
-    (run_dir / 'checkpoint.pkl').write_bytes(pickle.dumps(legacy))
+    payload = msgpack_restore(new_path.read_bytes())  # rewritten in the older pickle layout
+    (run_dir / 'checkpoint.pkl').write_bytes(pickle.dumps(dict(agent=msgpack_restore(payload['agent']),
+                                                               **json.loads(payload['meta']))))
     new_path.unlink()
-    assert_user_error(run(*common, '--resume'), 'checkpoint.pkl', 'pickle', '--allow_pickle')
-    resumed = run(*common, '--resume', '--allow_pickle')
-    assert resumed.returncode == 0, resumed.stderr[-3000:]
-    assert 'Resuming from step 2' in resumed.stdout
-    assert [r['step'] for r in read_csv(run_dir / 'eval.csv')] == [1, 2, 4]
+    for extra in ((), ('--allow_pickle',)):
+        assert_user_error(run(*common, '--resume', *extra), str(run_dir), 'no checkpoint.msgpack',
+                          '--overwrite')

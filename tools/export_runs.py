@@ -29,6 +29,7 @@ import shutil
 import sys
 
 from tools.runs import find_run_dirs, run_status
+from utils.files import atomic_output
 
 RUN_FILES = ('flags.json', 'train.csv', 'eval.csv', 'environment.json')  # the last only where written
 
@@ -55,9 +56,8 @@ def export_runs(roots, dest, match=None, finished_only=False, keep_existing=Fals
             for name in RUN_FILES:
                 src = os.path.join(run_dir, name)
                 if os.path.exists(src):
-                    tmp = os.path.join(target, f'.{name}.tmp')
-                    shutil.copyfile(src, tmp)
-                    os.replace(tmp, os.path.join(target, name))
+                    with atomic_output(os.path.join(target, name)) as tmp:
+                        shutil.copyfile(src, tmp)
             written.append(target)
     return sorted(written)
 

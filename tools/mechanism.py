@@ -23,7 +23,8 @@ import sys
 import numpy as np
 
 from tools.tables import md_table
-from tools.runs import read_eval_csv, run_status, write_text_atomic
+from tools.runs import read_eval_csv, run_status
+from utils.files import write_text_atomic
 from utils.validation import OneLineArgumentParser
 
 METRICS = (  # (train.csv column, table header)

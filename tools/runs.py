@@ -17,7 +17,6 @@ sweep runner and the aggregator start fast and run on a machine without the trai
 like ``utils.log_utils.read_csv`` (numbers become int/float), restricted to what is needed.
 """
 
-import contextlib
 import csv
 import dataclasses
 import json
@@ -25,30 +24,13 @@ import math
 import os
 from typing import Any, Optional
 
-from utils.run_dir import LEGACY_CHECKPOINT, ROLLING_CHECKPOINT
+from utils.run_dir import ROLLING_CHECKPOINT
 
 OVERALL = 'evaluation/overall_success'
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-# The rolling checkpoint main.py writes every log interval and ``--resume`` continues from, under
-# either of its names (utils/run_dir.py): a run directory holding one can be resumed.
-ROLLING_CHECKPOINTS = (ROLLING_CHECKPOINT, LEGACY_CHECKPOINT)
-
-
-@contextlib.contextmanager
-def atomic_output(path):
-    """Yield a temporary path beside ``path``; on leaving, rename it to ``path``: a kill never leaves
-    half a file. Anything that writes to a path (``open``, ``fig.savefig``) can write through it."""
-    tmp = f'{path}.tmp.{os.getpid()}'
-    yield tmp
-    os.replace(tmp, path)
-
-
-def write_text_atomic(path, text, newline=None):
-    """Write ``text`` to ``path`` through :func:`atomic_output`. ``newline=''`` keeps line ends as
-    they are (CSV text from the ``csv`` module)."""
-    with atomic_output(path) as tmp:
-        with open(tmp, 'w', newline=newline) as f:
-            f.write(text)
+# The rolling checkpoint main.py writes every log interval and ``--resume`` continues from
+# (utils/run_dir.py): a run directory holding one can be resumed.
+ROLLING_CHECKPOINTS = (ROLLING_CHECKPOINT,)
 
 
 @dataclasses.dataclass

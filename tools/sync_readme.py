@@ -18,7 +18,8 @@ import os
 import re
 import sys
 
-from tools.runs import REPO_ROOT, write_text_atomic
+from tools.runs import REPO_ROOT
+from utils.files import write_text_atomic
 
 BLOCK = re.compile(r'(<!-- synced from (?P<path>\S+) "(?P<section>[^"]+)" -->\n)(?P<body>.*?)(<!-- end synced -->)',
                    re.DOTALL)

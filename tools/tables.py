@@ -29,7 +29,8 @@ import os
 import numpy as np
 
 from tools import stats
-from tools.runs import OVERALL, atomic_output, describe, evaluation_se, seed_score, write_text_atomic
+from tools.runs import OVERALL, describe, evaluation_se, seed_score
+from utils.files import atomic_output, write_text_atomic
 
 TASK_ORDER = [f'{body}maze-{maze}-navigate-v0' for body in ('point', 'ant', 'humanoid')
               for maze in ('medium', 'large', 'giant', 'teleport')]

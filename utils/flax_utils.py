@@ -12,7 +12,6 @@ The conventions are OGBench's (so agent files port between the two projects):
 """
 
 import functools
-import hashlib
 import json
 import os
 import pickle
@@ -24,6 +23,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
+
+from utils.files import atomic_write_bytes, sha256_bytes
 
 nonpytree_field = functools.partial(flax.struct.field, pytree_node=False)
 
@@ -113,19 +114,10 @@ def target_update(network, module_name, tau):
 # --- checkpoints ---------------------------------------------------------------------------------
 #
 # Parameters are stored with msgpack (``flax.serialization``), which holds arrays and plain values
-# only, so opening a file cannot run code. Pickle files (OGBench's ``params_<epoch>.pkl``, this
-# project's older ``checkpoint.pkl``) stay readable, but only when the caller passes
-# ``allow_pickle=True``: unpickling a file can execute arbitrary code.
-
-
-def atomic_write_bytes(path, data):
-    """Write ``data`` to ``path`` through a temporary file and a rename, so a kill never leaves half a file."""
-    tmp = f'{path}.tmp.{os.getpid()}'
-    with open(tmp, 'wb') as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+# only, so opening a file cannot run code, inside one envelope (format, version, meta with the step,
+# sha256) for both the per-step ``params_<step>.msgpack`` and the rolling checkpoint. Pickle is read
+# only where a user brings OGBench's own ``params_<epoch>.pkl``, and only with ``allow_pickle=True``:
+# unpickling a file can execute arbitrary code.
 
 
 PICKLE_FLAG = '--allow_pickle'
@@ -222,21 +214,22 @@ def _unpickle(path, data):
 def save_agent(agent, save_dir, epoch):
     """Save the agent's full state (parameters, optimiser, rng) as ``params_<epoch>.msgpack``; returns the path.
 
-    The file is ``flax.serialization.msgpack_serialize`` of the agent's state dict, so
-    ``flax.serialization.msgpack_restore`` reads it without this project.
+    The file is :func:`save_checkpoint`'s envelope with ``meta = {'step': epoch}``: format, version, step,
+    checksum, and the agent's state dict as ``flax.serialization`` msgpack bytes (``agent``), so
+    ``flax.serialization.msgpack_restore`` reads it, twice, without this project.
     """
     path = os.path.join(save_dir, f'params_{epoch}.msgpack')
-    atomic_write_bytes(path, flax.serialization.msgpack_serialize(_agent_state(agent)))
-    return path
+    return save_checkpoint(path, agent, dict(step=int(epoch)))
 
 
 def restore_agent(agent, restore_path, restore_epoch, allow_pickle=False):
     """Load ``params_<epoch>.msgpack`` from the directory ``restore_path`` into an agent of the same shape.
 
-    Without a ``.msgpack`` file, an OGBench-style ``params_<epoch>.pkl`` (a pickled ``{'agent': state
-    dict}``) is loaded only with ``allow_pickle=True``; otherwise :class:`PickleRefusedError`. No file:
-    :class:`CheckpointNotFoundError` (a FileNotFoundError); a corrupt file or one of another agent's
-    shape: :class:`CheckpointError`.
+    The file is :func:`save_agent`'s envelope (its checksum is checked), or a bare msgpack state dict (files
+    written before the envelope, such as the committed ``experts/ant``). Without a ``.msgpack`` file, an
+    OGBench-style ``params_<epoch>.pkl`` (a pickled ``{'agent': state dict}``) is loaded only with
+    ``allow_pickle=True``; otherwise :class:`PickleRefusedError`. No file: :class:`CheckpointNotFoundError`
+    (a FileNotFoundError); a corrupt file or one of another agent's shape: :class:`CheckpointError`.
     """
     path = os.path.join(restore_path, f'params_{restore_epoch}.msgpack')
     legacy = os.path.join(restore_path, f'params_{restore_epoch}.pkl')
@@ -254,13 +247,21 @@ def restore_agent(agent, restore_path, restore_epoch, allow_pickle=False):
     if _looks_like_pickle(data):
         raise CheckpointError(f'{path} holds a pickle, not msgpack; rename it to params_{restore_epoch}.pkl and '
                               f'pass {PICKLE_FLAG} if you trust it.')
-    try:
-        state = flax.serialization.msgpack_restore(data)
-    except Exception as e:  # msgpack raises ValueError, ExtraData, FormatError, StackError, ...
-        raise CheckpointError(f'{path} is unreadable: corrupt or truncated ({_one_line(e)}).') from None
+    payload = _msgpack(path, data)
+    if isinstance(payload, dict) and 'format' in payload:
+        state, _ = _open_envelope(path, payload)
+    else:
+        state = payload
     if not isinstance(state, dict):
         raise CheckpointError(f'{path} is not an agent checkpoint (it holds a {type(state).__name__}).')
     return _into_agent(agent, state, path)
+
+
+def _msgpack(path, data):
+    try:
+        return flax.serialization.msgpack_restore(data)
+    except Exception as e:  # msgpack raises ValueError, ExtraData, FormatError, StackError, ...
+        raise CheckpointError(f'{path} is unreadable: corrupt or truncated ({_one_line(e)}).') from None
 
 
 def _json_default(value):
@@ -270,7 +271,7 @@ def _json_default(value):
 
 
 def _digest(meta_json, agent_bytes):
-    return hashlib.sha256(meta_json.encode() + b'\0' + agent_bytes).hexdigest()
+    return sha256_bytes(meta_json.encode() + b'\0' + agent_bytes)
 
 
 def save_checkpoint(path, agent, meta):
@@ -290,22 +291,23 @@ def save_checkpoint(path, agent, meta):
     return path
 
 
-def load_checkpoint(path, agent, allow_pickle=False):
+def load_checkpoint(path, agent):
     """``(agent, meta)`` from a file written by :func:`save_checkpoint`; parameters bit-identical, meta equal.
 
-    A pickle file (the older ``checkpoint.pkl``) is read by :func:`load_legacy_checkpoint` when
-    ``allow_pickle=True`` and refused otherwise. Every other problem (missing, unreadable, corrupt,
-    truncated, another agent's shape) raises :class:`CheckpointError` with a one-line message.
+    Every problem (missing, unreadable, corrupt, truncated, a pickle, another agent's shape) raises
+    :class:`CheckpointError` with a one-line message. Pickle is read only where a user brings OGBench's own
+    files (:func:`restore_agent`), never for this project's checkpoints.
     """
     data = _read_bytes(path)
     if _looks_like_pickle(data):
-        if not allow_pickle:
-            raise _pickle_refusal(path)
-        return _legacy_checkpoint(path, data, agent)
-    try:
-        payload = flax.serialization.msgpack_restore(data)
-    except Exception as e:  # msgpack raises ValueError, ExtraData, FormatError, StackError, ...
-        raise CheckpointError(f'{path} is unreadable: corrupt or truncated ({_one_line(e)}).') from None
+        raise CheckpointError(f'{path} is a pickle file; this project reads its own checkpoints as msgpack only '
+                              '(a checkpoint.pkl of an older version cannot be resumed).')
+    state, meta = _open_envelope(path, _msgpack(path, data))
+    return _into_agent(agent, state, path), meta
+
+
+def _open_envelope(path, payload):
+    """(agent state dict, meta) of :func:`save_checkpoint`'s envelope, its format, version and checksum checked."""
     if not isinstance(payload, dict) or payload.get('format') != CHECKPOINT_FORMAT:
         raise CheckpointError(f'{path} is not a training checkpoint written by save_checkpoint.')
     if payload.get('version') != CHECKPOINT_VERSION:
@@ -323,27 +325,7 @@ def load_checkpoint(path, agent, allow_pickle=False):
         raise CheckpointError(f'{path} is corrupt ({_one_line(e)}).') from None
     if not isinstance(state, dict):
         raise CheckpointError(f'{path} is corrupt: its agent entry is not a state dict.')
-    return _into_agent(agent, state, path), meta
-
-
-def _legacy_checkpoint(path, data, agent):
-    state = _unpickle(path, data)
-    if not isinstance(state, dict) or 'agent' not in state:
-        raise CheckpointError(f"{path} is not a training checkpoint (no 'agent' entry).")
-    meta = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in state.items() if k != 'agent'}
-    return _into_agent(agent, state['agent'], path), meta
-
-
-def load_legacy_checkpoint(path, agent, allow_pickle=False):
-    """``(agent, meta)`` from an older rolling ``checkpoint.pkl`` (a pickled dict with keys ``agent``,
-    ``step``, ``host_rng`` and ``train_time``); ``meta`` holds every entry but ``agent``.
-
-    Needs ``allow_pickle=True`` (else :class:`PickleRefusedError`); other problems: :class:`CheckpointError`.
-    """
-    data = _read_bytes(path)
-    if not allow_pickle:
-        raise _pickle_refusal(path)
-    return _legacy_checkpoint(path, data, agent)
+    return state, meta
 
 
 # --- the update plumbing every agent shares ------------------------------------------------------

@@ -5,7 +5,7 @@ import io
 import json
 import os
 
-from utils.flax_utils import atomic_write_bytes
+from utils.files import atomic_write_bytes
 
 
 class CsvLogger:

@@ -3,8 +3,7 @@
 
 A run directory ``<save_dir>/<run_group>/<run_name>`` holds ``flags.json``, ``train.csv``,
 ``eval.csv``, ``params_<step>.msgpack`` and the rolling ``checkpoint.msgpack``. Both checkpoints are
-msgpack (``utils.flax_utils``), which cannot run code when opened; a rolling ``checkpoint.pkl``
-written by earlier versions is read only with ``--allow_pickle``.
+msgpack in one envelope with a checksum (``utils.flax_utils``), which cannot run code when opened.
 """
 
 import os
@@ -17,7 +16,6 @@ from utils.validation import UserError
 # without loading JAX.
 
 ROLLING_CHECKPOINT = 'checkpoint.msgpack'
-LEGACY_CHECKPOINT = 'checkpoint.pkl'  # pickled, by earlier versions
 
 
 def run_dir_for(save_dir, run_group, run_name, env_name, agent_name, seed, num_seeds):
@@ -44,16 +42,14 @@ def prepare(run_dir, overwrite, resume):
         return  # nothing to resume: start fresh
     os.makedirs(run_dir, exist_ok=True)
     if overwrite:
-        for name in ('train.csv', 'eval.csv', ROLLING_CHECKPOINT, LEGACY_CHECKPOINT):
+        for name in ('train.csv', 'eval.csv', ROLLING_CHECKPOINT):
             if os.path.exists(os.path.join(run_dir, name)):
                 os.remove(os.path.join(run_dir, name))
 
 
 def checkpoint_path(run_dir):
-    """The rolling checkpoint a resume reads: the msgpack one, else a legacy pickle one if that is all there is."""
-    path = os.path.join(run_dir, ROLLING_CHECKPOINT)
-    legacy = os.path.join(run_dir, LEGACY_CHECKPOINT)
-    return legacy if not os.path.exists(path) and os.path.exists(legacy) else path
+    """The rolling checkpoint a resume reads."""
+    return os.path.join(run_dir, ROLLING_CHECKPOINT)
 
 
 def has_checkpoint(run_dir):
@@ -70,24 +66,22 @@ def save_rolling(agent, run_dir, step, host_rng, train_time):
     save_checkpoint(os.path.join(run_dir, ROLLING_CHECKPOINT), agent, meta)
 
 
-def load_rolling(agent, run_dir, allow_pickle=False):
+def load_rolling(agent, run_dir):
     """(agent restored from the rolling checkpoint, its meta dict with step, host_rng, train_time)."""
-    from utils.flax_utils import CheckpointError, PickleRefusedError, load_checkpoint
+    from utils.flax_utils import CheckpointError, load_checkpoint
 
     path = checkpoint_path(run_dir)
     try:
-        return load_checkpoint(path, agent, allow_pickle)  # a legacy pickle is told apart by its bytes
-    except PickleRefusedError as e:
-        raise UserError(str(e)) from None
+        return load_checkpoint(path, agent)
     except CheckpointError as e:
         raise UserError(f'{path} is unreadable ({e}); pass --overwrite to restart the run.') from None
 
 
-def resume(seed_agents, run_dirs, allow_pickle=False):
+def resume(seed_agents, run_dirs):
     """Every seed from its rolling checkpoint: (agents, step, training seconds so far, host RNG state or None)."""
     agents, states = [], []
     for agent, run_dir in zip(seed_agents, run_dirs):
-        agent, state = load_rolling(agent, run_dir, allow_pickle)
+        agent, state = load_rolling(agent, run_dir)
         agents.append(agent)
         states.append(state)
     if len({s['step'] for s in states}) != 1:
