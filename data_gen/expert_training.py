@@ -2,15 +2,14 @@
 
 :func:`train` takes the run settings (``train_expert.py``'s flags, as attributes of ``args``) and the
 SAC agent config, and writes ``flags.json``, ``train.csv``, ``eval.csv``, ``params_<step>.msgpack`` and
-``resume.pkl`` into ``args.save_dir``. See ``train_expert.py`` for what each setting means.
+``resume.msgpack`` into ``args.save_dir``. See ``train_expert.py`` for what each setting means.
 
-``resume.pkl`` is a pickle (agent state, replay buffer, MuJoCo state, numpy RNG state) that only this
-loop writes and only ``--resume`` reads back from the same ``save_dir``; expert parameters meant to be
-shared are the msgpack ``params_<step>.msgpack`` files, which cannot run code when opened.
+``resume.msgpack`` (agent state, replay buffer, MuJoCo state, numpy RNG states, in the checkpoint envelope
+with a checksum) is what ``--resume`` reads back from the same ``save_dir``; expert parameters meant to be
+shared are the ``params_<step>.msgpack`` files. Neither is a pickle, so opening them cannot run code.
 """
 
 import os
-import pickle
 import time
 
 import flax
@@ -20,11 +19,11 @@ import tqdm
 
 from data_gen.expert_utils import ReplayBuffer, create_expert, evaluate_expert, read_flags_json
 from data_gen.online_envs import ONLINE_ENVS, get_env_state, make_online_env, set_env_state
-from utils.files import atomic_write_bytes
-from utils.flax_utils import save_agent
+from utils.flax_utils import load_state, save_agent, save_state
 from utils.log_utils import CsvLogger, write_json
 
-RESUME_FILE = 'resume.pkl'
+RESUME_FILE = 'resume.msgpack'
+RESUME_FORMAT = 'expert-training-state'
 RUN_SETTINGS = ('env_name', 'save_dir', 'seed', 'train_steps', 'max_episode_steps', 'train_interval',
                 'start_training', 'buffer_size', 'log_interval', 'eval_interval', 'eval_episodes', 'save_interval',
                 'checkpoint_interval', 'resume', 'overwrite', 'progress')
@@ -49,21 +48,24 @@ class RunState:
         self.finished = finished  # [(return, length, displacement)] of episodes since the last train.csv row
 
     def save(self, path):
-        state = dict(step=self.step, agent=flax.serialization.to_state_dict(jax.device_get(self.agent)),
-                     buffer=self.buffer.state_dict(), env=get_env_state(self.env), ob=self.ob,
-                     rng=self.rng.bit_generator.state, episode=self.episode, finished=self.finished)
-        atomic_write_bytes(path, pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
+        """msgpack in the checkpoint envelope (utils.flax_utils.save_state): the arrays (agent, buffer, MuJoCo
+        physics, observation) keep their dtypes, the counters and RNG states go to the JSON meta."""
+        env = get_env_state(self.env)
+        arrays = dict(agent=flax.serialization.to_state_dict(jax.device_get(self.agent)), buffer=self.buffer.state_dict(),
+                      physics=env.pop('physics'), z=env.pop('z'), ob=self.ob)
+        meta = dict(step=self.step, env=env, rng=self.rng.bit_generator.state, episode=self.episode,
+                    finished=self.finished)
+        save_state(path, arrays, meta, RESUME_FORMAT)
 
     @classmethod
     def load(cls, path, agent, env):
-        with open(path, 'rb') as f:
-            state = pickle.load(f)
-        agent = flax.serialization.from_state_dict(agent, state['agent'])
-        set_env_state(env, state['env'])
+        arrays, meta = load_state(path, RESUME_FORMAT)
+        agent = flax.serialization.from_state_dict(agent, arrays['agent'])
+        set_env_state(env, dict(meta['env'], physics=arrays['physics'], z=arrays['z']))
         rng = np.random.default_rng()
-        rng.bit_generator.state = state['rng']
-        return cls(agent, ReplayBuffer.from_state_dict(state['buffer']), env, state['ob'], rng, state['step'],
-                   tuple(state['episode']), list(state['finished']))
+        rng.bit_generator.state = meta['rng']
+        return cls(agent, ReplayBuffer.from_state_dict(arrays['buffer']), env, arrays['ob'], rng, meta['step'],
+                   tuple(meta['episode']), [tuple(f) for f in meta['finished']])
 
 
 def validate(args):

@@ -24,8 +24,8 @@ Files are written atomically (temporary file, then rename).
 """
 
 import io
+import json
 import os
-import pickle
 import sys
 
 if __package__ in (None, ''):  # allow `python data_gen/generate_locomaze.py` from the repo root
@@ -39,7 +39,7 @@ from envs.env_utils import make_env
 from envs.maze_utils import MazeOracle, ScopedNumpyRNG, bfs_distances, free_cells, vertex_cells
 from utils import flag_rules
 from utils.files import atomic_write_bytes
-from utils.flax_utils import CheckpointError
+from utils.flax_utils import CheckpointError, load_state, save_state
 from utils.validation import run_absl
 
 DATASET_TYPES = ('navigate', 'stitch', 'explore', 'path')
@@ -204,33 +204,43 @@ def to_file_arrays(episodes):
 
 
 def rng_states(rng, env_rng, env):
+    """Every RNG state of a collection, JSON-able (the legacy global state's key array as a list)."""
     u = env.unwrapped
-    return dict(rng=rng.bit_generator.state, env_global=env_rng.state, env_np_random=u.np_random.bit_generator.state,
-                action_space=u.action_space.np_random.bit_generator.state)
+    name, keys, pos, has_gauss, cached = env_rng.state
+    return dict(rng=rng.bit_generator.state, env_global=[name, keys.tolist(), pos, has_gauss, cached],
+                env_np_random=u.np_random.bit_generator.state, action_space=u.action_space.np_random.bit_generator.state)
+
+
+PARTIAL_FORMAT = 'partial-collection'
 
 
 def save_partial(path, settings, episodes, reached, rng, env_rng, env):
-    """Episodes so far and every RNG state, atomically: a killed collection continues exactly."""
-    state = dict(settings=settings, episodes=episodes, reached=reached, rngs=rng_states(rng, env_rng, env))
-    atomic_write_bytes(path, pickle.dumps(state))
+    """Episodes so far (their arrays, dtypes kept) and every RNG state, atomically: a killed collection
+    continues exactly. msgpack in the checkpoint envelope (utils.flax_utils.save_state), no pickle."""
+    meta = dict(settings=settings, reached=reached, rngs=rng_states(rng, env_rng, env))
+    save_state(path, dict(episodes=episodes), meta, PARTIAL_FORMAT)
 
 
 def resume_partial(path, settings, rng, env_rng, env):
     """Continue from ``path`` if it holds a collection with the same settings; else start empty."""
     if not os.path.exists(path):
         return [], []
-    with open(path, 'rb') as f:
-        state = pickle.load(f)
-    if state['settings'] != settings:
+    try:
+        tree, state = load_state(path, PARTIAL_FORMAT)
+    except CheckpointError as e:
+        raise SystemExit(f'{e} Delete it to start the collection over.') from None
+    if state['settings'] != json.loads(json.dumps(settings)):  # as stored: JSON
         raise SystemExit(f'{path} holds a partial collection with other settings ({state["settings"]}); delete it to '
                          'start over.')
     u = env.unwrapped
     rng.bit_generator.state = state['rngs']['rng']
-    env_rng.state = state['rngs']['env_global']
+    name, keys, pos, has_gauss, cached = state['rngs']['env_global']
+    env_rng.state = (name, np.asarray(keys, np.uint32), pos, has_gauss, cached)
     u.np_random.bit_generator.state = state['rngs']['env_np_random']
     u.action_space.np_random.bit_generator.state = state['rngs']['action_space']
-    print(f"Resuming the collection from {path}: {len(state['episodes'])} episodes done.")
-    return state['episodes'], state['reached']
+    episodes = list(tree['episodes'])
+    print(f"Resuming the collection from {path}: {len(episodes)} episodes done.")
+    return episodes, state['reached']
 
 
 def generate(env_name, dataset_type, noise, num_episodes, max_episode_steps, seed, save_path,
@@ -238,7 +248,7 @@ def generate(env_name, dataset_type, noise, num_episodes, max_episode_steps, see
     """Collect and save train and val files; returns a summary dict.
 
     Every ``checkpoint_every`` episodes the collection so far and all RNG states are saved to
-    ``<save_path>.partial.pkl``; running the same command again continues from there and writes the
+    ``<save_path>.partial.msgpack``; running the same command again continues from there and writes the
     same files as an uninterrupted run. ``allow_pickle`` lets a pickle expert checkpoint be opened
     (it changes which files may be read, never the collected data).
     """
@@ -266,7 +276,7 @@ def generate(env_name, dataset_type, noise, num_episodes, max_episode_steps, see
     settings = dict(env_name=env_name, dataset_type=dataset_type, noise=noise, num_episodes=num_episodes,
                     max_episode_steps=max_episode_steps, seed=seed, restore_path=restore_path,
                     restore_epoch=restore_epoch)
-    partial_path = save_path + '.partial.pkl'
+    partial_path = save_path + '.partial.msgpack'
     episodes, reached = resume_partial(partial_path, settings, rng, env_rng, env)
     bar = tqdm.trange(total, desc=f'{env_name} {dataset_type} noise={noise:g}', disable=not progress,
                       initial=len(episodes))

@@ -17,9 +17,9 @@ deterministic (temperature 0) evaluation on ``--eval_episodes`` fresh episodes e
 Outputs in ``--save_dir``: ``flags.json`` (all flags, the resolved agent config, the input and
 action dimensions), ``train.csv``, ``eval.csv``, ``params_<step>.msgpack`` (the agent alone, every
 ``--save_interval`` steps and at the end; what ``generate_locomaze.py --restore_epoch`` loads) and
-``resume.pkl`` (agent + replay buffer + env and RNG state + step, rewritten atomically every
+``resume.msgpack`` (agent + replay buffer + env and RNG state + step, rewritten atomically every
 ``--checkpoint_interval`` steps and at every ``params`` save). ``--resume`` continues from
-``resume.pkl``; the continuation is bit-identical to an uninterrupted run (``tests/test_experts.py``).
+``resume.msgpack``; the continuation is bit-identical to an uninterrupted run (``tests/test_experts.py``).
 
 The loop itself is ``data_gen/expert_training.py`` (flag-free, so tests run it in-process); the
 metrics it logs are listed in ``data_gen/README.md``.
@@ -58,8 +58,8 @@ flags.DEFINE_integer('log_interval', 5_000, 'Write a train.csv row every N env s
 flags.DEFINE_integer('eval_interval', 100_000, 'Evaluate every N env steps (and at the end).')
 flags.DEFINE_integer('eval_episodes', 50, 'Evaluation episodes (deterministic actions).')
 flags.DEFINE_integer('save_interval', 400_000, 'Write params_<step>.msgpack every N env steps (and at the end).')
-flags.DEFINE_integer('checkpoint_interval', 50_000, 'Rewrite the resumable resume.pkl every N env steps.')
-flags.DEFINE_bool('resume', False, 'Continue from <save_dir>/resume.pkl (same env, seed and agent config).')
+flags.DEFINE_integer('checkpoint_interval', 50_000, 'Rewrite the resumable resume.msgpack every N env steps.')
+flags.DEFINE_bool('resume', False, 'Continue from <save_dir>/resume.msgpack (same env, seed and agent config).')
 flags.DEFINE_bool('overwrite', False, 'Allow starting a new run in a save_dir that already holds one.')
 flags.DEFINE_bool('progress', True, 'Show a progress bar.')
 config_flags.DEFINE_config_file('agent', os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
@@ -73,7 +73,7 @@ def main(_):
     except ExpertTrainingError as e:
         print(f'error: {e}', file=sys.stderr)
         sys.exit(2)
-    print(f'Done: {run.step} env steps in {args.save_dir} (params_{run.step}.msgpack, resume.pkl).')
+    print(f'Done: {run.step} env steps in {args.save_dir} (params_{run.step}.msgpack, resume.msgpack).')
 
 
 if __name__ == '__main__':

@@ -101,10 +101,10 @@ def test_killed_collection_resumes_to_the_same_file(tmp_path, monkeypatch):
     monkeypatch.setattr(gl, 'collect_episode', dies_at_episode_8)
     with pytest.raises(KeyboardInterrupt):
         generate(*args, seed=2, save_path=path, progress=False, checkpoint_every=5)
-    assert os.path.exists(path + '.partial.pkl') and not os.path.exists(path)
+    assert os.path.exists(path + '.partial.msgpack') and not os.path.exists(path)
     monkeypatch.setattr(gl, 'collect_episode', real)
     generate(*args, seed=2, save_path=path, progress=False, checkpoint_every=5)
-    assert not os.path.exists(path + '.partial.pkl')
+    assert not os.path.exists(path + '.partial.msgpack')
     for suffix in ('.npz', '-val.npz'):
         a, b = np.load(reference.replace('.npz', suffix)), np.load(path.replace('.npz', suffix))
         for k in a.files:

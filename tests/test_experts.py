@@ -235,7 +235,7 @@ def test_cli_maps_every_flag_and_fails_in_one_line(tmp_path):
 def test_training_writes_run_directory(expert_runs):
     root, _ = expert_runs
     files = set(os.listdir(root / 'a'))
-    assert {'flags.json', 'train.csv', 'eval.csv', 'params_50.msgpack', 'params_100.msgpack', 'resume.pkl'} <= files
+    assert {'flags.json', 'train.csv', 'eval.csv', 'params_50.msgpack', 'params_100.msgpack', 'resume.msgpack'} <= files
     assert not any(f.startswith('params_') and f.endswith('.pkl') for f in files)
     assert [r['step'] for r in read_csv(str(root / 'a' / 'train.csv'))] == [25, 50, 75, 100]
     evals = read_csv(str(root / 'a' / 'eval.csv'))

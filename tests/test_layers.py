@@ -55,3 +55,13 @@ def test_every_writer_uses_the_one_atomic_rename():
     assert len(files) > 30
     renaming = {os.path.relpath(f, ROOT) for f in files if 'os.replace' in open(f).read()}
     assert renaming == {os.path.join('utils', 'files.py')}
+
+
+def test_pickle_is_opened_in_one_place_only():
+    """The project's own files are msgpack, JSON, CSV or npz; a pickle is opened only for a user's OGBench file,
+    behind --allow_pickle (utils/flax_utils.py: _unpickle)."""
+    files = [f for layer in PROJECT for f in (glob.glob(os.path.join(ROOT, layer, '**', '*.py'), recursive=True)
+                                              or glob.glob(os.path.join(ROOT, f'{layer}.py')))]
+    opening = {os.path.relpath(f, ROOT) for f in files if any(call in open(f).read()
+                                                               for call in ('pickle.load', 'pickle.Unpickler'))}
+    assert opening == {os.path.join('utils', 'flax_utils.py')}

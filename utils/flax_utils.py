@@ -249,7 +249,7 @@ def restore_agent(agent, restore_path, restore_epoch, allow_pickle=False):
                               f'pass {PICKLE_FLAG} if you trust it.')
     payload = _msgpack(path, data)
     if isinstance(payload, dict) and 'format' in payload:
-        state, _ = _open_envelope(path, payload)
+        state, _ = _open_envelope(path, payload, CHECKPOINT_FORMAT, 'agent')
     else:
         state = payload
     if not isinstance(state, dict):
@@ -270,8 +270,8 @@ def _json_default(value):
     raise TypeError(f'checkpoint meta must be JSON-able; got a {type(value).__name__}')
 
 
-def _digest(meta_json, agent_bytes):
-    return sha256_bytes(meta_json.encode() + b'\0' + agent_bytes)
+def _digest(meta_json, tree_bytes):
+    return sha256_bytes(meta_json.encode() + b'\0' + tree_bytes)
 
 
 def save_checkpoint(path, agent, meta):
@@ -283,12 +283,28 @@ def save_checkpoint(path, agent, meta):
     ``meta`` (the JSON), ``agent`` (``msgpack_serialize`` of the agent's state dict, as bytes) and
     ``sha256`` (of the meta and agent bytes, so corruption is detected on load).
     """
+    return save_state(path, _agent_state(agent), meta, CHECKPOINT_FORMAT, key='agent')
+
+
+def save_state(path, tree, meta, fmt, key='state'):
+    """Any resumable state in the checkpoint envelope, atomically: ``tree`` (nested dicts and lists of arrays and
+    numbers, kept with their dtypes) as ``flax.serialization`` msgpack bytes under ``key``, ``meta`` as JSON
+    (arbitrarily large integers survive), ``format`` ``fmt``, a version and the sha256 of both. No pickle."""
     meta_json = json.dumps(meta, default=_json_default)
-    agent_bytes = flax.serialization.msgpack_serialize(_agent_state(agent))
-    payload = dict(format=CHECKPOINT_FORMAT, version=CHECKPOINT_VERSION, meta=meta_json, agent=agent_bytes,
-                   sha256=_digest(meta_json, agent_bytes))
+    tree_bytes = flax.serialization.msgpack_serialize(tree)
+    payload = {'format': fmt, 'version': CHECKPOINT_VERSION, 'meta': meta_json, key: tree_bytes,
+               'sha256': _digest(meta_json, tree_bytes)}
     atomic_write_bytes(path, flax.serialization.msgpack_serialize(payload))
     return path
+
+
+def load_state(path, fmt, key='state'):
+    """``(tree, meta)`` of a file written by :func:`save_state` with format ``fmt``; :class:`CheckpointError`
+    (one line) when it is missing, unreadable, a pickle, of another format or corrupt."""
+    data = _read_bytes(path)
+    if _looks_like_pickle(data):
+        raise CheckpointError(f'{path} is a pickle file; this project reads its own saved states as msgpack only.')
+    return _open_envelope(path, _msgpack(path, data), fmt, key)
 
 
 def load_checkpoint(path, agent):
@@ -302,30 +318,28 @@ def load_checkpoint(path, agent):
     if _looks_like_pickle(data):
         raise CheckpointError(f'{path} is a pickle file; this project reads its own checkpoints as msgpack only '
                               '(a checkpoint.pkl of an older version cannot be resumed).')
-    state, meta = _open_envelope(path, _msgpack(path, data))
+    state, meta = _open_envelope(path, _msgpack(path, data), CHECKPOINT_FORMAT, 'agent')
+    if not isinstance(state, dict):
+        raise CheckpointError(f'{path} is corrupt: its agent entry is not a state dict.')
     return _into_agent(agent, state, path), meta
 
 
-def _open_envelope(path, payload):
-    """(agent state dict, meta) of :func:`save_checkpoint`'s envelope, its format, version and checksum checked."""
-    if not isinstance(payload, dict) or payload.get('format') != CHECKPOINT_FORMAT:
-        raise CheckpointError(f'{path} is not a training checkpoint written by save_checkpoint.')
+def _open_envelope(path, payload, fmt, key):
+    """(tree, meta) of :func:`save_state`'s envelope, its format, version and checksum checked."""
+    if not isinstance(payload, dict) or payload.get('format') != fmt:
+        raise CheckpointError(f'{path} is not a {fmt} file written by this project.')
     if payload.get('version') != CHECKPOINT_VERSION:
         raise CheckpointError(f"{path} has checkpoint version {payload.get('version')!r}; this code reads version "
                               f'{CHECKPOINT_VERSION}.')
-    meta_json, agent_bytes = payload.get('meta'), payload.get('agent')
-    if not isinstance(meta_json, str) or not isinstance(agent_bytes, bytes):
-        raise CheckpointError(f'{path} is corrupt: its meta or agent entry is missing.')
-    if payload.get('sha256') != _digest(meta_json, agent_bytes):
+    meta_json, tree_bytes = payload.get('meta'), payload.get(key)
+    if not isinstance(meta_json, str) or not isinstance(tree_bytes, bytes):
+        raise CheckpointError(f'{path} is corrupt: its meta or {key} entry is missing.')
+    if payload.get('sha256') != _digest(meta_json, tree_bytes):
         raise CheckpointError(f'{path} is corrupt: its checksum does not match its contents.')
     try:
-        state = flax.serialization.msgpack_restore(agent_bytes)
-        meta = json.loads(meta_json)
+        return flax.serialization.msgpack_restore(tree_bytes), json.loads(meta_json)
     except Exception as e:
         raise CheckpointError(f'{path} is corrupt ({_one_line(e)}).') from None
-    if not isinstance(state, dict):
-        raise CheckpointError(f'{path} is corrupt: its agent entry is not a state dict.')
-    return state, meta
 
 
 # --- the update plumbing every agent shares ------------------------------------------------------
