@@ -1054,3 +1054,52 @@ def test_warmup_setting_of_a_group(steps, expected):
     if steps != 'absent':
         sig['agent.warmup_steps'] = steps
     assert tables.Group(TASK, 'dream_hiql', sig, [], [], []).warmup == expected
+
+
+def test_long_table_compares_the_arms_along_training_beside_the_shorter_preset(tmp_path):
+    """--table=long: the tasks with cpu_long runs, each at every preset given (the 50k cpu runs beside the 250k
+    ones); success along training with intervals (3 seeds: [min, max], as in Table 1's test), the difference at each
+    evaluation, DreamHIQL's R and explore share along training, and the figure's lines are those numbers."""
+    root, out = str(tmp_path / 'runs'), str(tmp_path / 'out')
+    steps = [1, 100, 200, 300, 400]
+    hiql = {0: [0.0, 0.1, 0.2, 0.3, 0.4], 1: [0.0, 0.1, 0.2, 0.2, 0.3], 2: [0.0, 0.2, 0.2, 0.4, 0.5]}
+    dream = {0: [0.0, 0.2, 0.3, 0.5, 0.6], 1: [0.0, 0.1, 0.4, 0.5, 0.6], 2: [0.0, 0.3, 0.3, 0.6, 0.7]}
+    for seed in range(3):
+        make_run(root, f'long__hiql__sd{seed}', seed, hiql[seed], steps, preset='cpu_long')
+        run = make_run(root, f'long__dream__sd{seed}', seed, dream[seed], steps, agent=DREAM_CONFIG, mode='decoupled',
+                       preset='cpu_long')
+        write_train_csv(run, [{'step': s, 'training/novelty/r_high': 0.01 * (seed + 1), 'training/novelty/r_low': 0.5,
+                               'training/low_actor/explore_share': s / 1000} for s in steps])
+        make_run(root, f'short__hiql__sd{seed}', seed, [0.0, 0.1, 0.2], [1, 200, 400], preset='cpu')  # another preset
+    make_run(root, 'other__hiql__sd0', 0, [0.0, 0.5], [1, 400], preset='cpu', env_name='pointmaze-medium-navigate-v0')
+    with pytest.MonkeyPatch.context() as mp:
+        figures = recording_figures(mp)
+        aggregate.main([root, f'--out_dir={out}', '--table=long', '--groups_csv=', '--reps=500'])
+    text = read_md(out, 'long')
+    rows = md_rows(text)
+    assert rows[0] == ['task', 'preset', 'HIQL on D_high', 'DreamHIQL']
+    assert [r[:2] for r in rows[1:]] == [[TASK, 'cpu'], [TASK, 'cpu_long']]  # pointmaze has no cpu_long run: left out
+    # last three evaluations per seed: HIQL 0.3, 0.2333, 0.3667 (mean 30.0); DreamHIQL 0.4667, 0.5, 0.5333 (50.0)
+    assert rows[2][2].startswith('30.0 [23.3, 36.7] (n=3)') and rows[2][3].startswith('50.0 [46.7, 53.3] (n=3)')
+    assert rows[1][3].startswith('— · paper') and rows[1][2].startswith('20.0 [20.0, 20.0] (n=3)')  # final-evaluation rule
+    along = md_rows(text.split('## Along training', 1)[1])
+    assert along[0] == ['task', 'update', 'HIQL on D_high', 'DreamHIQL', 'difference']
+    assert [r[1] for r in along[1:]] == ['1', '100', '200', '300', '400']
+    assert along[-1][2:] == ['40.0 [30.0, 50.0]', '63.3 [60.0, 70.0]', '+23.3']
+    assert along[2][2:] == ['13.3 [10.0, 20.0]', '20.0 [10.0, 30.0]', '+6.7']
+    mech = md_rows(text.split('## Mechanism along training', 1)[1])
+    assert mech[0] == ['task', 'update', 'R on D_high', 'R on D_low', 'explore share']
+    assert mech[-1] == [TASK, '400', '0.020 ± 0.008', '0.500 ± 0.000', '0.400 ± 0.000']
+    # P(DreamHIQL > HIQL on D_high) on the cpu_long row: every DreamHIQL seed above every HIQL seed
+    improvement = md_rows(text.split('## Probability of improvement', 1)[1])
+    assert improvement[1][:2] == ['DreamHIQL vs HIQL on D_high', f'{TASK} (cpu_long)'] and improvement[1][4].startswith('1.00')
+    # the figure: both arms' means and bands, the paper's dashed lines, DreamHIQL's R and explore share
+    success_ax, mech_ax = figures[f'long_{TASK}.png'].axes
+    lines = {line.get_label(): line for line in success_ax.get_lines()}
+    np.testing.assert_allclose(lines['HIQL on D_high (n=3)'].get_ydata(), [0.0, 40 / 3, 20.0, 30.0, 40.0])
+    np.testing.assert_allclose(lines['DreamHIQL (n=3)'].get_xdata(), steps)
+    assert lines['DreamHIQL, paper (1M updates)'].get_ydata()[0] == pytest.approx(
+        __import__('tools.reference_numbers', fromlist=['x']).PAPER_TABLE3[(TASK, 'dream_hiql')])
+    np.testing.assert_allclose([line.get_ydata()[-1] for line in mech_ax.get_lines()], [0.02, 0.5, 0.4])
+    curve_rows = tables.read_table_csv(os.path.join(out, 'long.csv'))
+    assert [(r['agent'], r['step'], r['mean']) for r in curve_rows][-1] == ('dream_hiql', '400', '63.3333')

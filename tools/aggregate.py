@@ -42,7 +42,10 @@ Tables and figures (``--table``, comma-separated, or ``all``):
   is antmaze, Fig. 5 humanoidmaze); ``fig6``: success vs ``--suboptimal_ratio``;
 * ``curves``: overall success vs step, mean +- std over seeds, one PNG per task (one panel per agent);
 * ``ablation``: DreamHIQL's mechanism switches, one changed at a time, beside its paper settings and
-  HIQL on D_high, with the logged R and explore share (``scripts/sweeps/ablation.sh``).
+  HIQL on D_high, with the logged R and explore share (``scripts/sweeps/ablation.sh``);
+* ``long``: HIQL on D_high vs DreamHIQL on the tasks with ``--preset=cpu_long`` runs (250k updates,
+  ``scripts/sweeps/long.sh``), beside their runs at the other presets given: final success, success and the
+  difference along training with intervals, R and explore share along training.
 
 Modules: this file is the command line (flags, ``--table`` dispatch, ``groups.csv``);
 ``tools.tables`` groups the runs, computes each cell's statistics and writes the files;

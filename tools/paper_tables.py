@@ -15,7 +15,11 @@ One builder per ``--table`` of ``tools.aggregate`` (:data:`BUILDERS`), each taki
 * ``curves``: overall success vs step, mean +- std over seeds, one PNG per task (one panel per agent);
 * ``ablation`` (beyond the paper): DreamHIQL with one mechanism switch changed (``mix``, ``novelty``,
   ``novelty_input``, ``low_actor_data``) beside its paper settings and HIQL on D_high, per task, with
-  the logged R on D_high / D_low states and the explore share at the last step.
+  the logged R on D_high / D_low states and the explore share at the last step;
+* ``long`` (beyond the paper): HIQL on D_high against DreamHIQL on the tasks with ``--preset=cpu_long`` runs
+  (250k updates), at every preset the runs hold (the CPU preset's 50k cells beside them): final success with
+  intervals and P(X > Y), learning curves with 95 % intervals at every evaluation and the paper's full-scale
+  numbers, the difference along training, and R on D_high / D_low and the explore share along training.
 
 The published numbers beside the cells are ``tools.reference_numbers``.
 """
@@ -26,13 +30,15 @@ import math
 import numpy as np
 
 from tools import reference_numbers as ref
-from tools.mechanism import final_values
+from tools import stats
+from tools.mechanism import final_values, shared_logs, values_at
 from tools.runs import describe
-from tools.tables import (ADDED_ENTRIES, GROUP_CSV, NO_RUNS, SHORT, cell_text, csv_num, curve, group_csv_cells, interval_sections,
+from tools.tables import (ADDED_ENTRIES, BOOTSTRAP, GROUP_CSV, NO_RUNS, SHORT, cell_text, csv_num, curve,
+                          estimate_text, group_csv_cells, has_interval, interval_sections,
                           md_table, one_per_x, pct, pick, pyplot, rows_for, rule_caption, select, series_by_task,
                           task_sort_key, write_figure, write_outputs)
 
-TABLES = ('table1', 'table2', 'table3', 'fig3', 'figs45', 'fig6', 'curves', 'ablation')
+TABLES = ('table1', 'table2', 'table3', 'fig3', 'figs45', 'fig6', 'curves', 'ablation', 'long')
 AGENT_TITLES = dict(gcbc='GCBC', gcivl='GCIVL', gciql='GCIQL', qrl='QRL', crl='CRL', hiql='HIQL',
                     dream_hiql='DreamHIQL (Ours)', hiql_merged='HIQL merged')
 DREAM_DEFAULTS = {'agent.a_plus': 0.5, 'agent.a_minus': 0.0}
@@ -442,5 +448,97 @@ def curves(ctx):
                   ctx.groups, images=images)
 
 
+# --- longer training (beyond the paper) --------------------------------------------------------------
+LONG_COLUMNS = (('hiql', 'HIQL on D_high', ALL_OF_D_LOW), ('dream_hiql', 'DreamHIQL', dream_default()))
+LONG_PRESET = 'cpu_long'
+
+
+def success_along_training(group):
+    """[(step, Estimate of the mean overall success, in [0, 1])] at every step all of the group's seeds evaluated at."""
+    steps, _, _ = curve(group)
+    out = []
+    for step in steps:
+        values = [next(float(r['evaluation/overall_success']) for r in run.evals if int(r['step']) == step)
+                  for run in group.runs]
+        est = (stats.interval(values, 'mean', **BOOTSTRAP) if has_interval(len(values))
+               else stats.Estimate(values[0], values[0], values[0]))
+        out.append((int(step), est))
+    return out
+
+
+def mechanism_along_training(group, steps):
+    """{step: {column: (mean, std)}} of :data:`ABLATION_METRICS` at the given steps (those every run logged)."""
+    logs, common = shared_logs([r.path for r in group.runs])
+    return {s: {c: (float(np.mean(v)), float(np.std(v))) for c, _ in ABLATION_METRICS
+                for v in [values_at(logs, s, c)] if v} for s in steps if s in common}
+
+
+def long(ctx):
+    tasks = sorted({g.task for g in ctx.groups if g.preset == LONG_PRESET}, key=task_sort_key)
+    notes, used, md_rows, csv_rows, images, curve_md, mech_md = [], [], [], [], [], [], []
+    columns = {agent: {} for agent, _, _ in LONG_COLUMNS}
+    plt = pyplot() if tasks else None
+    for task, preset in [k for k in rows_for(ctx.groups, [a for a, _, _ in LONG_COLUMNS]) if k[0] in tasks]:
+        cells = [(agent, title, pick(ctx, notes, task, preset, agent, **cond)) for agent, title, cond in LONG_COLUMNS]
+        md_rows.append([task, preset] + [cell_text(g) + (f' · {ref_text(ref.PAPER_TABLE3[(task, a)])}'
+                                                         if (task, a) in ref.PAPER_TABLE3 else '')
+                                         for a, _, g in cells])
+        for agent, _, g in cells:
+            columns[agent][(task, preset)] = g
+            used += [g] if g else []
+        if preset != LONG_PRESET:
+            continue
+        fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+        curves_of = {}
+        for (agent, title, g), color in zip(cells, ('tab:blue', 'tab:orange')):
+            if g is None:
+                continue
+            curves_of[agent] = dict(success_along_training(g))
+            steps = sorted(curves_of[agent])
+            axes[0].plot(steps, [100 * curves_of[agent][s].point for s in steps], color=color, label=f'{title} (n={g.n})')
+            axes[0].fill_between(steps, [100 * curves_of[agent][s].lo for s in steps],
+                                 [100 * curves_of[agent][s].hi for s in steps], color=color, alpha=0.2)
+            if (task, agent) in ref.PAPER_TABLE3:
+                axes[0].axhline(ref.PAPER_TABLE3[(task, agent)], color=color, ls='--', lw=1,
+                                label=f'{title}, paper (1M updates)')
+            csv_rows += [[task, preset, agent, s, csv_num(e.point), csv_num(e.lo), csv_num(e.hi), g.n]
+                         for s, e in sorted(curves_of[agent].items())]
+            if agent == 'dream_hiql':
+                mech = mechanism_along_training(g, steps)
+                for (column, label), ls in zip(ABLATION_METRICS, ('-', '--', ':')):
+                    xs = [s for s in steps if column in mech.get(s, {})]
+                    axes[1].plot(xs, [mech[s][column][0] for s in xs], color='tab:orange', ls=ls, label=label)
+                mech_md += [[task, str(s)] + [f'{mech[s][c][0]:.3f} ± {mech[s][c][1]:.3f}' if c in mech[s] else '—'
+                                              for c, _ in ABLATION_METRICS] for s in sorted(mech)]
+        shared = sorted(set.intersection(*(set(c) for c in curves_of.values()))) if len(curves_of) == 2 else []
+        ns = {agent: g.n for agent, _, g in cells if g is not None}
+        curve_md += [[task, str(s)] + [estimate_text(curves_of[a][s], ns[a]) for a, _, _ in LONG_COLUMNS]
+                     + [f'{100 * (curves_of["dream_hiql"][s].point - curves_of["hiql"][s].point):+.1f}'] for s in shared]
+        axes[0].set(xlabel='update', ylabel='overall success (%)', title=f'{task} ({preset})')
+        axes[0].legend(fontsize=6)
+        axes[1].set(xlabel='update', ylabel='DreamHIQL, mean over seeds', ylim=(0, 1), title='R(s) and explore share')
+        axes[1].legend(fontsize=6)
+        images.append(write_figure(ctx, fig, f'long_{task}.png', dpi=100))
+    titled = [(title, columns[agent]) for agent, title, _ in LONG_COLUMNS]
+    sections = interval_sections(ctx, 'long', titled, [('DreamHIQL', 'HIQL on D_high')], per_seed=True)
+    if curve_md:
+        sections.append(('Along training', 'Mean overall success [95 % bootstrap interval] over the seeds at each '
+                         'evaluation of the cpu_long runs, and DreamHIQL minus HIQL on D_high (points).\n\n' + md_table(
+                             ['task', 'update', 'HIQL on D_high', 'DreamHIQL', 'difference'], curve_md)))
+    if mech_md:
+        sections.append(('Mechanism along training', 'DreamHIQL\'s logged R(s) on D_high and D_low states and the '
+                         'share of the low-level advantage from V_explore, mean ± std (ddof=0) over seeds, at the '
+                         'evaluation steps.\n\n' + md_table(['task', 'update'] + [label for _, label in ABLATION_METRICS],
+                                                             mech_md)))
+    caption = (rule_caption(used) + f' Tasks with --preset={LONG_PRESET} runs (the CPU preset\'s batch and networks, '
+               '250k updates), each beside its runs at the other presets given (e.g. the CPU preset\'s 50k). Beside '
+               'each cell: the paper\'s Table 3 (1M updates, batch 1024, 3x512 networks). Figures: success along '
+               'training with 95 % intervals and the paper\'s numbers (dashed); DreamHIQL\'s R(s) and explore share.')
+    write_outputs(ctx, 'long', 'Longer training: HIQL on D_high vs DreamHIQL', caption,
+                  ['task', 'preset'] + [title for _, title, _ in LONG_COLUMNS], md_rows,
+                  ['task', 'preset', 'agent', 'step', 'mean', 'ci_lo', 'ci_hi', 'n'], csv_rows, used, notes,
+                  images, sections)
+
+
 BUILDERS = dict(table1=table1, table2=table2, table3=table3, fig3=fig3, figs45=figs45, fig6=fig6, curves=curves,
-                ablation=ablation)
+                ablation=ablation, long=long)

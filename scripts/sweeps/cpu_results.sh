@@ -16,6 +16,8 @@
 #   giant   antmaze-giant's first check: its two datasets, then HIQL on D_high at seed 0 alone (Table 1's
 #           cell); its other cells are worth running (TASKS=antmaze-giant STEPS=table3) only if that run
 #           reaches 5 % at this preset
+#   long    (not in the default STEPS) antmaze-large and antmaze-teleport's datasets, then HIQL on D_high and
+#           DreamHIQL at --preset=cpu_long (250k updates), seeds 0-2 (scripts/sweeps/long.sh): 3-5 h a cell
 #   export  copy the runs' logs back into results/cpu/runs, rebuild the tables and figures there and
 #           refresh README.md's synced Table 3 (tools.sync_readme)
 #           (Figs. 4-5 from Table 1's HIQL and DreamHIQL runs: no runs of their own)
@@ -45,7 +47,7 @@ FIG_TASK=${FIG_TASK:-pointmaze-teleport-navigate-v0}
 ABLATION_TASKS=${ABLATION_TASKS:-pointmaze-large-navigate-v0 antmaze-medium-navigate-v0}
 ANT_TASK=${ANT_TASK:-antmaze-teleport-navigate-v0}
 OUT=${OUT:-results/cpu}  # where export writes the runs' logs, tables and figures
-GROUPS_ALL="table1_cpu table3_cpu fig3_cpu fig6_cpu table2_cpu ablation_cpu"
+GROUPS_ALL="table1_cpu table3_cpu fig3_cpu fig6_cpu table2_cpu ablation_cpu long_cpu_long"
 
 make_data() {  # each task's D_high and its D_low twin, named by the sweep's own rule
   local names
@@ -80,6 +82,11 @@ teleport() {
   return $status
 }
 
+long() {
+  make_data antmaze-large-navigate-v0 antmaze-teleport-navigate-v0
+  bash scripts/sweeps/long.sh
+}
+
 giant() {
   make_data antmaze-giant-navigate-v0
   TASKS=antmaze-giant-navigate-v0 SEEDS=0 VARIANTS=hiql bash scripts/sweeps/table1.sh
@@ -102,6 +109,9 @@ export_tables() {
       "$PY" -m tools.aggregate "$OUT/runs/${name}_cpu" "$OUT/runs/table1_cpu" --out_dir="$OUT" --table=$name \
         --seeds="$sweep_seeds" --groups_csv= "${reps[@]}"  # groups.csv stays the one of the tables above
   done
+  [ -d "$OUT/runs/long_cpu_long" ] &&  # beside the CPU preset's 50k cells of the same tasks
+    "$PY" -m tools.aggregate "$OUT/runs/long_cpu_long" "$OUT/runs/table1_cpu" --out_dir="$OUT" --table=long \
+      --groups_csv= "${reps[@]}"
   for t in $TASKS; do
     local dream=("$OUT"/runs/table1_cpu/"$t"__dream_hiql__sd*)
     [ -e "${dream[0]}" ] && "$PY" -m tools.mechanism "${dream[@]}" --out="$OUT/mechanism_${t%-navigate-v0}.md"
@@ -113,7 +123,7 @@ export_tables() {
 
 step_fn() {  # the function that runs a step, or '' for an unknown step
   case "$1" in
-    data|table3|table1|fig6|fig3|ablation|teleport|giant) echo "$1" ;;
+    data|table3|table1|fig6|fig3|ablation|teleport|giant|long) echo "$1" ;;
     import) echo import_runs ;;
     export) echo export_tables ;;
   esac
@@ -121,7 +131,7 @@ step_fn() {  # the function that runs a step, or '' for an unknown step
 
 for step in $STEPS; do  # refuse a misspelt step before anything runs
   [ -n "$(step_fn "$step")" ] ||
-    { echo "unknown step: $step (steps: data import table3 table1 fig6 fig3 ablation teleport giant export)" >&2; exit 2; }
+    { echo "unknown step: $step (steps: data import table3 table1 fig6 fig3 ablation teleport giant long export)" >&2; exit 2; }
 done
 failed=0
 for step in $STEPS; do
