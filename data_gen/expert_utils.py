@@ -3,7 +3,8 @@
 * :class:`ReplayBuffer`: a numpy ring buffer of transitions, sampled with an explicit Generator.
 * :func:`create_expert` / :func:`load_expert`: a SAC agent from a config, or from a checkpoint
   directory (its ``flags.json`` gives the agent config, ``params_<step>.msgpack`` the parameters; an
-  older ``params_<step>.pkl`` only with ``allow_pickle=True``).
+  older ``params_<step>.pkl`` only with ``allow_pickle=True``). OGBench's own expert directories
+  (``main_sac.py``) load too, recognised by their ``flags.json`` (``data_gen/ogbench_layout.py``).
 * :func:`expert_input`: the expert's input ``[state_ob[2:]; d]`` (body state without x-y, then the
   commanded or oracle unit direction), identical in training and in maze collection.
 * :func:`evaluate_expert`: deterministic (temperature 0) episodes on the online task, run in lockstep.
@@ -18,8 +19,9 @@ import ml_collections
 import numpy as np
 
 from agents.sac import SACAgent, get_config as sac_default_config
+from data_gen import ogbench_layout
 from data_gen.online_envs import make_online_env
-from utils.flax_utils import restore_agent
+from utils.flax_utils import CheckpointError, restore_agent
 
 # Maze env prefix -> the online task its expert is trained on.
 EXPERT_TASKS = {'antmaze': 'online-ant-xy-v0', 'humanoidmaze': 'online-humanoid-xy-v0'}
@@ -109,25 +111,40 @@ def read_flags_json(restore_path):
     path = os.path.join(os.path.expanduser(restore_path), 'flags.json')
     if not os.path.exists(path):
         raise FileNotFoundError(f'No flags.json in {restore_path}: an expert directory is written by '
-                                'data_gen/train_expert.py (--save_dir).')
+                                'data_gen/train_expert.py (--save_dir) or by OGBench\'s main_sac.py.')
     with open(path) as f:
-        return json.load(f)
+        try:
+            return json.load(f)
+        except json.JSONDecodeError as e:
+            raise CheckpointError(f'{path} is not valid JSON ({e.msg}, line {e.lineno}).') from None
 
 
 def load_expert(restore_path, restore_epoch, allow_pickle=False):
     """(agent, flags dict) from ``<restore_path>/flags.json`` and ``<restore_path>/params_<restore_epoch>.msgpack``.
 
     A pickle ``params_<restore_epoch>.pkl`` (older runs, OGBench) is read only with ``allow_pickle=True``
-    (see ``utils.flax_utils.restore_agent``): opening a pickle can run code.
+    (see ``utils.flax_utils.restore_agent``): opening a pickle can run code. A directory of OGBench's
+    ``main_sac.py`` is recognised by its ``flags.json`` and returned with that file mapped to this
+    project's layout (``{agent, dims, flags}``); its parameters need no mapping.
     """
+    restore_path = os.path.expanduser(restore_path)
     flags = read_flags_json(restore_path)
-    config = sac_config(flags['agent'])
+    flags_path = os.path.join(restore_path, 'flags.json')
+    if ogbench_layout.layout_of(flags, flags_path) == 'ogbench':
+        flags = ogbench_layout.project_flags(flags, flags_path, BODY_DIMS)
+    try:
+        config = sac_config(flags['agent'])
+    except ValueError as e:
+        raise CheckpointError(f'{flags_path}: {e}') from None
     env_name = flags['flags']['env_name']
     obs_dim, act_dim = flags.get('dims', {}).get('obs_dim'), flags.get('dims', {}).get('act_dim')
     if obs_dim is None:
+        if env_name not in BODY_DIMS:
+            raise CheckpointError(f'{flags_path} records no dims and its env_name {env_name!r} is not one of '
+                                  f'{sorted(BODY_DIMS)}.')
         obs_dim, act_dim = BODY_DIMS[env_name]
     agent = create_expert(config, obs_dim, act_dim, seed=0)
-    agent = restore_agent(agent, os.path.expanduser(restore_path), restore_epoch, allow_pickle=allow_pickle)
+    agent = restore_agent(agent, restore_path, restore_epoch, allow_pickle=allow_pickle)
     return agent, flags
 
 

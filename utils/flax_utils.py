@@ -12,6 +12,7 @@ The conventions are OGBench's (so agent files port between the two projects):
 """
 
 import functools
+import io
 import json
 import os
 import pickle
@@ -204,9 +205,27 @@ def _into_agent(agent, state, path):
         raise CheckpointError(f'{path} does not fit this agent ({_one_line(e)}).') from None
 
 
+def _numpy_from_jax_pickle(rebuild, args, array_state, _abstract_state):
+    """A pickled ``jax.Array`` as the numpy array it holds. Its abstract-value entries are dropped: older JAX
+    releases (OGBench's code asks for jax >= 0.4.26) wrote a ``named_shape`` entry that today's JAX refuses."""
+    value = rebuild(*args)
+    value.__setstate__(array_state)
+    return value
+
+
+class _ArraysAsNumpy(pickle.Unpickler):
+    """OGBench pickles the agent's state dict as it is, so its leaves are ``jax.Array``s: read them as numpy
+    arrays (as msgpack gives them), whichever JAX wrote the file."""
+
+    def find_class(self, module, name):
+        if (module, name) == ('jax._src.array', '_reconstruct_array'):
+            return _numpy_from_jax_pickle
+        return super().find_class(module, name)
+
+
 def _unpickle(path, data):
     try:
-        return pickle.loads(data)
+        return _ArraysAsNumpy(io.BytesIO(data)).load()
     except Exception as e:  # a broken pickle can raise nearly anything
         raise CheckpointError(f'{path} is unreadable: a corrupt or truncated pickle ({_one_line(e)}).') from None
 
