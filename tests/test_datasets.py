@@ -7,7 +7,7 @@ import pytest
 
 from tests.helpers import toy_rows
 from utils.datasets import load_dataset
-from utils.datasets import (Dataset, GCDataset, HGCDataset, JaxGCSampler, JaxHGCSampler, device_arrays)
+from utils.datasets import (Dataset, GCDataset, HGCDataset, JaxGCSampler, JaxHGCSampler, device_arrays, to_layout)
 
 
 def sampler_config(**overrides):
@@ -178,3 +178,36 @@ def test_jax_and_numpy_samplers_agree_in_distribution():
 def test_goal_mixture_must_sum_to_one():
     with pytest.raises(ValueError, match='sum to 1'):
         GCDataset(big_dataset(2, 5), sampler_config(value_p_curgoal=0.5))
+
+
+def test_a_one_dataset_agent_given_d_low_trains_on_the_merge():
+    """utils.data_setup.assemble: without decoupled_datasets, D_low is appended to D_high (the "HIQL merged" arm
+    of Table 3), whole episodes kept; with it (DreamHIQL), the two stay apart."""
+    from agents.dream_hiql import get_config as dream_config
+    from agents.hiql import get_config as hiql_config
+    from tests.helpers import toy_rows
+    from utils.data_setup import assemble
+    high, low = (Dataset(to_layout(toy_rows(lengths, seed=s))) for lengths, s in (([6, 9], 0), ([7, 5, 8], 1)))
+    merged = assemble(hiql_config(), high, low)
+    assert merged.summary['mode'] == 'merged' and merged.summary['merged_transitions'] == (6 + 9 + 7 + 5 + 8) - 5
+    obs = np.asarray(merged.data['observations'])
+    np.testing.assert_array_equal(obs[:len(high['observations'])], high['observations'])  # D_high's rows first
+    np.testing.assert_array_equal(obs[len(high['observations']):], low['observations'])
+    assert assemble(hiql_config(), high).summary['mode'] == 'single'
+    apart = assemble(dream_config(), high, low)
+    assert apart.summary['mode'] == 'decoupled' and set(apart.data) == {'high', 'low'}
+
+
+def test_a_preset_fills_only_what_the_command_line_leaves():
+    from agents.hiql import get_config
+    from utils.presets import PRESETS, apply_agent_preset, explicit_agent_keys
+    argv = ['--agent.batch_size=16', '--agent.lr', '1e-3', '--train_steps=12']
+    assert explicit_agent_keys(argv) == {'batch_size', 'lr'}
+    config = get_config()
+    config.batch_size = 16
+    changed = apply_agent_preset('cpu', config, explicit_agent_keys(argv))
+    assert config.batch_size == 16 and 'batch_size' not in changed  # the command line wins
+    assert config.value_hidden_dims == PRESETS['cpu']['agent']['value_hidden_dims'] == changed['value_hidden_dims']
+    assert 'novelty_hidden_dims' not in changed  # HIQL has no novelty network
+    with pytest.raises(ValueError, match='Unknown --preset'):
+        apply_agent_preset('gpu', get_config())

@@ -333,8 +333,9 @@ def check_low_actor_rows(sub, last_valid, k):
 
 def test_low_actor_data_both_takes_d_low_subgoals_from_d_low(two_regions):
     """low_actor_data='both': the low actor's batch is D_high's rows then D_low's, each with its own subgoal
-    s_{min(t+k, end)} from its own dataset (both samplers), and the loss an update takes is the mean over both
-    halves: the D_high half's loss and the D_low half's, each as the default agent computes it on that half."""
+    s_{min(t+k, end)} from its own dataset (both samplers), and the low actor's loss (the one total_loss, and so
+    an update, takes) is the mean over both halves: the D_high half's loss and the D_low half's, each as the
+    default agent computes it on that half."""
     from utils.datasets import JaxDualSampler, device_arrays
     high, high_last = marked_rows([6, 9, 12, 7, 10] * 4, mark=0, seed=0)
     low, low_last = marked_rows([8, 11, 7, 10, 9] * 4, mark=1, seed=1)
@@ -360,8 +361,8 @@ def test_low_actor_data_both_takes_d_low_subgoals_from_d_low(two_regions):
     params = agent.network.params
     on_high = default.low_actor_loss(batch, params)[0]
     on_low = default.low_actor_loss(dict(batch, **{key: batch['suboptimal'][key] for key in merged}), params)[0]
-    _, info = agent.update(batch)
-    np.testing.assert_allclose(float(info['low_actor/actor_loss']), (on_high + on_low) / 2, rtol=1e-5)
+    loss, _ = agent.low_actor_loss(batch, params)
+    np.testing.assert_allclose(float(loss), (on_high + on_low) / 2, rtol=1e-5)
     assert abs(float(on_high - on_low)) > 1e-3  # the two halves differ, so a missing half would show
 
 

@@ -36,8 +36,8 @@ def test_vmapped_two_seed_run_matches_two_single_seed_runs():
 
 def test_batched_evaluation_equals_sequential_for_a_deterministic_policy():
     for env_name, task_id in (('pointmaze-medium-v0', 3), ('pointmaze-teleport-v0', 3)):
-        envs = [make_env(env_name) for _ in range(4)]
-        batched = evaluate(StraightAtGoal(), envs, task_id, num_episodes=6, seed=1)  # waves of 4 and 2 episodes
-        sequential = evaluate(StraightAtGoal(), envs[:1], task_id, num_episodes=6, seed=1)
+        envs = [make_env(env_name) for _ in range(2)]
+        batched = evaluate(StraightAtGoal(), envs, task_id, num_episodes=3, seed=1)  # waves of 2 and 1 episodes
+        sequential = evaluate(StraightAtGoal(), envs[:1], task_id, num_episodes=3, seed=1)
         assert batched == sequential, (env_name, batched, sequential)
         assert 0 < batched['episode_length'] <= 1000

@@ -119,6 +119,7 @@ def test_num_seeds_writes_one_run_dir_per_seed_matching_single_runs(two_runs, da
             np.testing.assert_allclose(b[key], a[key], rtol=1e-3, atol=1e-4, err_msg=key)
 
 
+@pytest.mark.e2e  # a run of its own; the preset rule is unit-tested (tests/test_datasets.py)
 def test_explicit_override_beats_preset_and_host_sampler_runs(dataset_dir, tmp_path):
     run_main(f'--dataset_path={dataset_dir}/{DATASET}.npz', f'--save_dir={tmp_path}', '--run_name=r',
              '--agent.batch_size=16', '--train_steps=12', '--sampler=host')
@@ -171,6 +172,7 @@ def test_dream_hiql_decoupled_end_to_end(dataset_dir, noisy_path, tmp_path):
     assert [r['training/low_actor/in_warmup'] for r in rows] == [1.0, 1.0, 1.0, 0.0]
 
 
+@pytest.mark.e2e  # a run of its own; the merge itself is unit-tested (tests/test_datasets.py)
 def test_baseline_with_suboptimal_dataset_trains_on_the_merge(dataset_dir, noisy_path, tmp_path):
     run_main(f'--dataset_dir={dataset_dir}', f'--save_dir={tmp_path}', '--run_name=m',
              f'--suboptimal_dataset_path={noisy_path}', '--suboptimal_ratio=0.5', '--train_steps=10')

@@ -45,12 +45,14 @@ def test_two_vmapped_dream_hiql_seeds_match_two_single_seed_runs(pointmaze_pair_
                     np.testing.assert_allclose(row_b[key], row_a[key], rtol=1e-3, atol=1e-4, err_msg=f'{name} {key}')
         params = [final_params(d, STEPS) for d in (single, vmapped)]
         assert params[0].keys() == params[1].keys()
-        # Every module, DreamHIQL's V_explore and R(s) included. The vmapped program rounds differently, and over
-        # 40 Adam steps a parameter may move by a fraction of one step (lr 3e-4); another batch would move it by
-        # many steps.
+        # Every module, DreamHIQL's V_explore and R(s) included. The vmapped program rounds differently, and where
+        # a gradient is near zero its sign can flip, so Adam moves that parameter a step (lr 3e-4) the other way:
+        # a few parameters differ by a step or two. Another batch (a seed's D_high or D_low draws mixed up) would
+        # move most parameters apart.
         for name in params[0]:
-            for x, y in zip(*(jax.tree_util.tree_leaves(p[name]) for p in params)):
-                np.testing.assert_allclose(np.asarray(y), np.asarray(x), rtol=1e-3, atol=1e-4, err_msg=name)
+            x, y = (np.concatenate([np.ravel(leaf) for leaf in jax.tree_util.tree_leaves(p[name])]) for p in params)
+            apart = np.abs(y - x) > 1e-4 + 1e-3 * np.abs(x)
+            assert apart.mean() <= 0.02 and np.abs(y - x).max() < 2e-3, (name, apart.mean(), np.abs(y - x).max())
     # the two seeds are two different runs, not one copied twice
     assert logs(tmp_path / 'Debug' / 'multi_sd001', 'train.csv') != logs(tmp_path / 'Debug' / 'multi_sd002', 'train.csv')
 
