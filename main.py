@@ -30,13 +30,13 @@ from utils.data_setup import assemble, device_bytes, load_datasets
 from utils.environment import describe as describe_environment
 from utils.environment import record as record_environment
 from utils.evaluation import evaluate_all_tasks
+from utils.flag_rules import check_agent_config, check_run_flags
 from utils.flax_utils import restore_agent, save_agent
 from utils.log_utils import CsvLogger, WandbLogger, print_eval_table, read_csv, write_json
 from utils.presets import apply_preset, explicit_agent_keys
 from utils.train_loop import (chunk_boundaries, fused_updates, fused_updates_seeds, host_update_steps, sample_batch,
                               seed_slice, stack_seeds, to_host_metrics)
-from utils.validation import (UserError, check_agent_config, check_fits, check_run_flags, fail, one_line_flags_parser,
-                              precheck_agent_flags)
+from utils.validation import UserError, check_fits, fail, one_line_flags_parser, precheck_agent_flags
 
 FLAGS = flags.FLAGS
 

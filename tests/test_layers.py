@@ -65,3 +65,21 @@ def test_pickle_is_opened_in_one_place_only():
     opening = {os.path.relpath(f, ROOT) for f in files if any(call in open(f).read()
                                                                for call in ('pickle.load', 'pickle.Unpickler'))}
     assert opening == {os.path.join('utils', 'flax_utils.py')}
+
+
+def imported_modules(path):
+    """Every module ``path`` imports, dotted in full (``from utils import flag_rules`` as ``utils.flag_rules``)."""
+    names = set()
+    for node in ast.walk(ast.parse(open(path).read(), path)):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            names.add(node.module)
+            names.update(f'{node.module}.{alias.name}' for alias in node.names)
+    return names
+
+
+def test_the_flag_tables_and_the_one_line_errors_import_in_one_direction():
+    """utils/flag_rules.py (every entry point's table) builds on utils/validation.py (the one-line errors); no circle."""
+    assert 'utils.validation' in imported_modules(os.path.join(ROOT, 'utils', 'flag_rules.py'))
+    assert 'utils.flag_rules' not in imported_modules(os.path.join(ROOT, 'utils', 'validation.py'))

@@ -14,8 +14,9 @@ import functools
 import os
 import sys
 
-from utils.validation import (Rule, existing_dir, integer_at_least, is_integer, list_of, name_part, number_in, one_of,
-                              positive_int, seed_rule, writable_dir, writable_file)
+from utils.validation import (Rule, UserError, absl_values, check_flags, existing_dir, integer_at_least, is_integer,
+                              list_of, name_part, number_in, one_of, positive_int, seed_rule, writable_dir,
+                              writable_file)
 
 ENV_FIX = 'e.g. pointmaze-medium-navigate-v0 (OGBench naming: <body>-<maze>-<type>-v0)'
 
@@ -82,6 +83,34 @@ AGENT = dict(
     suboptimal_batch_size=positive_int(optional=True), warmup_steps=integer_at_least(0, optional=True),
     dataset_class=one_of(('GCDataset', 'HGCDataset')),
 )
+
+def check_run_flags(flags):
+    """main.py's run flags: each against its rule (``utils.flag_rules.MAIN``), then the combinations."""
+    check_flags(absl_values(flags, MAIN), MAIN)
+    if flags.resume and flags.overwrite:
+        raise UserError('--resume continues a run and --overwrite restarts it: pass only one.')
+    if flags.num_seeds > 1 and flags.sampler == 'host':
+        raise UserError('--num_seeds > 1 needs --sampler=device.')
+    if flags.restore_path is not None and flags.restore_epoch is None:
+        raise UserError(f'--restore_path={flags.restore_path} needs --restore_epoch=STEP, the step of the '
+                        'params_<STEP>.msgpack to restore.')
+
+
+def check_agent_config(config, registry, agent_file):
+    """The agent is registered, its entries are in range (``utils.flag_rules.AGENT``), and the agent's own
+    ``check_config`` (if it has one) accepts the config; returns the agent class."""
+    if config.get('agent_name') not in registry:
+        raise UserError(f"Agent config {agent_file} names agent_name={config.get('agent_name')!r}, "
+                        f'which is not registered in agents/__init__.py ({sorted(registry)}).')
+    check_flags({k: config[k] for k in AGENT if k in config}, AGENT, prefix='--agent.')
+    agent_class = registry[config.agent_name]
+    if hasattr(agent_class, 'check_config'):
+        try:
+            agent_class.check_config(config)
+        except ValueError as e:
+            raise UserError(str(e)) from None
+    return agent_class
+
 
 GENERATE = dict(
     env_name=maze_env_id(), dataset_type=one_of(('navigate', 'stitch', 'explore', 'path')),

@@ -56,38 +56,6 @@ def precheck_agent_flags(argv, explicit_keys):
             fail(f'--agent.{key}: {path} has no config entry {key!r}; known entries: {", ".join(sorted(known))}.')
 
 
-def check_run_flags(flags):
-    """main.py's run flags: each against its rule (``utils.flag_rules.MAIN``), then the combinations."""
-    from utils.flag_rules import MAIN
-
-    check_flags(absl_values(flags, MAIN), MAIN)
-    if flags.resume and flags.overwrite:
-        raise UserError('--resume continues a run and --overwrite restarts it: pass only one.')
-    if flags.num_seeds > 1 and flags.sampler == 'host':
-        raise UserError('--num_seeds > 1 needs --sampler=device.')
-    if flags.restore_path is not None and flags.restore_epoch is None:
-        raise UserError(f'--restore_path={flags.restore_path} needs --restore_epoch=STEP, the step of the '
-                        'params_<STEP>.msgpack to restore.')
-
-
-def check_agent_config(config, registry, agent_file):
-    """The agent is registered, its entries are in range (``utils.flag_rules.AGENT``), and the agent's own
-    ``check_config`` (if it has one) accepts the config; returns the agent class."""
-    from utils.flag_rules import AGENT
-
-    if config.get('agent_name') not in registry:
-        raise UserError(f"Agent config {agent_file} names agent_name={config.get('agent_name')!r}, "
-                        f'which is not registered in agents/__init__.py ({sorted(registry)}).')
-    check_flags({k: config[k] for k in AGENT if k in config}, AGENT, prefix='--agent.')
-    agent_class = registry[config.agent_name]
-    if hasattr(agent_class, 'check_config'):
-        try:
-            agent_class.check_config(config)
-        except ValueError as e:
-            raise UserError(str(e)) from None
-    return agent_class
-
-
 def available_device_bytes():
     """(bytes free on JAX's default device, its name): the accelerator's free memory, or the host's
     available memory on CPU; (None, name) when it cannot be told."""
