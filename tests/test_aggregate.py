@@ -22,7 +22,7 @@ import pytest
 from matplotlib.collections import PathCollection
 
 from tools import aggregate, cells, export_runs, stats, sweep, tables
-from tools.runs import ROLLING_CHECKPOINTS, find_run_dirs, has_rolling_checkpoint, load_run, run_status, seed_score
+from tools.runs import find_run_dirs, has_rolling_checkpoint, load_run, run_status, seed_score
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TASK = 'antmaze-teleport-navigate-v0'
@@ -609,9 +609,10 @@ def test_variants_keep_only_the_named_cells(tmp_path, monkeypatch):
         sweep.main(sweep_argv(save, '--dry_run', '--variants=hiql crl'))
 
 
-@pytest.mark.parametrize('name', ROLLING_CHECKPOINTS)
-def test_resume_accepts_every_rolling_checkpoint_name(tmp_path, name):
-    """--unfinished=resume continues a run under either name of main.py's rolling checkpoint."""
+def test_resume_continues_from_the_rolling_checkpoint(tmp_path):
+    """--unfinished=resume continues a run that holds main.py's rolling checkpoint, and restarts one without."""
+    from utils.run_dir import ROLLING_CHECKPOINT
+    name = ROLLING_CHECKPOINT
     save = str(tmp_path / 'exp')
     run_dir = os.path.join(save, 't_cpu', 'pointmaze-medium-navigate-v0__hiql__sd0')
     write_finished(run_dir, 5)  # unfinished

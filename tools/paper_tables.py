@@ -34,7 +34,7 @@ from tools import stats
 from tools.mechanism import final_values, shared_logs, values_at
 from tools.runs import describe
 from tools.tables import (ADDED_ENTRIES, BOOTSTRAP, GROUP_CSV, NO_RUNS, SHORT, cell_text, csv_num, curve,
-                          estimate_text, group_csv_cells, has_interval, interval_sections,
+                          curve_values,                          estimate_text, group_csv_cells, has_interval, interval_sections,
                           md_table, one_per_x, pct, pick, pyplot, rows_for, rule_caption, select, series_by_task,
                           task_sort_key, write_figure, write_outputs)
 
@@ -455,13 +455,11 @@ LONG_PRESET = 'cpu_long'
 
 def success_along_training(group):
     """[(step, Estimate of the mean overall success, in [0, 1])] at every step all of the group's seeds evaluated at."""
-    steps, _, _ = curve(group)
+    steps, values = curve_values(group)
     out = []
-    for step in steps:
-        values = [next(float(r['evaluation/overall_success']) for r in run.evals if int(r['step']) == step)
-                  for run in group.runs]
-        est = (stats.interval(values, 'mean', **BOOTSTRAP) if has_interval(len(values))
-               else stats.Estimate(values[0], values[0], values[0]))
+    for step, at_step in zip(steps, values.T):
+        est = (stats.interval(at_step, 'mean', **BOOTSTRAP) if has_interval(len(at_step))
+               else stats.Estimate(float(at_step[0]), float(at_step[0]), float(at_step[0])))
         out.append((int(step), est))
     return out
 

@@ -28,9 +28,6 @@ from utils.run_dir import ROLLING_CHECKPOINT
 
 OVERALL = 'evaluation/overall_success'
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-# The rolling checkpoint main.py writes every log interval and ``--resume`` continues from
-# (utils/run_dir.py): a run directory holding one can be resumed.
-ROLLING_CHECKPOINTS = (ROLLING_CHECKPOINT,)
 
 
 @dataclasses.dataclass
@@ -107,8 +104,8 @@ def run_status(path):
 
 
 def has_rolling_checkpoint(path):
-    """Whether the run directory ``path`` holds main.py's rolling checkpoint (any of ``ROLLING_CHECKPOINTS``)."""
-    return any(os.path.exists(os.path.join(path, name)) for name in ROLLING_CHECKPOINTS)
+    """Whether the run directory ``path`` holds main.py's rolling checkpoint (``--resume`` continues from it)."""
+    return os.path.exists(os.path.join(path, ROLLING_CHECKPOINT))
 
 
 def find_run_dirs(roots):

@@ -18,8 +18,8 @@ partial sweep already fills every cell), numbered from 0; ``--shard=i/n`` keeps 
 (before skipping, so a shard's cells do not depend on what has finished). A cell whose run directory
 finished (``tools.runs.run_status``: eval.csv reaches ``flags.train_steps``) is skipped; one that
 started but did not finish is restarted from scratch with ``--overwrite`` (``--unfinished=resume``:
-continued with main.py's ``--resume`` where the run left its rolling checkpoint, any name of
-``tools.runs.ROLLING_CHECKPOINTS``), unless a file in it changed in the last ``--active_grace_s``
+continued with main.py's ``--resume`` where the run left its rolling checkpoint,
+``utils.run_dir.ROLLING_CHECKPOINT``), unless a file in it changed in the last ``--active_grace_s``
 seconds (600): then it is taken to be running in another worker or on another machine and skipped.
 ``--dry_run`` prints the commands (finished ones as ``# skip`` comments) and runs nothing.
 ``--variants="hiql dream_hiql"`` keeps only those of the script's variants (before numbering and

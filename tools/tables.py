@@ -726,10 +726,16 @@ def interval_sections(ctx, name, columns, comparisons=(), per_seed=False, paired
 
 
 # --- learning curves ------------------------------------------------------------------------------
-def curve(group):
-    """(steps, mean, std) of overall success over the steps every seed of the group evaluated at."""
+def curve_values(group):
+    """(steps every seed of the group evaluated at, overall success as a (seeds, steps) array)."""
     common = set.intersection(*({int(r['step']) for r in run.evals} for run in group.runs))
     steps = sorted(common)
     values = np.array([[next(float(r[OVERALL]) for r in run.evals if int(r['step']) == s) for s in steps]
                        for run in group.runs])
+    return steps, values
+
+
+def curve(group):
+    """(steps, mean, std) of overall success over the steps every seed of the group evaluated at."""
+    steps, values = curve_values(group)
     return steps, values.mean(axis=0), values.std(axis=0)

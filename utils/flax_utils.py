@@ -322,7 +322,8 @@ def load_state(path, fmt, key='state'):
     (one line) when it is missing, unreadable, a pickle, of another format or corrupt."""
     data = _read_bytes(path)
     if _looks_like_pickle(data):
-        raise CheckpointError(f'{path} is a pickle file; this project reads its own saved states as msgpack only.')
+        raise CheckpointError(f'{path} is a pickle file; this project reads its own checkpoints and saved states as '
+                              'msgpack only (a checkpoint.pkl of an older version cannot be resumed).')
     return _open_envelope(path, _msgpack(path, data), fmt, key)
 
 
@@ -333,11 +334,7 @@ def load_checkpoint(path, agent):
     :class:`CheckpointError` with a one-line message. Pickle is read only where a user brings OGBench's own
     files (:func:`restore_agent`), never for this project's checkpoints.
     """
-    data = _read_bytes(path)
-    if _looks_like_pickle(data):
-        raise CheckpointError(f'{path} is a pickle file; this project reads its own checkpoints as msgpack only '
-                              '(a checkpoint.pkl of an older version cannot be resumed).')
-    state, meta = _open_envelope(path, _msgpack(path, data), CHECKPOINT_FORMAT, 'agent')
+    state, meta = load_state(path, CHECKPOINT_FORMAT, key='agent')
     if not isinstance(state, dict):
         raise CheckpointError(f'{path} is corrupt: its agent entry is not a state dict.')
     return _into_agent(agent, state, path), meta

@@ -19,18 +19,16 @@ PRESETS = {
         run=dict(train_steps=50_000, log_interval=1_000, eval_interval=25_000, save_interval=50_000,
                  eval_episodes=50),
     ),
-    'cpu_long': dict(
-        agent=dict(batch_size=256, actor_hidden_dims=(256, 256), value_hidden_dims=(256, 256),
-                   novelty_hidden_dims=(256, 256)),
-        run=dict(train_steps=250_000, log_interval=1_000, eval_interval=25_000, save_interval=250_000,
-                 eval_episodes=50),
-    ),
     'tiny': dict(
         agent=dict(batch_size=32, actor_hidden_dims=(32, 32), value_hidden_dims=(32, 32),
                    novelty_hidden_dims=(32, 32)),
         run=dict(train_steps=40, log_interval=10, eval_interval=20, save_interval=40, eval_episodes=2),
     ),
 }
+
+# The CPU preset's networks and evaluation, trained five times longer.
+PRESETS['cpu_long'] = dict(agent=dict(PRESETS['cpu']['agent']),
+                           run=dict(PRESETS['cpu']['run'], train_steps=250_000, save_interval=250_000))
 
 
 def explicit_agent_keys(argv, flag_name='agent'):
