@@ -465,8 +465,12 @@ def success_along_training(group):
 
 
 def mechanism_along_training(group, steps):
-    """{step: {column: (mean, std)}} of :data:`ABLATION_METRICS` at the given steps (those every run logged)."""
-    logs, common = shared_logs([r.path for r in group.runs])
+    """{step: {column: (mean, std)}} of :data:`ABLATION_METRICS` at the given steps (those every run logged); {}
+    when a run has no such log, as :func:`final_metrics`."""
+    try:
+        logs, common = shared_logs([r.path for r in group.runs])
+    except SystemExit:  # tools.mechanism's input errors: no train.csv, no shared step
+        return {}
     return {s: {c: (float(np.mean(v)), float(np.std(v))) for c, _ in ABLATION_METRICS
                 for v in [values_at(logs, s, c)] if v} for s in steps if s in common}
 
