@@ -26,7 +26,7 @@ RESUME_FILE = 'resume.msgpack'
 RESUME_FORMAT = 'expert-training-state'
 RUN_SETTINGS = ('env_name', 'save_dir', 'seed', 'train_steps', 'max_episode_steps', 'train_interval',
                 'start_training', 'buffer_size', 'log_interval', 'eval_interval', 'eval_episodes', 'save_interval',
-                'checkpoint_interval', 'resume', 'overwrite', 'progress')
+                'checkpoint_interval', 'resume', 'overwrite', 'progress', 'fall_height')
 
 
 class ExpertTrainingError(ValueError):
@@ -79,6 +79,9 @@ def validate(args):
         (min(args.log_interval, args.eval_interval, args.save_interval, args.checkpoint_interval) > 0,
          'the --*_interval flags must be > 0'),
         (args.eval_episodes > 0, '--eval_episodes must be > 0'),
+        (args.fall_height >= 0, '--fall_height must be >= 0 (0: no early termination)'),
+        (args.fall_height == 0 or ONLINE_ENVS[args.env_name][2] == 'humanoid',
+         '--fall_height is a humanoid option (the ant terminates on its own when it falls); leave it at 0'),
     ]
     for ok, message in checks:
         if not ok:
@@ -105,7 +108,8 @@ def train(args, agent_config):
     os.makedirs(save_dir, exist_ok=True)
 
     # --- setup (do not change: seeding) ---
-    env = make_online_env(args.env_name, seed=args.seed, max_episode_steps=args.max_episode_steps)
+    env = make_online_env(args.env_name, seed=args.seed, max_episode_steps=args.max_episode_steps,
+                          fall_height=args.fall_height)
     obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
     agent_seed, host_seed, eval_seed = (int(s) for s in np.random.SeedSequence(args.seed).generate_state(3))
     agent = create_expert(agent_config, obs_dim, act_dim, seed=agent_seed)
@@ -113,7 +117,8 @@ def train(args, agent_config):
     explore_key = jax.random.PRNGKey(host_seed)
     if args.resume:
         stored = read_flags_json(save_dir)
-        changed = {k: stored['flags'].get(k) for k in ('env_name', 'seed', 'max_episode_steps')
+        stored['flags'].setdefault('fall_height', 0.0)  # runs from before the option never terminated on a fall
+        changed = {k: stored['flags'].get(k) for k in ('env_name', 'seed', 'max_episode_steps', 'fall_height')
                    if stored['flags'].get(k) != getattr(args, k)}
         if stored['agent'] != stored_config:
             changed['agent'] = stored['agent']
@@ -169,6 +174,7 @@ def train(args, agent_config):
                 metrics['training/episode_return'] = float(episodes[:, 0].mean())
                 metrics['training/episode_length'] = float(episodes[:, 1].mean())
                 metrics['training/displacement_per_step'] = float((episodes[:, 2] / episodes[:, 1]).mean())
+                metrics['training/episodes'] = len(episodes)
             metrics['training/buffer_size'] = run.buffer.size
             metrics['time/env_steps_per_sec'] = steps_since_log / max(elapsed, 1e-9)
             metrics['time/updates_per_sec'] = updates_since_log / max(elapsed, 1e-9)

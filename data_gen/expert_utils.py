@@ -20,7 +20,7 @@ import numpy as np
 
 from agents.sac import SACAgent, get_config as sac_default_config
 from data_gen import ogbench_layout
-from data_gen.online_envs import make_online_env
+from data_gen.online_envs import FELL_HEIGHT, head_height, make_online_env
 from utils.flax_utils import CheckpointError, restore_agent
 
 # Maze env prefix -> the online task its expert is trained on.
@@ -163,7 +163,9 @@ def evaluate_expert(agent, env_name, num_episodes, seed, max_episode_steps=1000,
     ``evaluation/displacement_per_step`` (mean over episodes of the per-step displacement along the
     commanded direction, metres per control step; the ant's reward is exactly this),
     ``evaluation/speed`` (the same divided by the control step, m/s) and
-    ``evaluation/terminated`` (share of episodes that ended early: the ant fell over).
+    ``evaluation/terminated`` (share of episodes that ended early: the ant fell over) and, for the
+    humanoid (whose episodes never end early), ``evaluation/fell`` (share of episodes whose head dropped
+    below ``FELL_HEIGHT`` at some step).
     """
     if envs is None:
         envs = [make_online_env(env_name, seed=seed * 100_003 + i, max_episode_steps=max_episode_steps)
@@ -172,6 +174,8 @@ def evaluate_expert(agent, env_name, num_episodes, seed, max_episode_steps=1000,
     active = np.ones(len(envs), bool)
     returns, lengths, displacement = (np.zeros(len(envs)) for _ in range(3))
     terminated_any = np.zeros(len(envs), bool)
+    humanoid = 'humanoid' in env_name
+    fell = np.zeros(len(envs), bool)
     key = jax.random.PRNGKey(0)  # unused at temperature 0
     while active.any():
         actions = np.asarray(agent.sample_actions(obs, seed=key, temperature=0.0))
@@ -181,15 +185,20 @@ def evaluate_expert(agent, env_name, num_episodes, seed, max_episode_steps=1000,
             returns[i] += reward
             lengths[i] += 1
             displacement[i] += info['displacement']
+            if humanoid:
+                fell[i] |= head_height(envs[i]) < FELL_HEIGHT
             if terminated or truncated:
                 active[i] = False
                 terminated_any[i] = terminated
     dt = envs[0].unwrapped.dt
     per_step = displacement / np.maximum(lengths, 1)
-    return {
+    metrics = {
         'evaluation/episode_return': float(returns.mean()),
         'evaluation/episode_length': float(lengths.mean()),
         'evaluation/displacement_per_step': float(per_step.mean()),
         'evaluation/speed': float(per_step.mean() / dt),
         'evaluation/terminated': float(terminated_any.mean()),
     }
+    if humanoid:
+        metrics['evaluation/fell'] = float(fell.mean())
+    return metrics

@@ -19,6 +19,11 @@ The first ``obs_dim - 2`` entries of the observation are the maze env's observat
 first two entries (x, y) for the same body state (``tests/test_experts.py`` checks it), so an expert
 trained here acts in a maze on ``[maze_obs[2:]; d]`` with d the oracle direction.
 
+Training option (not OGBench's): ``fall_height`` > 0 ends a humanoid episode (``terminated``) once
+the head drops below that height, so a fallen body does not fill the replay buffer with lying
+states that rarely lead back to walking; evaluation keeps OGBench's never-terminating episodes and
+counts falls instead (:func:`head_height`).
+
 Difference from OGBench: the direction comes from an explicit ``np.random.Generator`` seeded by
 ``make_online_env`` (OGBench draws it from numpy's global RNG), and :func:`get_env_state` /
 :func:`set_env_state` capture the complete simulator, time-limit and RNG state so that a
@@ -48,6 +53,14 @@ def _tolerance_linear(x, lower, margin):
     return float(max(0.0, 1.0 - (lower - x) / margin))
 
 
+FELL_HEIGHT = 1.0  # head height (m) below which an evaluation counts the humanoid as fallen (standing: ~1.5)
+
+
+def head_height(env):
+    """The humanoid's head height (m): about 1.5 standing, below 1 once it has fallen."""
+    return float(env.unwrapped.data.xpos[2, 2])
+
+
 def humanoid_stand_reward(env):
     """standing * upright of the DMC humanoid (head height ``xpos[head, z]``, torso ``xmat[torso, zz]``)."""
     data = env.unwrapped.data
@@ -61,8 +74,9 @@ def humanoid_stand_reward(env):
 class DirectionWrapper(gymnasium.Wrapper):
     """Append a commanded unit direction z to the observation and reward displacement along it."""
 
-    def __init__(self, env, resample_interval, reward_type, seed=0):
+    def __init__(self, env, resample_interval, reward_type, seed=0, fall_height=0.0):
         super().__init__(env)
+        self.fall_height = fall_height  # > 0: terminate once the head is below it (humanoid training only)
         self.resample_interval = resample_interval
         self.reward_type = reward_type
         self.direction_rng = np.random.default_rng(seed)
@@ -90,6 +104,8 @@ class DirectionWrapper(gymnasium.Wrapper):
             reward = displacement
         else:
             reward = humanoid_stand_reward(self.env) * (1.0 + 100.0 * displacement)
+        if self.fall_height > 0 and head_height(self.env) < self.fall_height:
+            terminated = True
         info = dict(info, xy=next_xy, direction=self.z.copy(), displacement=displacement)
         self.num_steps += 1
         if self.num_steps % self.resample_interval == 0:
@@ -97,19 +113,22 @@ class DirectionWrapper(gymnasium.Wrapper):
         return np.concatenate([ob, self.z]), reward, terminated, truncated, info
 
 
-def make_online_env(env_name, seed=0, max_episode_steps=1000):
+def make_online_env(env_name, seed=0, max_episode_steps=1000, fall_height=0.0):
     """``online-ant-xy-v0`` or ``online-humanoid-xy-v0`` with every random source seeded from ``seed``.
 
     ``max_episode_steps`` is the time limit (OGBench's registrations: 1000; tests use shorter episodes).
+    ``fall_height`` > 0 (humanoid only) terminates an episode once the head is below it.
     """
     if env_name not in ONLINE_ENVS:
         raise ValueError(f'Unknown online env {env_name!r}; choose one of {sorted(ONLINE_ENVS)}.')
     import ogbench.online_locomotion  # noqa: F401  (registers online-ant-v0 and online-humanoid-v0)
 
     base_id, interval, reward_type = ONLINE_ENVS[env_name]
+    if fall_height > 0 and reward_type != 'humanoid':
+        raise ValueError(f'fall_height is a humanoid option; {env_name} terminates on its own when the ant falls.')
     seeds = np.random.SeedSequence(seed).generate_state(3)
     env = DirectionWrapper(gymnasium.make(base_id, max_episode_steps=max_episode_steps), interval, reward_type,
-                           seed=int(seeds[0]))
+                           seed=int(seeds[0]), fall_height=fall_height)
     env.reset(seed=int(seeds[1]))  # seeds the body's own np_random (reset noise)
     env.action_space.seed(int(seeds[2]))
     return env

@@ -59,6 +59,8 @@ flags.DEFINE_integer('eval_interval', 100_000, 'Evaluate every N env steps (and 
 flags.DEFINE_integer('eval_episodes', 50, 'Evaluation episodes (deterministic actions).')
 flags.DEFINE_integer('save_interval', 400_000, 'Write params_<step>.msgpack every N env steps (and at the end).')
 flags.DEFINE_integer('checkpoint_interval', 50_000, 'Rewrite the resumable resume.msgpack every N env steps.')
+flags.DEFINE_float('fall_height', 0.0, 'Humanoid training only: end an episode once the head is below this height '
+                   '(m; 0: never, as OGBench). Evaluation episodes never end early; they count falls.')
 flags.DEFINE_bool('resume', False, 'Continue from <save_dir>/resume.msgpack (same env, seed and agent config).')
 flags.DEFINE_bool('overwrite', False, 'Allow starting a new run in a save_dir that already holds one.')
 flags.DEFINE_bool('progress', True, 'Show a progress bar.')

@@ -170,6 +170,28 @@ def test_online_ant_direction_reward_and_seeding():
         np.testing.assert_array_equal(a, b)
 
 
+def test_humanoid_fall_height_ends_a_training_episode_only_when_the_head_is_low():
+    """Random actions topple the humanoid: with fall_height=1 the episode ends at the first step whose head is
+    below 1 m (never before); the same seed without it runs on, as OGBench's never-terminating episodes."""
+    from data_gen.online_envs import head_height
+    heights = {}
+    for fall in (0.0, 1.0):
+        env = make_online_env('online-humanoid-xy-v0', seed=0, fall_height=fall)
+        rng = np.random.default_rng(0)
+        heights[fall] = []
+        for _ in range(60):
+            *_, terminated, _, _ = env.step(rng.uniform(-1, 1, 21))
+            heights[fall].append((head_height(env), terminated))
+            if terminated:
+                break
+    assert not any(t for _, t in heights[0.0]) and len(heights[0.0]) == 60
+    *before, (last_height, last_terminated) = heights[1.0]
+    assert last_terminated and last_height < 1.0 and all(h >= 1.0 for h, _ in before)
+    assert [h for h, _ in heights[1.0]] == [h for h, _ in heights[0.0][:len(heights[1.0])]]  # same physics
+    with pytest.raises(ValueError, match='humanoid option'):
+        make_online_env('online-ant-xy-v0', fall_height=1.0)
+
+
 @pytest.mark.parametrize('maze_name,online_name', [('antmaze-medium-v0', 'online-ant-xy-v0'),
                                                     ('humanoidmaze-medium-v0', 'online-humanoid-xy-v0')])
 def test_online_observation_is_maze_observation_without_xy(maze_name, online_name):
@@ -204,7 +226,8 @@ def run_args(save_dir, **overrides):
     args = dict(env_name='online-ant-xy-v0', save_dir=str(save_dir), seed=3, train_steps=100, max_episode_steps=30,
                 train_interval=1, start_training=40, buffer_size=1000, log_interval=25, eval_interval=1000,
                 eval_episodes=2,
-                save_interval=50, checkpoint_interval=50, resume=False, overwrite=False, progress=False)
+                save_interval=50, checkpoint_interval=50, resume=False, overwrite=False, progress=False,
+                fall_height=0.0)
     args.update(overrides)
     return types.SimpleNamespace(**args)
 

@@ -134,7 +134,7 @@ TRAIN_EXPERT = dict(
     buffer_size=positive_int(high=20_000_000, fix='the replay buffer is allocated up front (a 20M-transition humanoid '
                              'buffer is about 13 GB)'),
     log_interval=positive_int(), eval_interval=positive_int(), eval_episodes=positive_int(),
-    save_interval=positive_int(), checkpoint_interval=positive_int(),
+    save_interval=positive_int(), checkpoint_interval=positive_int(), fall_height=number_in(0),
 )
 
 REPORT = dict(
