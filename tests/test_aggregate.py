@@ -193,8 +193,9 @@ def test_export_runs_back_into_a_sweep_layout(runs_root, tmp_path):
 
 
 def test_groups_hand_computed(runs_root):
-    runs = [load_run(p) for p in find_run_dirs([runs_root])]
-    groups = tables.build_groups(runs)
+    frame = tables.load_frame(find_run_dirs([runs_root]))
+    assert list(frame.status).count('finished') == 11 and frame.loc[0, 'flags.train_steps'] == 400
+    groups = tables.build_groups(frame)
     by = {(g.agent, g.label): g for g in groups}
     hiql = next(g for g in groups if g.agent == 'hiql')
     assert hiql.n == 3 and hiql.rules == ['last3'] * 3
@@ -508,7 +509,7 @@ def test_groups_csv_can_be_renamed_or_left_out(runs_root, tmp_path):
 
 
 def test_paper_numbers_mapping():
-    from tools import reference_numbers as ref
+    from tools import paper_tables as ref
     # Benchmark columns of the paper's "ant-large" row are OGBench's antmaze-giant numbers (and vice versa).
     assert ref.PAPER_TABLE1[('antmaze-giant-navigate-v0', 'qrl')] == 14
     assert ref.PAPER_TABLE1[('antmaze-large-navigate-v0', 'qrl')] == 75
@@ -1100,7 +1101,7 @@ def test_long_table_compares_the_arms_along_training_beside_the_shorter_preset(t
     np.testing.assert_allclose(lines['HIQL on D_high (n=3)'].get_ydata(), [0.0, 40 / 3, 20.0, 30.0, 40.0])
     np.testing.assert_allclose(lines['DreamHIQL (n=3)'].get_xdata(), steps)
     assert lines['DreamHIQL, paper (1M updates)'].get_ydata()[0] == pytest.approx(
-        __import__('tools.reference_numbers', fromlist=['x']).PAPER_TABLE3[(TASK, 'dream_hiql')])
+        __import__('tools.paper_tables', fromlist=['x']).PAPER_TABLE3[(TASK, 'dream_hiql')])
     np.testing.assert_allclose([line.get_ydata()[-1] for line in mech_ax.get_lines()], [0.02, 0.5, 0.4])
     curve_rows = tables.read_table_csv(os.path.join(out, 'long.csv'))
     assert [(r['agent'], r['step'], r['mean']) for r in curve_rows][-1] == ('dream_hiql', '400', '63.3333')

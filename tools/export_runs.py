@@ -1,26 +1,13 @@
 """Copy the small files of run directories (flags.json, train.csv, eval.csv, environment.json) into a
-results folder.
+results folder, or committed runs back into a sweep's layout (so that the sweep skips them).
 
-A sweep's run directories live outside the repository (``SAVE_DIR``) and hold checkpoints of
-several MB each. What a committed table needs is only the logs, so this copies, for every run
-directory under each root, those files (environment.json where the run wrote one) to
-``DEST/<path of the run relative to its root's parent>/``; e.g. ``~/runs/table1_cpu/TASK__hiql__sd0``
-goes to ``DEST/table1_cpu/TASK__hiql__sd0``.
-Then ``python -m tools.aggregate DEST/...`` builds the tables from the committed copies.
-
-    python -m tools.export_runs ~/dreamhiql_runs/sweeps/table1_cpu ~/dreamhiql_runs/sweeps/table3_cpu \
-        --to=results/cpu/runs --match=pointmaze-large
-
-Each file is written atomically (temporary file, then rename). A run that is unfinished is
-copied too, so the aggregator lists it instead of silently leaving it out.
-
-The same tool puts committed runs back into a sweep's layout, so that the sweep skips them:
-
+    python -m tools.export_runs ~/dreamhiql_runs/sweeps/table1_cpu --to=results/cpu/runs --match=pointmaze-large
     python -m tools.export_runs results/cpu/runs/table1_cpu --to=~/dreamhiql_runs/sweeps --finished_only --keep_existing
 
-``--finished_only`` leaves out runs whose last evaluation is short of ``train_steps``;
-``--keep_existing`` leaves alone every destination run directory that exists already (a run that
-is going on there keeps its own, newer logs).
+Each run directory under a root goes to ``DEST/<its path relative to the root's parent>/`` (checkpoints stay
+behind), each file written atomically. Unfinished runs are copied too, so the aggregator lists them;
+``--finished_only`` leaves them out, ``--keep_existing`` leaves alone every destination that exists already (a
+run going on there keeps its own, newer logs).
 """
 
 import argparse

@@ -3,18 +3,11 @@
     python -m tools.mechanism RUN_DIR [RUN_DIR ...] [--steps=1000,10000,25000,50000] [--out=FILE.md]
     python -m tools.mechanism RUN_DIR [RUN_DIR ...] --final=r_high   # one number: the mean at the last step
 
-Reads each run's ``train.csv`` (the metrics of ``agents/dream_hiql.py``, method.md section 3.6)
-and prints one Markdown table: for each requested step (the logged step closest to it, the same
-in every run), the mean +- standard deviation over runs (population std, ddof=0, as the tables)
-of the novelty ratio on D_high and D_low states, the share of the low-level advantage that comes
-from V_explore's terms, the two low-level advantages and the two values at the low actor's
-states. It is how a tie or a loss of DreamHIQL against HIQL gets explained: e.g. a small R on
-D_high states means V_mix is mostly V_exploit where the low-level policy trains.
-
-A run directory whose ``flags.json`` says it has not finished (``tools.runs.run_status``) is left
-out and named, as in the aggregator's tables, so that a run still going does not cut the table
-short. The CSV parsing, the Markdown layout and the statistics are those of ``tools.runs`` and
-``tools.aggregate``.
+Reads each run's ``train.csv`` (the metrics of ``agents/dream_hiql.py``, method.md section 3.6) and prints one
+Markdown table: at each requested step (the logged step closest to it, the same in every run) the mean +- std
+over runs (ddof=0, as the tables) of R on D_high and D_low states, the share of the low-level advantage from
+V_explore's terms, the two low-level advantages and the two values: how a tie or a loss of DreamHIQL against
+HIQL gets explained. A run directory that has not finished (``tools.runs.run_status``) is left out and named.
 """
 
 import os
@@ -22,8 +15,8 @@ import sys
 
 import numpy as np
 
+from tools.runs import read_train_log, run_status
 from tools.tables import md_table
-from tools.runs import read_eval_csv, run_status
 from utils.files import write_text_atomic
 from utils.validation import OneLineArgumentParser
 
@@ -40,27 +33,24 @@ METRICS = (  # (train.csv column, table header)
 DEFAULT_STEPS = (1000, 10000, 25000, 50000)
 
 
-def read_train_csv(run_dir):
-    path = os.path.join(run_dir, 'train.csv')
-    if not os.path.exists(path):
-        raise SystemExit(f'error: {path} does not exist (is {run_dir} a run directory of main.py?)')
-    rows = read_eval_csv(path)  # any of main.py's CSV logs: rows with a numeric step, sorted
-    if not rows or METRICS[0][0] not in rows[0]:
-        raise SystemExit(f'error: {path} has no {METRICS[0][0]} column (only DreamHIQL runs log these metrics)')
-    return {int(r['step']): r for r in rows}
-
-
 def finished_runs(run_dirs):
     """(run dirs to use, run dirs left out): a dir with a flags.json must have finished to be used."""
     left_out = [d for d in run_dirs if run_status(d) not in ('finished', 'absent')]
     return [d for d in run_dirs if d not in left_out], left_out
 
 
-def shared_logs(run_dirs):
-    """(each run's train.csv as {step: row}, the steps every run logged); an error when they share none."""
+def shared_logs(run_dirs, logs=None):
+    """(each run's train.csv as {step: row}, the steps every run logged); ``logs``: those already read. An
+    error when a run has no DreamHIQL metrics or the runs share no step."""
     if not run_dirs:
         raise SystemExit('error: no finished run directory to read')
-    logs = [read_train_csv(d) for d in run_dirs]
+    logs = [read_train_log(d) for d in run_dirs] if logs is None else logs
+    for run_dir, log in zip(run_dirs, logs):
+        path = os.path.join(run_dir, 'train.csv')
+        if not log and not os.path.exists(path):
+            raise SystemExit(f'error: {path} does not exist (is {run_dir} a run directory of main.py?)')
+        if not log or METRICS[0][0] not in next(iter(log.values())):
+            raise SystemExit(f'error: {path} has no {METRICS[0][0]} column (only DreamHIQL runs log these metrics)')
     common = set.intersection(*(set(log) for log in logs))
     if not common:
         raise SystemExit('error: the runs share no logged step')
@@ -72,9 +62,9 @@ def values_at(logs, step, column):
     return [float(log[step][column]) for log in logs if log[step].get(column) not in (None, '')]
 
 
-def final_values(run_dirs, columns=tuple(c for c, _ in METRICS)):
-    """(the last step every run logged, {column: [value of each run there]})."""
-    logs, common = shared_logs(run_dirs)
+def final_values(run_dirs, columns=tuple(c for c, _ in METRICS), logs=None):
+    """(the last step every run logged, {column: [value of each run there]}); ``logs`` as :func:`shared_logs`."""
+    logs, common = shared_logs(run_dirs, logs)
     step = max(common)
     return step, {c: values_at(logs, step, c) for c in columns}
 

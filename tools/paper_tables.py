@@ -1,27 +1,19 @@
-"""The paper's tables and figures, built from the groups of ``tools.tables``.
+"""The paper's tables and figures: each one's rows, columns, captions and the published numbers beside them.
 
-One builder per ``--table`` of ``tools.aggregate`` (:data:`BUILDERS`), each taking a
-``tools.tables.Context`` and writing its files into ``ctx.out_dir``:
+One builder per ``--table`` of ``tools.aggregate`` (:data:`BUILDERS`), each writing its files into ``ctx.out_dir``
+from the groups of ``tools.tables``: ``table1`` (tasks x agents), ``table2`` (DreamHIQL's warm-up x D_low
+transitions), ``table3`` (HIQL merged / HIQL on D_high / DreamHIQL), ``fig3`` (success vs A_plus), ``figs45``
+(DreamHIQL's gain over HIQL on D_high vs maze size, one PNG per body), ``fig6`` (success vs --suboptimal_ratio),
+``curves`` (success vs step), and beyond the paper ``ablation`` (DreamHIQL's mechanism switches, one at a time,
+with the logged R and explore share) and ``long`` (the ``--preset=cpu_long`` runs along training).
 
-* ``table1``: tasks x agents (GCBC .. HIQL on D_high, DreamHIQL with its defaults), beside each cell
-  the paper's Table 1 number and OGBench's published one, and the same table by agent (the section
-  ``tools.sync_readme`` copies into README.md);
-* ``table2``: DreamHIQL warm-up on / off / other lengths x D_low transitions (``--suboptimal_transitions``; all
-  of D_low is Table 1's run), beside each cell the paper's Table 2;
-* ``table3``: HIQL merged / HIQL on D_high only / DreamHIQL per task, beside each cell the paper's Table 3;
-* ``fig3``: success vs ``a_plus``; ``fig6``: success vs ``--suboptimal_ratio`` (both with HIQL on
-  D_high as the dashed reference); ``figs45``: improvement of DreamHIQL over HIQL-on-D_high vs maze
-  size (free cells: medium 26, large 46, giant 86, teleport 45), one PNG per body;
-* ``curves``: overall success vs step, mean +- std over seeds, one PNG per task (one panel per agent);
-* ``ablation`` (beyond the paper): DreamHIQL with one mechanism switch changed (``mix``, ``novelty``,
-  ``novelty_input``, ``low_actor_data``) beside its paper settings and HIQL on D_high, per task, with
-  the logged R on D_high / D_low states and the explore share at the last step;
-* ``long`` (beyond the paper): HIQL on D_high against DreamHIQL on the tasks with ``--preset=cpu_long`` runs
-  (250k updates), at every preset the runs hold (the CPU preset's 50k cells beside them): final success with
-  intervals and P(X > Y), learning curves with 95 % intervals at every evaluation and the paper's full-scale
-  numbers, the difference along training, and R on D_high / D_low and the explore share along training.
-
-The published numbers beside the cells are ``tools.reference_numbers``.
+Published numbers, in %, copied by hand: the DreamHIQL paper's Tables 1-3 (no standard deviations printed) and
+OGBench's main table (mean, std over 8 seeds; Park et al., ICLR 2025; transcribed without a check against its
+PDF: a sanity band, not a citation). The paper names rows ``human-medium``, ``ant-giant``, ...; here they are
+keyed by OGBench's dataset names. In the paper's Table 1 the benchmark columns (GCBC .. CRL, copied from OGBench)
+of the rows "ant-giant" and "ant-large" hold OGBench's antmaze-large and antmaze-giant numbers (0/0/0/14/16 are
+OGBench's antmaze-giant ones), so they are filed under the swapped tasks; the HIQL and "Ours" columns (the
+authors' own runs) are filed as printed: they agree with Table 3's rows of the same label and with OGBench's HIQL.
 """
 
 import collections
@@ -29,67 +21,145 @@ import math
 
 import numpy as np
 
-from tools import reference_numbers as ref
 from tools import stats
 from tools.mechanism import final_values, shared_logs, values_at
 from tools.runs import describe
-from tools.tables import (ADDED_ENTRIES, BOOTSTRAP, GROUP_CSV, NO_RUNS, SHORT, cell_text, csv_num, curve,
-                          curve_values,                          estimate_text, group_csv_cells, has_interval, interval_sections,
+from tools.tables import (ADDED_ENTRIES, BOOTSTRAP, GROUP_CSV, NO_RUNS, SHORT, cell_order, cell_text, csv_num,
+                          curve, curve_values, estimate_text, group_csv_cells, has_interval, interval_sections,
                           md_table, one_per_x, pct, pick, pyplot, rows_for, rule_caption, select, series_by_task,
-                          task_sort_key, write_figure, write_outputs)
+                          write_figure, write_outputs)
 
-TABLES = ('table1', 'table2', 'table3', 'fig3', 'figs45', 'fig6', 'curves', 'ablation', 'long')
+# --- published numbers ----------------------------------------------------------------------------
+AGENTS_T1 = ('gcbc', 'gcivl', 'gciql', 'qrl', 'crl', 'hiql', 'dream_hiql')
+T3_AGENTS = ('hiql_merged', 'hiql', 'dream_hiql')
+_PAPER_ROWS = {  # paper row label: (Table 1: GCBC .. CRL, HIQL, Ours as printed; Table 3: merged, HIQL, Ours)
+    'human-medium': ((8, 24, 27, 21, 60, 76, 80), (34.80, 75.55, 79.99)),
+    'human-large': ((1, 2, 2, 5, 24, 20, 27), (14.85, 19.90, 26.75)),
+    'human-giant': ((0, 0, 0, 1, 3, 10, 17), (2.70, 9.70, 17.30)),
+    'point-teleport': ((31, 44, 25, 9, 4, 20, 32), (22.80, 20.00, 32.00)),
+    'ant-medium': ((29, 72, 71, 88, 95, 96, 96), (89.35, 95.99, 95.80)),
+    'ant-giant': ((24, 16, 34, 75, 83, 69, 74), (24.65, 68.55, 74.35)),
+    'ant-large': ((0, 0, 0, 14, 16, 82, 92), (81.35, 82.30, 91.75)),
+    'ant-teleport': ((26, 39, 35, 35, 53, 47, 52), (48.80, 47.15, 51.65)),
+}
+_BENCHMARK_COLUMNS_ROW = {'ant-giant': 'ant-large', 'ant-large': 'ant-giant'}  # see the module docstring
+
+
+def paper_task(label):
+    """'human-medium' -> 'humanoidmaze-medium-navigate-v0'."""
+    body, maze = label.split('-')
+    return f'{"humanoid" if body == "human" else body}maze-{maze}-navigate-v0'
+
+
+PAPER_TABLE1 = {(paper_task(label if agent in ('hiql', 'dream_hiql') else _BENCHMARK_COLUMNS_ROW.get(label, label)),
+                 agent): float(value)
+                for label, (row, _) in _PAPER_ROWS.items() for agent, value in zip(AGENTS_T1, row)}
+PAPER_TABLE3 = {(paper_task(label), agent): value for label, (_, row) in _PAPER_ROWS.items()
+                for agent, value in zip(T3_AGENTS, row)}
+# Table 2, antmaze-teleport: suboptimal transitions -> (with warm-up, without warm-up).
+PAPER_TABLE2 = {
+    ('antmaze-teleport-navigate-v0', n * 100_000, warmup): value
+    for n, with_w, without_w in zip(
+        range(1, 11),
+        (50.95, 46.50, 48.40, 47.10, 49.50, 51.40, 47.90, 49.60, 49.10, 50.20),
+        (41.10, 36.15, 34.75, 36.30, 35.40, 36.55, 36.20, 38.55, 33.85, 33.35))
+    for warmup, value in (('on', with_w), ('off', without_w))
+}
+# Figs. 4-5 print no numbers: Table 3's Ours - "All expert data" (HIQL on D_high) is what they plot.
+PAPER_IMPROVEMENT = {paper_task(label): PAPER_TABLE3[(paper_task(label), 'dream_hiql')]
+                     - PAPER_TABLE3[(paper_task(label), 'hiql')] for label in _PAPER_ROWS}
+FREE_CELLS = dict(medium=26, large=46, giant=86, teleport=45)  # of OGBench's maze maps: Figs. 4-5's x axis
+_OGB_ROWS = {  # GCBC, GCIVL, GCIQL, QRL, CRL, HIQL: (mean, std)
+    'pointmaze-medium-navigate-v0': ((9, 6), (63, 6), (53, 8), (82, 5), (29, 7), (79, 5)),
+    'pointmaze-large-navigate-v0': ((29, 6), (45, 5), (34, 3), (86, 9), (39, 7), (58, 5)),
+    'pointmaze-giant-navigate-v0': ((1, 2), (0, 0), (0, 0), (68, 7), (27, 10), (46, 9)),
+    'pointmaze-teleport-navigate-v0': ((25, 3), (45, 3), (24, 7), (8, 4), (24, 6), (18, 4)),
+    'antmaze-medium-navigate-v0': ((29, 4), (72, 8), (71, 4), (88, 3), (95, 1), (96, 1)),
+    'antmaze-large-navigate-v0': ((24, 2), (16, 5), (34, 4), (75, 6), (83, 4), (91, 2)),
+    'antmaze-giant-navigate-v0': ((0, 0), (0, 0), (0, 0), (14, 3), (16, 3), (65, 5)),
+    'antmaze-teleport-navigate-v0': ((26, 3), (39, 3), (35, 5), (35, 5), (53, 2), (42, 3)),
+    'humanoidmaze-medium-navigate-v0': ((8, 2), (24, 2), (27, 2), (21, 8), (60, 4), (89, 2)),
+    'humanoidmaze-large-navigate-v0': ((1, 0), (2, 1), (2, 1), (5, 1), (24, 4), (49, 4)),
+    'humanoidmaze-giant-navigate-v0': ((0, 0), (0, 0), (0, 0), (1, 0), (3, 2), (12, 4)),
+    'antmaze-medium-explore-v0': ((2, 1), (19, 3), (13, 2), (1, 1), (3, 2), (37, 10)),
+    'antmaze-large-explore-v0': ((0, 0), (10, 3), (0, 0), (0, 0), (0, 0), (4, 5)),
+    'antmaze-teleport-explore-v0': ((2, 1), (32, 2), (7, 3), (2, 2), (20, 2), (34, 15)),
+}
+OGBENCH = {(task, agent): (float(m), float(s)) for task, row in _OGB_ROWS.items()
+           for agent, (m, s) in zip(AGENTS_T1, row)}
+
+
+def ref_text(paper=None, ogbench=None):
+    parts = [f'paper {paper:g}'] if paper is not None else []
+    if ogbench is not None:
+        parts.append(f'OGBench {ogbench[0]:g} ± {ogbench[1]:g}')
+    return ' · '.join(parts)
+
+
+def with_ref(g, paper=None, ogbench=None):
+    refs = ref_text(paper, ogbench)
+    return cell_text(g) + (f' · {refs}' if refs else '')
+
+
+# --- the settings of each column ------------------------------------------------------------------
 AGENT_TITLES = dict(gcbc='GCBC', gcivl='GCIVL', gciql='GCIQL', qrl='QRL', crl='CRL', hiql='HIQL',
                     dream_hiql='DreamHIQL (Ours)', hiql_merged='HIQL merged')
 DREAM_DEFAULTS = {'agent.a_plus': 0.5, 'agent.a_minus': 0.0}
 # DreamHIQL's mechanism switches at the paper's settings (a run logged before they existed has them:
 # tools.tables.ADDED_ENTRIES); novelty_constant is left out, it is unused with the learned R.
 DREAM_SWITCHES = {f'agent.{k}': v for k, v in ADDED_ENTRIES['dream_hiql'].items() if k != 'novelty_constant'}
+ALL_OF_D_LOW = dict(suboptimal_transitions=None, suboptimal_ratio=None)
 
 
 def dream_default(**extra):
-    return dict(DREAM_DEFAULTS, **DREAM_SWITCHES, warmup='on', suboptimal_transitions=None, suboptimal_ratio=None,
-                **extra)
+    return dict(DREAM_DEFAULTS, **DREAM_SWITCHES, warmup='on', **ALL_OF_D_LOW, **extra)
 
 
-def ref_text(paper=None, ogbench=None):
-    parts = []
-    if paper is not None:
-        parts.append(f'paper {paper:g}')
-    if ogbench is not None:
-        parts.append(f'OGBench {ogbench[0]:g} ± {ogbench[1]:g}')
-    return ' · '.join(parts)
+def cell_of(agent):
+    """The settings of an agent's cell in Tables 1 and 3: DreamHIQL's defaults, every agent on all of D_low."""
+    return dream_default() if agent == 'dream_hiql' else ALL_OF_D_LOW
 
 
-# --- Table 1 --------------------------------------------------------------------------------------
-def table1(ctx):
-    agents = ref.AGENTS_T1
-    notes, used, md_rows, csv_rows = [], [], [], []
+def agent_rows(ctx, notes, used, agents, keys, conditions, refs):
+    """A tasks x agents table: ({agent: {(task, preset): group}}, Markdown rows, CSV rows); ``refs(task, agent)``:
+    the published numbers beside a cell, (paper, OGBench) and their CSV cells."""
     columns = {agent: {} for agent in agents}
-    for task, preset in rows_for(ctx.groups, agents):
+    md_rows, csv_rows = [], []
+    for task, preset in keys:
         md_row, csv_row = [task, preset], [task, preset]
         for agent in agents:
-            cond = dream_default() if agent == 'dream_hiql' else {}
-            g = pick(ctx, notes, task, preset, agent, **cond)
+            g = pick(ctx, notes, task, preset, agent, **conditions(agent))
             columns[agent][(task, preset)] = g
             used += [g] if g else []
-            paper, ogb = ref.PAPER_TABLE1.get((task, agent)), ref.OGBENCH.get((task, agent))
-            refs = ref_text(paper, ogb)
-            md_row.append(cell_text(g) + (f' · {refs}' if refs else ''))
-            csv_row += group_csv_cells(g) + [csv_num(paper, 1), csv_num(ogb and ogb[0], 1), csv_num(ogb and ogb[1], 1)]
+            shown, cells = refs(task, agent)
+            md_row.append(with_ref(g, *shown))
+            csv_row += group_csv_cells(g) + cells
         md_rows.append(md_row)
         csv_rows.append(csv_row)
-    header = ['task', 'preset'] + [AGENT_TITLES[a] for a in agents]
+    return columns, md_rows, csv_rows
+
+
+# --- Tables 1-3 -------------------------------------------------------------------------------------
+def table1(ctx):
+    agents, notes, used = AGENTS_T1, [], []
+
+    def refs(task, agent):
+        paper, ogb = PAPER_TABLE1.get((task, agent)), OGBENCH.get((task, agent))
+        return (paper, ogb), [csv_num(paper, 1), csv_num(ogb and ogb[0], 1), csv_num(ogb and ogb[1], 1)]
+    conditions = lambda agent: dream_default() if agent == 'dream_hiql' else {}  # noqa: E731
+    columns, md_rows, csv_rows = agent_rows(ctx, notes, used, agents, rows_for(ctx.groups, agents), conditions, refs)
     csv_header = ['task', 'preset'] + [f'{a}_{c}' for a in agents
                                        for c in GROUP_CSV + ('paper', 'ogbench_mean', 'ogbench_std')]
     caption = (rule_caption(used) + ' GCBC .. HIQL train on D_high; DreamHIQL on D_high + D_low (decoupled, '
                'a_plus 0.5, warm-up on, all of D_low). Beside each cell: the paper\'s Table 1 (8 seeds, no std '
-               'printed) and OGBench\'s published mean ± std (transcribed, not checked against the OGBench paper). Published numbers are for the paper scale (preset none, 1M updates); rows of another '
+               'printed) and OGBench\'s published mean ± std (transcribed, not checked against the OGBench paper). '
+               'Published numbers are for the paper scale (preset none, 1M updates); rows of another '
                'preset are not comparable to them.')
-    titled = [(AGENT_TITLES[a], columns[a]) for a in agents]
-    extra = interval_sections(ctx, 'table1', titled, [(AGENT_TITLES['dream_hiql'], AGENT_TITLES['hiql'])])
-    write_outputs(ctx, 'table1', 'Table 1: success rate per task and agent', caption, header, md_rows,
-                  csv_header, csv_rows, used, notes, sections=[(BY_AGENT, by_agent(md_rows, agents))] + extra)
+    extra = interval_sections(ctx, 'table1', [(AGENT_TITLES[a], columns[a]) for a in agents],
+                              [(AGENT_TITLES['dream_hiql'], AGENT_TITLES['hiql'])])
+    write_outputs(ctx, 'table1', 'Table 1: success rate per task and agent', caption,
+                  ['task', 'preset'] + [AGENT_TITLES[a] for a in agents], md_rows, csv_header, csv_rows, used, notes,
+                  sections=[(BY_AGENT, by_agent(md_rows, agents))] + extra)
 
 
 BY_AGENT = 'By agent'  # the section of table1.md that README.md shows (tools.sync_readme copies it)
@@ -102,11 +172,9 @@ def by_agent(md_rows, agents):
     several_presets = len({row[1] for row in md_rows}) > 1
     header = ['agent'] + [row[0].replace('-navigate-v0', '') + (f' ({row[1]})' if several_presets else '')
                           for row in md_rows]
-    rows = [[AGENT_TITLES[a]] + [row[2 + j] for row in md_rows] for j, a in enumerate(agents)]
-    return md_table(header, rows)
+    return md_table(header, [[AGENT_TITLES[a]] + [row[2 + j] for row in md_rows] for j, a in enumerate(agents)])
 
 
-# --- Table 2 --------------------------------------------------------------------------------------
 def _warmup_order(w):
     """'on', 'off', then other warm-up lengths ('N updates') by N."""
     return (0, 0) if w == 'on' else (1, 0) if w == 'off' else (2, int(w.split()[0]))
@@ -122,9 +190,9 @@ def table2(ctx):
     cands = [g for g in dream if (g.task, g.preset) in swept]
     notes, used, md_rows, csv_rows = [], [], [], []
     by_column = collections.defaultdict(dict)
-    keys = sorted(swept, key=lambda k: (task_sort_key(k[0]), k[1]))
+    keys = sorted(swept, key=cell_order)
     columns = sorted({g.low_transitions for g in cands}
-                     | {n for (t, n, _) in ref.PAPER_TABLE2 if any(t == k[0] for k in keys)})
+                     | {n for (t, n, _) in PAPER_TABLE2 if any(t == k[0] for k in keys)})
     warmups = sorted({g.warmup for g in cands} | {'on', 'off'}, key=_warmup_order) if cands else []
     for task, preset in keys:
         for warmup in warmups:
@@ -133,63 +201,52 @@ def table2(ctx):
                 g = pick(ctx, notes, task, preset, 'dream_hiql', warmup=warmup, low_transitions=n, **cond)
                 by_column[(n, warmup)][(task, preset)] = g
                 used += [g] if g else []
-                paper = ref.PAPER_TABLE2.get((task, n, warmup))
-                md_row.append(cell_text(g) + (f' · {ref_text(paper)}' if paper is not None else ''))
+                paper = PAPER_TABLE2.get((task, n, warmup))
+                md_row.append(with_ref(g, paper))
                 csv_row += group_csv_cells(g) + [csv_num(paper, 1)]
             if any(by_column[(n, warmup)].get((task, preset)) for n in columns) or warmup in ('on', 'off'):
                 md_rows.append(md_row)
                 csv_rows.append(csv_row)
-    header = ['task', 'preset', 'warm-up'] + [f'{n / 1e5:g} x 100k' for n in columns]
-    csv_header = ['task', 'preset', 'warmup'] + [f'{n}_{c}' for n in columns for c in GROUP_CSV + ('paper',)]
     caption = (rule_caption(used) + ' DreamHIQL (a_plus 0.5) with warm-up (on: the default, one pass over D_high; '
                '"N updates": a warm-up of that length) and without (warmup_steps=0), by the number of D_low '
                'transitions (--suboptimal_transitions, whole episodes; the last column without a cut is all of '
                'D_low, Table 1\'s DreamHIQL runs). Beside each cell: the paper\'s Table 2 (antmaze-teleport, 8 runs).')
     label = lambda n, w: f'warm-up {w}, {n / 1e5:g} x 100k'  # noqa: E731
-    titled = [(label(n, w), by_column[(n, w)]) for n in columns for w in warmups
-              if any(by_column[(n, w)].values())]
+    titled = [(label(n, w), by_column[(n, w)]) for n in columns for w in warmups if any(by_column[(n, w)].values())]
     have = {t for t, _ in titled}
     # warm-up on vs off (the paper's question), and each other length vs the default one and vs none
     pairs = [(label(n, 'on'), label(n, 'off')) for n in columns] + [
         (label(n, w), label(n, base)) for n in columns for w in warmups if w not in ('on', 'off')
         for base in ('on', 'off')]
-    pairs = [(x, y) for x, y in pairs if x in have and y in have]
-    extra = interval_sections(ctx, 'table2', titled, pairs, paired=True)
-    write_outputs(ctx, 'table2', 'Table 2: warm-up ablation', caption, header, md_rows, csv_header, csv_rows,
-                  used, notes, sections=extra)
+    extra = interval_sections(ctx, 'table2', titled, [(x, y) for x, y in pairs if x in have and y in have],
+                              paired=True)
+    write_outputs(ctx, 'table2', 'Table 2: warm-up ablation', caption,
+                  ['task', 'preset', 'warm-up'] + [f'{n / 1e5:g} x 100k' for n in columns], md_rows,
+                  ['task', 'preset', 'warmup'] + [f'{n}_{c}' for n in columns for c in GROUP_CSV + ('paper',)],
+                  csv_rows, used, notes, sections=extra)
 
 
-# --- Table 3 --------------------------------------------------------------------------------------
-ALL_OF_D_LOW = dict(suboptimal_transitions=None, suboptimal_ratio=None)
-T3_COLUMNS = (('hiql_merged', 'Baseline: HIQL on D_high + D_low merged', ALL_OF_D_LOW),
-              ('hiql', 'Ablation: HIQL on D_high only', ALL_OF_D_LOW),
-              ('dream_hiql', 'Ours: DreamHIQL', dream_default()))
+T3_TITLES = ('Baseline: HIQL on D_high + D_low merged', 'Ablation: HIQL on D_high only', 'Ours: DreamHIQL')
+T3_NAMES = dict(hiql_merged='HIQL merged', hiql='HIQL on D_high', dream_hiql='DreamHIQL')
+
+
+def paper_t3(task, agent):
+    paper = PAPER_TABLE3.get((task, agent))
+    return (paper,), [csv_num(paper, 1)]
 
 
 def table3(ctx):
-    notes, used, md_rows, csv_rows = [], [], [], []
-    columns = {agent: {} for agent, _, _ in T3_COLUMNS}
-    for task, preset in rows_for(ctx.groups, [a for a, _, _ in T3_COLUMNS]):
-        md_row, csv_row = [task, preset], [task, preset]
-        for agent, _, cond in T3_COLUMNS:
-            g = pick(ctx, notes, task, preset, agent, **cond)
-            columns[agent][(task, preset)] = g
-            used += [g] if g else []
-            paper = ref.PAPER_TABLE3.get((task, agent))
-            md_row.append(cell_text(g) + (f' · {ref_text(paper)}' if paper is not None else ''))
-            csv_row += group_csv_cells(g) + [csv_num(paper, 1)]
-        md_rows.append(md_row)
-        csv_rows.append(csv_row)
-    header = ['task', 'preset'] + [title for _, title, _ in T3_COLUMNS]
-    csv_header = ['task', 'preset'] + [f'{a}_{c}' for a, _, _ in T3_COLUMNS for c in GROUP_CSV + ('paper',)]
+    notes, used = [], []
+    columns, md_rows, csv_rows = agent_rows(ctx, notes, used, T3_AGENTS, rows_for(ctx.groups, T3_AGENTS), cell_of,
+                                            paper_t3)
     caption = (rule_caption(used) + ' All three use the same D_high; "merged" and DreamHIQL use all of D_low '
                '(the paper: 1M + 1M transitions). Beside each cell: the paper\'s Table 3.')
-    names = dict(hiql_merged='HIQL merged', hiql='HIQL on D_high', dream_hiql='DreamHIQL')
-    titled = [(names[a], columns[a]) for a, _, _ in T3_COLUMNS]
-    comparisons = [('DreamHIQL', 'HIQL on D_high'), ('DreamHIQL', 'HIQL merged')]
-    extra = interval_sections(ctx, 'table3', titled, comparisons, per_seed=True)
-    write_outputs(ctx, 'table3', 'Table 3: decoupled values vs merged data vs D_high only', caption, header,
-                  md_rows, csv_header, csv_rows, used, notes, sections=extra)
+    extra = interval_sections(ctx, 'table3', [(T3_NAMES[a], columns[a]) for a in T3_AGENTS],
+                              [('DreamHIQL', 'HIQL on D_high'), ('DreamHIQL', 'HIQL merged')], per_seed=True)
+    write_outputs(ctx, 'table3', 'Table 3: decoupled values vs merged data vs D_high only', caption,
+                  ['task', 'preset', *T3_TITLES], md_rows,
+                  ['task', 'preset'] + [f'{a}_{c}' for a in T3_AGENTS for c in GROUP_CSV + ('paper',)], csv_rows,
+                  used, notes, sections=extra)
 
 
 # --- mechanism ablations (beyond the paper) ----------------------------------------------------------
@@ -208,29 +265,44 @@ def switch_label(g):
     return ', '.join(parts) or 'the paper (mix=value, novelty=learned on the state, low actor on D_high)'
 
 
+def mean_std(values):
+    return float(np.mean(values)), float(np.std(values))
+
+
 def final_metrics(group):
     """{column: (mean, std)} of :data:`ABLATION_METRICS` over the group's runs at their last common logged step
     (``train.csv``); {} when a run has no such log (HIQL, or logs without train.csv)."""
     try:
-        _, values = final_values([r.path for r in group.runs], [c for c, _ in ABLATION_METRICS])
+        _, values = final_values([r.path for r in group.runs], [c for c, _ in ABLATION_METRICS], group.logs)
     except SystemExit:  # tools.mechanism's input errors: no train.csv, no DreamHIQL metrics, no shared step
         return {}
-    return {c: (float(np.mean(v)), float(np.std(v))) for c, v in values.items() if v}
+    return {c: mean_std(v) for c, v in values.items() if v}
+
+
+ABLATION_CAPTION = (
+    ' DreamHIQL with one mechanism switch of agents/dream_hiql.py changed (a_plus 0.5, '
+    'warm-up on, all of D_low), beside DreamHIQL with the paper\'s settings and HIQL on D_high. '
+    'mix=advantage: (1 - R(s_t)) A_exploit + R(s_t) A_explore, no cross term; novelty=constant: R(s) = '
+    'the shown constant in the mix (the network still trains, and its R is what the R columns show); '
+    'novelty_input=xy: R reads only the maze position; low_actor_data=both: the low-level policy also '
+    'trains on D_low transitions. R and explore share: mean ± std over seeds (ddof=0) of the logged '
+    'metrics (tools.mechanism) at the last step every seed logged; explore share: the part of the '
+    'low-level advantage that comes from V_explore\'s terms.')
 
 
 def ablation(ctx):
-    cond = dict(DREAM_DEFAULTS, warmup='on', suboptimal_transitions=None, suboptimal_ratio=None)
+    cond = dict(DREAM_DEFAULTS, warmup='on', **ALL_OF_D_LOW)
     dream = [g for g in ctx.groups if g.agent == 'dream_hiql' and all(g.get(k) == v for k, v in cond.items())]
     varied = lambda g: any(g.get(k) != v for k, v in DREAM_SWITCHES.items())  # noqa: E731
-    keys = sorted({(g.task, g.preset) for g in dream if varied(g)}, key=lambda k: (task_sort_key(k[0]), k[1]))
+    keys = sorted({(g.task, g.preset) for g in dream if varied(g)}, key=cell_order)
     notes, used, md_rows, csv_rows = [], [], [], []
     columns = collections.defaultdict(dict)
-    paper_label, hiql_label = 'DreamHIQL (the paper)', 'HIQL on D_high'
+    paper_label = 'DreamHIQL (the paper)'
     for task, preset in keys:
         base = pick(ctx, notes, task, preset, 'hiql', **ALL_OF_D_LOW)
         ours = pick(ctx, notes, task, preset, 'dream_hiql', **dream_default())
         variants = sorted((g for g in dream if (g.task, g.preset) == (task, preset) and varied(g)), key=switch_label)
-        for label, g in [(hiql_label, base), (paper_label, ours)] + [(switch_label(g), g) for g in variants]:
+        for label, g in [('HIQL on D_high', base), (paper_label, ours)] + [(switch_label(g), g) for g in variants]:
             columns[label][(task, preset)] = g
             used += [g] if g else []
             metrics = final_metrics(g) if g else {}
@@ -245,45 +317,34 @@ def ablation(ctx):
         f'{name} (last step)' for _, name in ABLATION_METRICS]
     csv_header = ['task', 'preset', 'setting', *GROUP_CSV, 'difference_vs_dream_hiql'] + [
         f'{c.rsplit("/", 1)[1]}_{s}' for c, _ in ABLATION_METRICS for s in ('mean', 'std')]
-    caption = (rule_caption(used) + ' DreamHIQL with one mechanism switch of agents/dream_hiql.py changed (a_plus 0.5, '
-               'warm-up on, all of D_low), beside DreamHIQL with the paper\'s settings and HIQL on D_high. '
-               'mix=advantage: (1 - R(s_t)) A_exploit + R(s_t) A_explore, no cross term; novelty=constant: R(s) = '
-               'the shown constant in the mix (the network still trains, and its R is what the R columns show); '
-               'novelty_input=xy: R reads only the maze position; low_actor_data=both: the low-level policy also '
-               'trains on D_low transitions. R and explore share: mean ± std over seeds (ddof=0) of the logged '
-               'metrics (tools.mechanism) at the last step every seed logged; explore share: the part of the '
-               'low-level advantage that comes from V_explore\'s terms.')
-    titled = list(columns.items())
     comparisons = [(label, paper_label) for label in columns if label != paper_label]
-    extra = interval_sections(ctx, 'ablation', titled, comparisons) if keys else []
-    write_outputs(ctx, 'ablation', 'DreamHIQL mechanism ablations', caption, header, md_rows, csv_header, csv_rows,
-                  used, notes, sections=extra)
+    extra = interval_sections(ctx, 'ablation', list(columns.items()), comparisons) if keys else []
+    write_outputs(ctx, 'ablation', 'DreamHIQL mechanism ablations', rule_caption(used) + ABLATION_CAPTION, header,
+                  md_rows, csv_header, csv_rows, used, notes, sections=extra)
 
 
 # --- figures --------------------------------------------------------------------------------------
-def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, baseline=None, reference=None):
-    """Success vs the signature ``key`` (Figs. 3 and 6): one line per (task, preset), bars the 95 % interval,
-    ``baseline(task, preset)`` (a group or None) dashed; its table, CSV and interval sections. ``reference``:
-    an x (the agent's default) that every other x is also compared against."""
+def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, reference=None):
+    """Success vs the signature ``key`` (Figs. 3 and 6): one line per (task, preset), bars the 95 % interval, HIQL
+    on D_high dashed; its table, CSV and interval sections. ``reference``: an x (the agent's default) that every
+    other x is also compared against."""
     series = series_by_task(groups, key)
-    md_rows, csv_rows, images = [], [], []
-    for (task, preset), points in series.items():
-        for x, g in points:
-            md_rows.append([task, preset, describe(x), cell_text(g)])
-            csv_rows.append([task, preset, x] + group_csv_cells(g))
+    baseline = {k: hiql_on_d_high(ctx, *k) for k in series}
+    cells = [(task, preset, x, g) for (task, preset), points in series.items() for x, g in points]
+    md_rows = [[task, preset, describe(x), cell_text(g)] for task, preset, x, g in cells]
+    csv_rows = [[task, preset, x] + group_csv_cells(g) for task, preset, x, g in cells]
+    images = []
     if series:
         plt = pyplot()
         fig, ax = plt.subplots(figsize=(6, 4))
-        for i, ((task, preset), points) in enumerate(series.items()):
-            xs = [x for x, _ in points]
+        for (task, preset), points in series.items():
             ms = np.array([100 * g.mean for _, g in points])
             bars = np.array([[100 * (g.mean - g.interval.lo), 100 * (g.interval.hi - g.mean)] for _, g in points]).T
-            line = ax.errorbar(xs, ms, yerr=bars, marker='o', capsize=3, label=f'{task} ({preset})')
-            if baseline is not None:
-                b = baseline(task, preset)
-                if b is not None:
-                    ax.axhline(100 * b.mean, ls='--', color=line[0].get_color(), alpha=0.7,
-                               label=f'HIQL on D_high, {task} ({preset})')
+            line = ax.errorbar([x for x, _ in points], ms, yerr=bars, marker='o', capsize=3, label=f'{task} ({preset})')
+            b = baseline[(task, preset)]
+            if b is not None:
+                ax.axhline(100 * b.mean, ls='--', color=line[0].get_color(), alpha=0.7,
+                           label=f'HIQL on D_high, {task} ({preset})')
         if logx:
             ax.set_xscale('log', base=2)
         ax.set_xlabel(xlabel)
@@ -299,11 +360,9 @@ def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, ba
     label_of = {x: f'{SHORT.get(key, key.removeprefix("agent."))}={describe(x)}' for x in by_x}
     columns = {label_of[x]: cells for x, cells in sorted(by_x.items())}
     comparisons = []
-    if baseline is not None:
-        base = {k: baseline(*k) for k in series}
-        if any(b is not None for b in base.values()):
-            columns['HIQL on D_high'] = base
-            comparisons = [(label, 'HIQL on D_high') for label in columns if label != 'HIQL on D_high']
+    if any(b is not None for b in baseline.values()):
+        columns['HIQL on D_high'] = baseline
+        comparisons = [(label, 'HIQL on D_high') for label in columns if label != 'HIQL on D_high']
     if reference in label_of:
         # after the baseline's, so adding these leaves every earlier estimate's digits as they were
         comparisons += [(label_of[x], label_of[reference]) for x in sorted(by_x) if x != reference]
@@ -312,105 +371,96 @@ def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, ba
                   md_rows, ['task', 'preset', key, *GROUP_CSV], csv_rows, groups, images=images, sections=extra)
 
 
-def _hiql_on_d_high(ctx):
-    """The dashed reference line of the sweep figures: HIQL on D_high only, per (task, preset)."""
-    def baseline(task, preset):
-        found = select(ctx.groups, task, preset, 'hiql', suboptimal_transitions=None, suboptimal_ratio=None)
-        return found[0] if found else None
-    return baseline
+def hiql_on_d_high(ctx, task, preset):
+    """The dashed reference of the sweep figures: HIQL on D_high only (without a note when several match)."""
+    found = select(ctx.groups, task, preset, 'hiql', **ALL_OF_D_LOW)
+    return found[0] if found else None
 
 
 def fig3(ctx):
-    cond = dict(DREAM_SWITCHES, warmup='on', suboptimal_transitions=None, suboptimal_ratio=None)
-    groups = [g for g in ctx.groups if g.agent == 'dream_hiql' and g.get('agent.a_minus') == 0.0
-              and all(g.get(k) == v for k, v in cond.items())]
-    groups = one_per_x(groups, 'agent.a_plus')
+    cond = dict(DREAM_SWITCHES, warmup='on', **ALL_OF_D_LOW)
+    groups = one_per_x([g for g in ctx.groups if g.agent == 'dream_hiql' and g.get('agent.a_minus') == 0.0
+                        and all(g.get(k) == v for k, v in cond.items())], 'agent.a_plus')
     # Table 1's DreamHIQL runs are A_plus = 0.5 on every task; only tasks where other values ran are a sweep.
     swept = {(g.task, g.preset) for g in groups if g.get('agent.a_plus') != DREAM_DEFAULTS['agent.a_plus']}
-    groups = [g for g in groups if (g.task, g.preset) in swept]
-    _sweep_figure(ctx, 'fig3', 'Fig. 3: DreamHIQL success vs A_plus', 'agent.a_plus', 'A_plus', groups,
+    _sweep_figure(ctx, 'fig3', 'Fig. 3: DreamHIQL success vs A_plus', 'agent.a_plus', 'A_plus',
+                  [g for g in groups if (g.task, g.preset) in swept],
                   'DreamHIQL with warm-up and all of D_low, A_minus = 0; dashed: HIQL on D_high only. Only tasks '
                   'where an A_plus other than 0.5 ran are shown. The paper prints no numbers for Fig. 3 '
                   '(its text: success first rises then falls as A_plus goes 0.1 -> 1.0; 0.5 is robust). '
                   'Each A_plus is compared with HIQL on D_high and with the default A_plus 0.5.',
-                  baseline=_hiql_on_d_high(ctx), reference=DREAM_DEFAULTS['agent.a_plus'])
+                  reference=DREAM_DEFAULTS['agent.a_plus'])
 
 
 def fig6(ctx):
     cond = dict(DREAM_DEFAULTS, **DREAM_SWITCHES, warmup='on', suboptimal_transitions=None)
-    groups = [g for g in ctx.groups if g.agent == 'dream_hiql' and g.get('suboptimal_ratio') is not None
-              and all(g.get(k) == v for k, v in cond.items())]
-    groups = one_per_x(groups, 'suboptimal_ratio')
+    groups = one_per_x([g for g in ctx.groups if g.agent == 'dream_hiql' and g.get('suboptimal_ratio') is not None
+                        and all(g.get(k) == v for k, v in cond.items())], 'suboptimal_ratio')
     _sweep_figure(ctx, 'fig6', 'Fig. 6: DreamHIQL success vs |D_low| / |D_high|', 'suboptimal_ratio',
                   '|D_low| / |D_high| (--suboptimal_ratio)', groups,
                   'DreamHIQL (a_plus 0.5, warm-up on) with D_low cut to ratio x |D_high| transitions (whole '
-                  'episodes); dashed: HIQL on D_high only. The paper prints no numbers for Fig. 6.',
-                  logx=True, baseline=_hiql_on_d_high(ctx))
+                  'episodes); dashed: HIQL on D_high only. The paper prints no numbers for Fig. 6.', logx=True)
 
 
-def improvement(ctx, task, preset, notes):
-    ours = pick(ctx, notes, task, preset, 'dream_hiql', **dream_default())
-    base = pick(ctx, notes, task, preset, 'hiql', suboptimal_transitions=None, suboptimal_ratio=None)
-    if ours is None or base is None:
-        return None
-    # Different seeds train different agents, so the two means are independent: their stds add in quadrature.
-    return ours, base, ours.mean - base.mean, math.hypot(ours.std, base.std)
+FIGS45_CAPTION = (
+    ' Improvement = mean of DreamHIQL (defaults) - mean of HIQL on D_high; its '
+    'std combines the two std in quadrature (independent seeds). x: free cells (medium 26, large 46, '
+    'giant 86, teleport 45; teleport drawn apart, its layout differs). Paper reference: the paper\'s '
+    'Table 3, Ours - Ablations (its HIQL on all expert data, D_high) (Figs. 4-5 print no numbers). '
+    'Fig. 4 = antmaze, Fig. 5 = humanoidmaze.')
+
+
+def _improvement_figure(ctx, body, points):
+    """Figs. 4-5 for one body: DreamHIQL - HIQL on D_high vs free cells, per preset, with the paper's points."""
+    fig, ax = pyplot().subplots(figsize=(5, 3.6))
+    for preset in sorted({p[1] for p in points}):
+        pts = sorted([p for p in points if p[1] == preset], key=lambda p: FREE_CELLS[p[2]])
+        line = [p for p in pts if p[2] != 'teleport']
+        tele = [p for p in pts if p[2] == 'teleport']
+        if line:
+            ax.errorbar([FREE_CELLS[p[2]] for p in line], [100 * p[3] for p in line],
+                        yerr=[100 * p[4] for p in line], marker='o', capsize=3, label=f'ours ({preset})')
+        if tele:
+            ax.errorbar([FREE_CELLS['teleport']], [100 * tele[0][3]], yerr=[100 * tele[0][4]],
+                        marker='s', capsize=3, ls='none', label=f'ours, teleport ({preset})')
+    paper = [(FREE_CELLS[p[2]], p[5]) for p in points if p[5] is not None]
+    if paper:
+        ax.scatter([x for x, _ in paper], [y for _, y in paper], facecolors='none', edgecolors='k',
+                   label='paper (Table 3: Ours - All expert)')
+    for p in points:
+        ax.annotate(p[2], (FREE_CELLS[p[2]], 100 * p[3]), fontsize=7, xytext=(3, 3), textcoords='offset points')
+    ax.axhline(0, color='grey', lw=0.8)
+    ax.set_xlabel('free cells of the maze')
+    ax.set_ylabel('DreamHIQL - HIQL on D_high (points of %)')
+    ax.set_title(f'{body}: improvement vs maze size')
+    ax.legend(fontsize=7)
+    return write_figure(ctx, fig, f'figs45_{body}.png', dpi=120)
 
 
 def figs45(ctx):
-    notes, md_rows, csv_rows, used, images = [], [], [], [], []
+    notes, md_rows, csv_rows, used = [], [], [], []
     by_body = collections.defaultdict(list)
-    keys = sorted({(g.task, g.preset) for g in ctx.groups if g.agent in ('dream_hiql', 'hiql')},
-                  key=lambda k: (task_sort_key(k[0]), k[1]))
-    for task, preset in keys:
+    for task, preset in sorted({(g.task, g.preset) for g in ctx.groups if g.agent in ('dream_hiql', 'hiql')},
+                               key=cell_order):
         maze = task.split('-')[1] if task.count('-') >= 2 else None
-        if maze not in ref.FREE_CELLS:
+        if maze not in FREE_CELLS:
             continue
-        found = improvement(ctx, task, preset, notes)
-        if found is None:
+        ours = pick(ctx, notes, task, preset, 'dream_hiql', **dream_default())
+        base = pick(ctx, notes, task, preset, 'hiql', **ALL_OF_D_LOW)
+        if ours is None or base is None:
             continue
-        ours, base, diff, sd = found
+        # Different seeds train different agents, so the two means are independent: their stds add in quadrature.
+        diff, sd = ours.mean - base.mean, math.hypot(ours.std, base.std)
         used += [ours, base]
-        paper = ref.PAPER_IMPROVEMENT.get(task)
-        body = task.split('-')[0]
-        by_body[body].append((task, preset, maze, diff, sd, paper))
-        md_rows.append([task, preset, ref.FREE_CELLS[maze], f'{pct(diff)} ± {pct(sd)}', cell_text(ours),
+        paper = PAPER_IMPROVEMENT.get(task)
+        by_body[task.split('-')[0]].append((task, preset, maze, diff, sd, paper))
+        md_rows.append([task, preset, FREE_CELLS[maze], f'{pct(diff)} ± {pct(sd)}', cell_text(ours),
                         cell_text(base), '' if paper is None else f'{round(paper, 1):g}'])
-        csv_rows.append([task, preset, ref.FREE_CELLS[maze], csv_num(diff), csv_num(sd), ours.n, base.n,
+        csv_rows.append([task, preset, FREE_CELLS[maze], csv_num(diff), csv_num(sd), ours.n, base.n,
                          csv_num(paper, 1)])
-    if by_body:
-        plt = pyplot()
-        for body, points in by_body.items():
-            fig, ax = plt.subplots(figsize=(5, 3.6))
-            for preset in sorted({p[1] for p in points}):
-                pts = sorted([p for p in points if p[1] == preset], key=lambda p: ref.FREE_CELLS[p[2]])
-                line = [p for p in pts if p[2] != 'teleport']
-                tele = [p for p in pts if p[2] == 'teleport']
-                if line:
-                    ax.errorbar([ref.FREE_CELLS[p[2]] for p in line], [100 * p[3] for p in line],
-                                yerr=[100 * p[4] for p in line], marker='o', capsize=3, label=f'ours ({preset})')
-                if tele:
-                    ax.errorbar([ref.FREE_CELLS['teleport']], [100 * tele[0][3]], yerr=[100 * tele[0][4]],
-                                marker='s', capsize=3, ls='none', label=f'ours, teleport ({preset})')
-            paper = [(ref.FREE_CELLS[p[2]], p[5], p[2]) for p in points if p[5] is not None]
-            if paper:
-                ax.scatter([x for x, _, _ in paper], [y for _, y, _ in paper], facecolors='none', edgecolors='k',
-                           label='paper (Table 3: Ours - All expert)')
-            for p in points:
-                ax.annotate(p[2], (ref.FREE_CELLS[p[2]], 100 * p[3]), fontsize=7, xytext=(3, 3),
-                            textcoords='offset points')
-            ax.axhline(0, color='grey', lw=0.8)
-            ax.set_xlabel('free cells of the maze')
-            ax.set_ylabel('DreamHIQL - HIQL on D_high (points of %)')
-            ax.set_title(f'{body}: improvement vs maze size')
-            ax.legend(fontsize=7)
-            images.append(write_figure(ctx, fig, f'figs45_{body}.png', dpi=120))
-    caption = (rule_caption(used) + ' Improvement = mean of DreamHIQL (defaults) - mean of HIQL on D_high; its '
-               'std combines the two std in quadrature (independent seeds). x: free cells (medium 26, large 46, '
-               'giant 86, teleport 45; teleport drawn apart, its layout differs). Paper reference: the paper\'s '
-               'Table 3, Ours - Ablations (its HIQL on all expert data, D_high) (Figs. 4-5 print no numbers). '
-               'Fig. 4 = antmaze, Fig. 5 = humanoidmaze.')
-    write_outputs(ctx, 'figs45', 'Figs. 4-5: improvement of DreamHIQL over HIQL on D_high vs maze size', caption,
+    images = [_improvement_figure(ctx, body, points) for body, points in by_body.items()]
+    write_outputs(ctx, 'figs45', 'Figs. 4-5: improvement of DreamHIQL over HIQL on D_high vs maze size',
+                  rule_caption(used) + FIGS45_CAPTION,
                   ['task', 'preset', 'free cells', 'improvement (points of %)', 'DreamHIQL', 'HIQL on D_high',
                    'paper'], md_rows,
                   ['task', 'preset', 'free_cells', 'improvement_mean', 'improvement_std', 'n_ours', 'n_hiql',
@@ -422,18 +472,17 @@ def curves(ctx):
     by_task = collections.defaultdict(list)
     for g in ctx.groups:
         by_task[(g.task, g.preset)].append(g)
-    plt = pyplot() if by_task else None
-    for (task, preset), members in sorted(by_task.items(), key=lambda kv: (task_sort_key(kv[0][0]), kv[0][1])):
+    for (task, preset), members in sorted(by_task.items(), key=lambda kv: cell_order(kv[0])):
         agents = sorted({g.agent for g in members})
-        fig, axes = plt.subplots(1, len(agents), figsize=(4 * len(agents), 3.2), squeeze=False, sharey=True)
+        fig, axes = pyplot().subplots(1, len(agents), figsize=(4 * len(agents), 3.2), squeeze=False, sharey=True)
         for ax, agent in zip(axes[0], agents):
             for g in [g for g in members if g.agent == agent]:
                 steps, m, s = curve(g)
                 label = g.label if len(g.label) <= 50 else g.label[:47] + '...'
                 ax.plot(steps, 100 * m, label=f'{label} (n={g.n})')
                 ax.fill_between(steps, 100 * (m - s), 100 * (m + s), alpha=0.2)
-                for st, mi, si in zip(steps, m, s):
-                    csv_rows.append([task, preset, agent, g.label, st, csv_num(mi), csv_num(si), g.n])
+                csv_rows += [[task, preset, agent, g.label, st, csv_num(mi), csv_num(si), g.n]
+                             for st, mi, si in zip(steps, m, s)]
                 md_rows.append([task, preset, agent, g.label, g.n, f'{pct(m[-1])} ± {pct(s[-1])} at step {steps[-1]}'])
             ax.set_title(AGENT_TITLES.get(agent, agent), fontsize=9)
             ax.set_xlabel('step')
@@ -449,80 +498,81 @@ def curves(ctx):
 
 
 # --- longer training (beyond the paper) --------------------------------------------------------------
-LONG_COLUMNS = (('hiql', 'HIQL on D_high', ALL_OF_D_LOW), ('dream_hiql', 'DreamHIQL', dream_default()))
+LONG_AGENTS = ('hiql', 'dream_hiql')
+LONG_TITLES = dict(hiql='HIQL on D_high', dream_hiql='DreamHIQL')
 LONG_PRESET = 'cpu_long'
+LONG_CAPTION = (
+    f' Tasks with --preset={LONG_PRESET} runs (the CPU preset\'s batch and networks, '
+    '250k updates), each beside its runs at the other presets given (e.g. the CPU preset\'s 50k). Beside '
+    'each cell: the paper\'s Table 3 (1M updates, batch 1024, 3x512 networks). Figures: success along '
+    'training with 95 % intervals and the paper\'s numbers (dashed); DreamHIQL\'s R(s) and explore share.')
 
 
 def success_along_training(group):
-    """[(step, Estimate of the mean overall success, in [0, 1])] at every step all of the group's seeds evaluated at."""
+    """{step: Estimate of the mean overall success} at every step all of the group's seeds evaluated at."""
     steps, values = curve_values(group)
-    out = []
-    for step, at_step in zip(steps, values.T):
-        est = (stats.interval(at_step, 'mean', **BOOTSTRAP) if has_interval(len(at_step))
-               else stats.Estimate(float(at_step[0]), float(at_step[0]), float(at_step[0])))
-        out.append((int(step), est))
-    return out
+    return {int(step): (stats.interval(at_step, 'mean', **BOOTSTRAP) if has_interval(len(at_step))
+                        else stats.Estimate(float(at_step[0]), float(at_step[0]), float(at_step[0])))
+            for step, at_step in zip(steps, values.T)}
 
 
 def mechanism_along_training(group, steps):
     """{step: {column: (mean, std)}} of :data:`ABLATION_METRICS` at the given steps (those every run logged); {}
     when a run has no such log, as :func:`final_metrics`."""
     try:
-        logs, common = shared_logs([r.path for r in group.runs])
+        logs, common = shared_logs([r.path for r in group.runs], group.logs)
     except SystemExit:  # tools.mechanism's input errors: no train.csv, no shared step
         return {}
-    return {s: {c: (float(np.mean(v)), float(np.std(v))) for c, _ in ABLATION_METRICS
-                for v in [values_at(logs, s, c)] if v} for s in steps if s in common}
+    return {s: {c: mean_std(v) for c, _ in ABLATION_METRICS for v in [values_at(logs, s, c)] if v}
+            for s in steps if s in common}
+
+
+def _long_figure(ctx, task, preset, cells, csv_rows, curve_md, mech_md):
+    """Success along training of both arms (with the paper's numbers) and DreamHIQL's R and explore share."""
+    fig, axes = pyplot().subplots(1, 2, figsize=(9, 3.4))
+    curves_of = {}
+    for agent, color in zip(LONG_AGENTS, ('tab:blue', 'tab:orange')):
+        g, title = cells[agent], LONG_TITLES[agent]
+        if g is None:
+            continue
+        along = curves_of[agent] = success_along_training(g)
+        steps = sorted(along)
+        axes[0].plot(steps, [100 * along[s].point for s in steps], color=color, label=f'{title} (n={g.n})')
+        axes[0].fill_between(steps, [100 * along[s].lo for s in steps], [100 * along[s].hi for s in steps],
+                             color=color, alpha=0.2)
+        if (task, agent) in PAPER_TABLE3:
+            axes[0].axhline(PAPER_TABLE3[(task, agent)], color=color, ls='--', lw=1,
+                            label=f'{title}, paper (1M updates)')
+        csv_rows += [[task, preset, agent, s, csv_num(e.point), csv_num(e.lo), csv_num(e.hi), g.n]
+                     for s, e in sorted(along.items())]
+        if agent == 'dream_hiql':
+            mech = mechanism_along_training(g, steps)
+            for (column, label), ls in zip(ABLATION_METRICS, ('-', '--', ':')):
+                xs = [s for s in steps if column in mech.get(s, {})]
+                axes[1].plot(xs, [mech[s][column][0] for s in xs], color='tab:orange', ls=ls, label=label)
+            mech_md += [[task, str(s)] + [f'{mech[s][c][0]:.3f} ± {mech[s][c][1]:.3f}' if c in mech[s] else '—'
+                                          for c, _ in ABLATION_METRICS] for s in sorted(mech)]
+    if len(curves_of) == 2:
+        along_x, along_y = curves_of['dream_hiql'], curves_of['hiql']
+        curve_md += [[task, str(s)] + [estimate_text(curves_of[a][s], cells[a].n) for a in LONG_AGENTS]
+                     + [f'{100 * (along_x[s].point - along_y[s].point):+.1f}']
+                     for s in sorted(set(along_x) & set(along_y))]
+    axes[0].set(xlabel='update', ylabel='overall success (%)', title=f'{task} ({preset})')
+    axes[0].legend(fontsize=6)
+    axes[1].set(xlabel='update', ylabel='DreamHIQL, mean over seeds', ylim=(0, 1), title='R(s) and explore share')
+    axes[1].legend(fontsize=6)
+    return write_figure(ctx, fig, f'long_{task}.png', dpi=100)
 
 
 def long(ctx):
-    tasks = sorted({g.task for g in ctx.groups if g.preset == LONG_PRESET}, key=task_sort_key)
-    notes, used, md_rows, csv_rows, images, curve_md, mech_md = [], [], [], [], [], [], []
-    columns = {agent: {} for agent, _, _ in LONG_COLUMNS}
-    plt = pyplot() if tasks else None
-    for task, preset in [k for k in rows_for(ctx.groups, [a for a, _, _ in LONG_COLUMNS]) if k[0] in tasks]:
-        cells = [(agent, title, pick(ctx, notes, task, preset, agent, **cond)) for agent, title, cond in LONG_COLUMNS]
-        md_rows.append([task, preset] + [cell_text(g) + (f' · {ref_text(ref.PAPER_TABLE3[(task, a)])}'
-                                                         if (task, a) in ref.PAPER_TABLE3 else '')
-                                         for a, _, g in cells])
-        for agent, _, g in cells:
-            columns[agent][(task, preset)] = g
-            used += [g] if g else []
-        if preset != LONG_PRESET:
-            continue
-        fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
-        curves_of = {}
-        for (agent, title, g), color in zip(cells, ('tab:blue', 'tab:orange')):
-            if g is None:
-                continue
-            curves_of[agent] = dict(success_along_training(g))
-            steps = sorted(curves_of[agent])
-            axes[0].plot(steps, [100 * curves_of[agent][s].point for s in steps], color=color, label=f'{title} (n={g.n})')
-            axes[0].fill_between(steps, [100 * curves_of[agent][s].lo for s in steps],
-                                 [100 * curves_of[agent][s].hi for s in steps], color=color, alpha=0.2)
-            if (task, agent) in ref.PAPER_TABLE3:
-                axes[0].axhline(ref.PAPER_TABLE3[(task, agent)], color=color, ls='--', lw=1,
-                                label=f'{title}, paper (1M updates)')
-            csv_rows += [[task, preset, agent, s, csv_num(e.point), csv_num(e.lo), csv_num(e.hi), g.n]
-                         for s, e in sorted(curves_of[agent].items())]
-            if agent == 'dream_hiql':
-                mech = mechanism_along_training(g, steps)
-                for (column, label), ls in zip(ABLATION_METRICS, ('-', '--', ':')):
-                    xs = [s for s in steps if column in mech.get(s, {})]
-                    axes[1].plot(xs, [mech[s][column][0] for s in xs], color='tab:orange', ls=ls, label=label)
-                mech_md += [[task, str(s)] + [f'{mech[s][c][0]:.3f} ± {mech[s][c][1]:.3f}' if c in mech[s] else '—'
-                                              for c, _ in ABLATION_METRICS] for s in sorted(mech)]
-        shared = sorted(set.intersection(*(set(c) for c in curves_of.values()))) if len(curves_of) == 2 else []
-        ns = {agent: g.n for agent, _, g in cells if g is not None}
-        curve_md += [[task, str(s)] + [estimate_text(curves_of[a][s], ns[a]) for a, _, _ in LONG_COLUMNS]
-                     + [f'{100 * (curves_of["dream_hiql"][s].point - curves_of["hiql"][s].point):+.1f}'] for s in shared]
-        axes[0].set(xlabel='update', ylabel='overall success (%)', title=f'{task} ({preset})')
-        axes[0].legend(fontsize=6)
-        axes[1].set(xlabel='update', ylabel='DreamHIQL, mean over seeds', ylim=(0, 1), title='R(s) and explore share')
-        axes[1].legend(fontsize=6)
-        images.append(write_figure(ctx, fig, f'long_{task}.png', dpi=100))
-    titled = [(title, columns[agent]) for agent, title, _ in LONG_COLUMNS]
-    sections = interval_sections(ctx, 'long', titled, [('DreamHIQL', 'HIQL on D_high')], per_seed=True)
+    tasks = {g.task for g in ctx.groups if g.preset == LONG_PRESET}
+    keys = [k for k in rows_for(ctx.groups, LONG_AGENTS) if k[0] in tasks]
+    notes, used, csv_rows, curve_md, mech_md = [], [], [], [], []
+    columns, md_rows, _ = agent_rows(ctx, notes, used, LONG_AGENTS, keys, cell_of, paper_t3)
+    images = [_long_figure(ctx, task, preset, {a: columns[a][(task, preset)] for a in LONG_AGENTS}, csv_rows,
+                           curve_md, mech_md) for task, preset in keys if preset == LONG_PRESET]
+    sections = interval_sections(ctx, 'long', [(LONG_TITLES[a], columns[a]) for a in LONG_AGENTS],
+                                 [('DreamHIQL', 'HIQL on D_high')], per_seed=True)
     if curve_md:
         sections.append(('Along training', 'Mean overall success [95 % bootstrap interval] over the seeds at each '
                          'evaluation of the cpu_long runs, and DreamHIQL minus HIQL on D_high (points).\n\n' + md_table(
@@ -530,17 +580,14 @@ def long(ctx):
     if mech_md:
         sections.append(('Mechanism along training', 'DreamHIQL\'s logged R(s) on D_high and D_low states and the '
                          'share of the low-level advantage from V_explore, mean ± std (ddof=0) over seeds, at the '
-                         'evaluation steps.\n\n' + md_table(['task', 'update'] + [label for _, label in ABLATION_METRICS],
-                                                             mech_md)))
-    caption = (rule_caption(used) + f' Tasks with --preset={LONG_PRESET} runs (the CPU preset\'s batch and networks, '
-               '250k updates), each beside its runs at the other presets given (e.g. the CPU preset\'s 50k). Beside '
-               'each cell: the paper\'s Table 3 (1M updates, batch 1024, 3x512 networks). Figures: success along '
-               'training with 95 % intervals and the paper\'s numbers (dashed); DreamHIQL\'s R(s) and explore share.')
-    write_outputs(ctx, 'long', 'Longer training: HIQL on D_high vs DreamHIQL', caption,
-                  ['task', 'preset'] + [title for _, title, _ in LONG_COLUMNS], md_rows,
+                         'evaluation steps.\n\n'
+                         + md_table(['task', 'update'] + [label for _, label in ABLATION_METRICS], mech_md)))
+    write_outputs(ctx, 'long', 'Longer training: HIQL on D_high vs DreamHIQL', rule_caption(used) + LONG_CAPTION,
+                  ['task', 'preset'] + [LONG_TITLES[a] for a in LONG_AGENTS], md_rows,
                   ['task', 'preset', 'agent', 'step', 'mean', 'ci_lo', 'ci_hi', 'n'], csv_rows, used, notes,
                   images, sections)
 
 
 BUILDERS = dict(table1=table1, table2=table2, table3=table3, fig3=fig3, figs45=figs45, fig6=fig6, curves=curves,
                 ablation=ablation, long=long)
+TABLES = tuple(BUILDERS)

@@ -1,20 +1,12 @@
 """Run directories as data: find them, read them, decide whether they finished, score one seed.
 
-A run directory is any directory holding a ``flags.json`` written by ``main.py`` (keys ``flags``,
-``agent``, ``agent_file``, ``preset_changes``, ``data``) and, once it has evaluated, ``eval.csv``
-(``step``, ``evaluation/overall_success``, ``evaluation/taskN_success``, ...).
-
-Both ``tools.sweep`` (skip a finished cell) and ``tools.aggregate`` (average finished runs) use
-:func:`run_status`, so "finished" means the same thing everywhere:
-
-* ``finished``: ``eval.csv`` exists and its last step is >= ``flags.train_steps``;
-* ``unfinished``: ``eval.csv`` exists but stops before ``flags.train_steps`` (still running, or died);
-* ``missing``: no ``eval.csv`` (or an empty one);
-* ``broken``: ``flags.json`` cannot be read.
-
-Only the standard library and ``utils.run_dir``'s names are imported here (no JAX, no flax), so the
-sweep runner and the aggregator start fast and run on a machine without the training stack. ``read_eval_csv`` parses
-like ``utils.log_utils.read_csv`` (numbers become int/float), restricted to what is needed.
+A run directory holds a ``flags.json`` written by ``main.py`` (keys ``flags``, ``agent``, ``agent_file``,
+``preset_changes``, ``data``) and, once it has evaluated, ``eval.csv`` (``step``, ``evaluation/overall_success``,
+``evaluation/taskN_success``, ...) and ``train.csv``. :func:`run_status` is what "finished" means for both
+``tools.sweep`` (skip a finished cell) and ``tools.aggregate`` (average finished runs): ``finished`` (the last
+evaluation step >= ``flags.train_steps``), ``unfinished`` (it stops before), ``missing`` (no or an empty
+``eval.csv``), ``broken`` (``flags.json`` unreadable). Only the standard library is imported here, so the
+sweep runner starts fast and runs on a machine without the training stack.
 """
 
 import csv
@@ -69,6 +61,17 @@ def read_eval_csv(path):
         rows = [{k: _number(v) for k, v in row.items()} for row in csv.DictReader(f)]
     rows = [r for r in rows if isinstance(r.get('step'), (int, float))]
     return sorted(rows, key=lambda r: r['step'])
+
+
+def read_train_log(run_dir):
+    """{step: row} of a run's ``train.csv``, rows by step, cells as written (so equal means equal to the last
+    digit); {} without one."""
+    try:
+        with open(os.path.join(run_dir, 'train.csv'), newline='') as f:
+            rows = [(_number(r.get('step')), r) for r in csv.DictReader(f)]
+    except (OSError, csv.Error):
+        return {}
+    return {int(step): r for step, r in sorted((p for p in rows if isinstance(p[0], (int, float))), key=lambda p: p[0])}
 
 
 def load_run(path) -> Run:

@@ -74,7 +74,8 @@ def _aggregate(metric):
 
 
 def interval(scores, metric='mean', reps=REPS, seed=0):
-    """The ``metric`` ('mean' or 'iqm') over runs and tasks of ``scores`` with its 95 % stratified-bootstrap interval."""
+    """The ``metric`` ('mean' or 'iqm') over runs and tasks of ``scores``, with its 95 % stratified-bootstrap
+    interval."""
     from rliable import library as rly
     scores, func = _matrix(scores), _aggregate(metric)
     with seeded_global_numpy(seed):

@@ -3,13 +3,8 @@
     python -m tools.sync_readme            # rewrite every synced block of README.md
     python -m tools.sync_readme --check    # exit 1, naming each stale block, if README.md is out of date
 
-A synced block is the text between two markers in the README:
-
-    <!-- synced from results/cpu/table1.md "By agent" -->
-    ...
-    <!-- end synced -->
-
-Its content is replaced by the first Markdown table under the heading ``## By agent`` of that file
+A synced block is the text between ``<!-- synced from results/cpu/table1.md "By agent" -->`` and
+``<!-- end synced -->``: it is replaced by the first Markdown table under the heading ``## By agent`` of that file
 (a path relative to the README's folder). Everything outside the markers is left as written.
 """
 

@@ -1,20 +1,19 @@
-"""Run directories grouped into cells, with their statistics, written as Markdown, CSV and PNG.
+"""Run directories as one pandas DataFrame, grouped into cells with their statistics, written as Markdown, CSV, PNG.
 
-The generic half of ``tools.aggregate`` (the paper's tables and figures are ``tools.paper_tables``):
+The generic half of ``tools.aggregate`` (the paper's layouts are ``tools.paper_tables``):
 
-* grouping: finished runs (``tools.runs``) grouped by task (``flags.env_name``), agent
-  (``agent.agent_name``, ``hiql_merged`` for an agent that saw D_high and D_low merged, i.e.
-  ``data.mode == 'merged'``) and setting (:func:`signature`: everything but the seed that can change a
-  result), one run per seed, each group labelled by the keys that differ between groups of one
-  (task, agent, preset); :func:`select` and :func:`pick` find the group of a table cell;
-* per-cell statistics: a group's per-seed scores (``tools.runs.seed_score``), their mean, std
-  (``ddof=0``) and bootstrap interval, and :func:`interval_sections`, the estimates over tasks,
-  probabilities of improvement and performance profiles of a table's columns (``tools.stats``, rliable);
-* rendering: :func:`write_outputs` (a table's ``<name>.md`` and ``<name>.csv`` with the command and
-  commit that made them), :func:`write_figure`, :func:`write_groups_csv`, :func:`read_table_csv`.
+* :func:`load_frame` reads every run directory once: a row per run with its status, flattened ``flags.json``
+  (``flags.*``, ``agent.*``, ``data.*``), task, agent (``hiql_merged`` for HIQL on D_high and D_low merged),
+  seed, per-seed score and rule (``tools.runs.seed_score``), setting (:func:`signature`: everything but the
+  seed that can change a result) and ``train.csv`` (the mechanism metrics);
+* :func:`build_groups` groups its finished runs with ``groupby`` (task, agent, setting), one run per seed, each
+  group labelled by the keys that differ between groups of one (task, agent, preset);
+* cells: a group's mean, std (``ddof=0``) and bootstrap interval; :func:`interval_sections` adds the estimates
+  over tasks, probabilities of improvement, paired comparisons and performance profiles (``tools.stats``);
+* files: :func:`write_outputs` (``<name>.md`` and ``<name>.csv`` with the command and commit that made them),
+  :func:`write_figure`, :func:`write_groups_csv`, :func:`read_table_csv`.
 
-Every interval uses the resamples and seed of :data:`BOOTSTRAP` (``tools.aggregate --reps`` and
-``--bootstrap_seed`` set it).
+Every interval uses the resamples and seed of :data:`BOOTSTRAP` (``--reps`` and ``--bootstrap_seed``).
 """
 
 import collections
@@ -27,9 +26,10 @@ import math
 import os
 
 import numpy as np
+import pandas as pd
 
 from tools import stats
-from tools.runs import OVERALL, describe, evaluation_se, seed_score
+from tools.runs import OVERALL, describe, evaluation_se, load_run, read_train_log, seed_score
 from utils.files import atomic_output, write_text_atomic
 
 TASK_ORDER = [f'{body}maze-{maze}-navigate-v0' for body in ('point', 'ant', 'humanoid')
@@ -43,9 +43,11 @@ ADDED_ENTRIES = dict(dream_hiql=dict(mix='value', novelty='learned', novelty_con
                                      low_actor_data='high'))
 BOOTSTRAP = dict(reps=stats.REPS, seed=0)  # every interval's resamples and seed (--reps, --bootstrap_seed)
 GROUP_CSV = ('mean', 'std', 'n', 'ci_lo', 'ci_hi')  # a group's CSV columns (ci: 95 % bootstrap interval of the mean)
+STATS_CSV = ['kind', 'column', 'versus', 'task', 'preset', 'seeds', 'n', 'n_versus', 'point', 'lo', 'hi',
+             'iqm', 'iqm_lo', 'iqm_hi', 'mean_difference', 'seeds_to_detect']
 
 
-# --- grouping -------------------------------------------------------------------------------------
+# --- the runs as a DataFrame, and their groups --------------------------------------------------------
 def _hashable(value):
     if isinstance(value, list):
         return tuple(_hashable(v) for v in value)
@@ -77,6 +79,31 @@ def signature(run):
     return sig
 
 
+def _record(run):
+    """One run's row of :func:`load_frame`."""
+    row = dict(path=run.path, status=run.status, run=run, seed=run.flags.get('seed'), task=run.flags.get('env_name'))
+    row.update({f'{part}.{k}': v for part in ('flags', 'agent', 'data') for k, v in run.meta.get(part, {}).items()})
+    if run.status == 'finished':
+        sig = signature(run)
+        row.update(agent=agent_label(run), sig=sig, setting=json.dumps(sig, sort_keys=True, default=str),
+                   train=read_train_log(run.path))
+        row['score'], row['rule'] = seed_score(run.evals)
+    return row
+
+
+FRAME_COLUMNS = ['path', 'status', 'run', 'seed', 'task', 'agent', 'sig', 'setting', 'score', 'rule', 'train']
+
+
+def load_frame(run_dirs, seeds=None):
+    """Every run directory read once into a DataFrame (sorted by path); ``seeds``: keep only those (a run without
+    readable flags is kept, so it is still listed as broken)."""
+    frame = pd.DataFrame([_record(load_run(p)) for p in run_dirs])
+    frame = frame.reindex(columns=list(dict.fromkeys(FRAME_COLUMNS + list(frame.columns))))
+    if seeds is not None:
+        frame = frame[(frame.status == 'broken') | frame.seed.isin(seeds)]
+    return frame.reset_index(drop=True)
+
+
 @dataclasses.dataclass
 class Group:
     task: str
@@ -87,6 +114,7 @@ class Group:
     rules: list  # per-seed rule ('last3' / 'final')
     label: str = 'default'
     dropped: list = dataclasses.field(default_factory=list)  # duplicate-seed runs left out
+    logs: list = dataclasses.field(default_factory=list)  # each run's train.csv, {step: row} (tools.mechanism)
 
     @property
     def n(self):
@@ -115,7 +143,7 @@ class Group:
     @property
     def warmup(self):
         """'off' (no warm-up), 'on' (DreamHIQL's default: one pass over D_high), 'N updates' (another
-        length, e.g. a longer warm-up), None for an agent without one."""
+        length), None for an agent without one."""
         steps = self.sig.get('agent.warmup_steps', 'absent')
         if steps == 'absent':
             return None
@@ -138,31 +166,16 @@ class Group:
         return getattr(self, key) if key in ('warmup', 'low_transitions') else self.sig.get(key)
 
 
-def build_groups(runs):
-    """Finished runs -> groups (one run per seed), each with its setting label."""
-    buckets = collections.OrderedDict()
-    for run in runs:
-        if run.status != 'finished':
-            continue
-        sig = signature(run)
-        key = (run.flags.get('env_name'), agent_label(run), json.dumps(sig, sort_keys=True, default=str))
-        buckets.setdefault(key, (sig, []))[1].append(run)
+def build_groups(frame):
+    """The finished runs of ``frame`` -> groups (one run per seed, the first by path), each with its label."""
+    finished = frame[frame.status == 'finished']
     groups = []
-    for (task, agent, _), (sig, members) in buckets.items():
-        seen, kept, dropped = set(), [], []
-        for run in sorted(members, key=lambda r: r.path):
-            seed = run.flags.get('seed')
-            (dropped if seed in seen else kept).append(run)
-            seen.add(seed)
-        kept.sort(key=lambda r: (r.flags.get('seed'), r.path))
-        scored = [seed_score(r.evals) for r in kept]
-        groups.append(Group(task, agent, sig, kept, [s for s, _ in scored], [rule for _, rule in scored],
-                            dropped=dropped))
-    _label_groups(groups)
-    return groups
-
-
-def _label_groups(groups):
+    for (task, agent, _), rows in finished.groupby(['task', 'agent', 'setting'], sort=False, dropna=False):
+        rows = rows.sort_values('path', kind='stable')
+        repeated = rows.seed.duplicated()
+        kept = rows[~repeated].sort_values(['seed', 'path'], kind='stable')
+        groups.append(Group(task, agent, kept.sig.iloc[0], list(kept.run), list(kept.score), list(kept.rule),
+                            dropped=list(rows[repeated].run), logs=list(kept.train)))
     by_cell = collections.defaultdict(list)
     for g in groups:
         by_cell[(g.task, g.agent, g.preset)].append(g)  # the preset is shown beside every label
@@ -170,12 +183,18 @@ def _label_groups(groups):
         keys = sorted({k for g in members for k in g.sig})
         varying = [k for k in keys if len({json.dumps(g.sig.get(k), default=str) for g in members}) > 1]
         for g in members:
-            parts = [f"{SHORT.get(k, k.removeprefix('agent.'))}={describe(g.sig.get(k))}" for k in varying]
-            g.label = ', '.join(parts) or 'default'
+            g.label = ', '.join(f"{SHORT.get(k, k.removeprefix('agent.'))}={describe(g.sig.get(k))}"
+                                for k in varying) or 'default'
+    return groups
 
 
 def task_sort_key(task):
     return (TASK_ORDER.index(task), task) if task in TASK_ORDER else (len(TASK_ORDER), task)
+
+
+def cell_order(key):
+    """Table order of a (task, preset) key."""
+    return task_sort_key(key[0]), key[1]
 
 
 def select(groups, task, preset, agent, **conditions):
@@ -196,8 +215,7 @@ def pick(ctx, notes, task, preset, agent, **conditions):
 
 def rows_for(groups, agents):
     """(task, preset) pairs that have a finished group of one of ``agents``, in table order."""
-    keys = {(g.task, g.preset) for g in groups if g.agent in agents}
-    return sorted(keys, key=lambda k: (task_sort_key(k[0]), k[1]))
+    return sorted({(g.task, g.preset) for g in groups if g.agent in agents}, key=cell_order)
 
 
 def one_per_x(groups, key):
@@ -216,7 +234,7 @@ def series_by_task(groups, key):
     return {k: sorted(v, key=lambda p: p[0]) for k, v in sorted(out.items(), key=lambda kv: task_sort_key(kv[0][0]))}
 
 
-# --- formatting -------------------------------------------------------------------------------------
+# --- formatting ---------------------------------------------------------------------------------------
 def pct(x):
     return f'{100 * x:.1f}'
 
@@ -242,6 +260,29 @@ def md_table(header, rows):
     return '\n'.join(lines)
 
 
+def csv_num(x, scale=100.0):
+    """A number of a CSV cell: ``x`` scaled (to %, by default), six significant digits; '' for None."""
+    return '' if x is None else f'{scale * x:.6g}'
+
+
+def interval_csv_cells(est, n, scale=100.0):
+    """An estimate's (point, lo, hi) CSV cells; lo and hi empty from one seed, which gives no interval."""
+    bounds = (est.lo, est.hi) if has_interval(n) else (None, None)
+    return [csv_num(x, scale) for x in (est.point, *bounds)]
+
+
+def group_csv_cells(g):
+    """A group's cells of :data:`GROUP_CSV` (empty cells and n = 0 for no group; no ci cells from one seed)."""
+    if g is None:
+        return ['', '', 0, '', '']
+    return [csv_num(g.mean), csv_num(g.std), g.n, *interval_csv_cells(g.interval, g.n)[1:]]
+
+
+def seeds_text(seeds):
+    return ','.join(str(s) for s in seeds)
+
+
+# --- files --------------------------------------------------------------------------------------------
 @dataclasses.dataclass
 class Context:
     command: str
@@ -268,20 +309,25 @@ def unfinished_section(runs):
         return '\n'.join(lines + ['None: every run under the given roots finished.'])
     rows = [(r.path, r.status, r.flags.get('env_name', '?'), agent_label(r) if r.agent else '?',
              r.flags.get('seed', '?'), r.reason) for r in bad]
-    lines.append(f'{len(bad)} run(s) not averaged:')
-    lines.append('')
+    lines += [f'{len(bad)} run(s) not averaged:', '']
     return '\n'.join(lines + [md_table(['run directory', 'status', 'task', 'agent', 'seed', 'reason'], rows)])
 
 
 def notes_section(groups, extra=()):
-    notes = list(extra)
-    for g in groups:
-        for run in g.dropped:
-            notes.append(f'{run.path}: same seed and setting as a run already in the group '
-                         f'({g.task}, {g.agent}, {g.label}); left out.')
-    if not notes:
-        return ''
-    return '\n'.join(['## Notes', ''] + [f'* {n}' for n in notes])
+    notes = list(extra) + [f'{run.path}: same seed and setting as a run already in the group '
+                           f'({g.task}, {g.agent}, {g.label}); left out.' for g in groups for run in g.dropped]
+    return '\n'.join(['## Notes', ''] + [f'* {n}' for n in notes]) if notes else ''
+
+
+def write_csv(ctx, file_name, comments, header, rows):
+    """``<out_dir>/<file_name>``: the command, commit and ``comments`` as ``# `` lines, then the table."""
+    buf = io.StringIO()
+    buf.write(f'# command: {ctx.command}\n# commit: {ctx.commit}\n' + ''.join(f'# {c}\n' for c in comments))
+    writer = csv.writer(buf)
+    writer.writerow(header)
+    writer.writerows(rows)
+    os.makedirs(ctx.out_dir, exist_ok=True)
+    write_text_atomic(os.path.join(ctx.out_dir, file_name), buf.getvalue(), newline='')
 
 
 def write_outputs(ctx, name, title, caption, header, md_rows, csv_header, csv_rows, used_groups, notes=(),
@@ -289,23 +335,31 @@ def write_outputs(ctx, name, title, caption, header, md_rows, csv_header, csv_ro
     """``sections``: extra (heading, Markdown) pairs placed after the main table."""
     os.makedirs(ctx.out_dir, exist_ok=True)
     parts = [f'# {title}', '', f'Command: `{ctx.command}`', '', f'Commit: `{ctx.commit}`', '', caption, '']
-    parts += [f'![{os.path.basename(p)}]({os.path.basename(p)})' for p in images]
-    if images:
-        parts.append('')
+    parts += [f'![{os.path.basename(p)}]({os.path.basename(p)})' for p in images] + ([''] if images else [])
     parts += [md_table(header, md_rows) if md_rows else NO_RUNS, '']
     for heading, body in sections:
         parts += [f'## {heading}', '', body, '']
     notes_md = notes_section(used_groups, notes)
-    if notes_md:
-        parts += [notes_md, '']
-    parts += [unfinished_section(ctx.runs), '']
+    parts += ([notes_md, ''] if notes_md else []) + [unfinished_section(ctx.runs), '']
     write_text_atomic(os.path.join(ctx.out_dir, f'{name}.md'), '\n'.join(parts))
-    buf = io.StringIO()
-    buf.write(f'# command: {ctx.command}\n# commit: {ctx.commit}\n# {caption}\n')
-    writer = csv.writer(buf)
-    writer.writerow(csv_header)
-    writer.writerows(csv_rows)
-    write_text_atomic(os.path.join(ctx.out_dir, f'{name}.csv'), buf.getvalue(), newline='')
+    write_csv(ctx, f'{name}.csv', [caption], csv_header, csv_rows)
+
+
+def write_groups_csv(ctx, name='groups.csv'):
+    """``<out_dir>/<name>``: every group, its scores and its whole setting, one row a group."""
+    keys = sorted({k for g in ctx.groups for k in g.sig})
+    value = lambda v: v if isinstance(v, str) else json.dumps(v, default=str)  # noqa: E731
+    rows = [[g.task, g.agent, g.label, g.n, csv_num(g.mean), csv_num(g.std), ' '.join(sorted(set(g.rules))),
+             ' '.join(str(r.flags.get('seed')) for r in g.runs)] + [value(g.sig.get(k)) for k in keys]
+            for g in sorted(ctx.groups, key=lambda g: (task_sort_key(g.task), g.agent, g.label))]
+    write_csv(ctx, name, [rule_caption(ctx.groups)], ['task', 'agent', 'setting', 'n', 'mean', 'std', 'rules',
+                                                      'seeds'] + keys, rows)
+
+
+def read_table_csv(path):
+    """Rows of a CSV written here (the leading ``# `` lines skipped), as dicts of strings."""
+    with open(path, newline='') as f:
+        return list(csv.DictReader(line for line in f if not line.startswith('#')))
 
 
 def pyplot():
@@ -323,7 +377,7 @@ def save_figure(fig, path, dpi):
 
 
 def write_figure(ctx, fig, file_name, dpi):
-    """Lay out ``fig``, write it to ``<out_dir>/<file_name>`` (atomically), close it; returns the path."""
+    """Lay out ``fig``, write it to ``<out_dir>/<file_name>``, close it; returns the path."""
     fig.tight_layout()
     path = os.path.join(ctx.out_dir, file_name)
     os.makedirs(ctx.out_dir, exist_ok=True)
@@ -332,56 +386,8 @@ def write_figure(ctx, fig, file_name, dpi):
     return path
 
 
-def read_table_csv(path):
-    """Rows of a CSV written here (the leading ``# `` lines skipped), as dicts of strings."""
-    with open(path, newline='') as f:
-        return list(csv.DictReader(line for line in f if not line.startswith('#')))
-
-
-def csv_num(x, scale=100.0):
-    """A number of a CSV cell: ``x`` scaled (to %, by default), six significant digits; '' for None."""
-    return '' if x is None else f'{scale * x:.6g}'
-
-
-def interval_csv_cells(est, n, scale=100.0):
-    """An estimate's (point, lo, hi) CSV cells; lo and hi empty from one seed, which gives no interval
-    (a reader that needs a number must not mistake the point for a zero-width interval)."""
-    bounds = (est.lo, est.hi) if has_interval(n) else (None, None)
-    return [csv_num(x, scale) for x in (est.point, *bounds)]
-
-
-def group_csv_cells(g):
-    """A group's CSV cells, the columns of :data:`GROUP_CSV` (empty cells and n = 0 for no group;
-    empty ci cells for one seed)."""
-    if g is None:
-        return ['', '', 0, '', '']
-    return [csv_num(g.mean), csv_num(g.std), g.n, *interval_csv_cells(g.interval, g.n)[1:]]
-
-
-def _cell_value(v):
-    return v if isinstance(v, str) else json.dumps(v, default=str)
-
-
-def write_groups_csv(ctx, name='groups.csv'):
-    """``<out_dir>/<name>``: every group, its scores and its whole setting, one row a group."""
-    keys = sorted({k for g in ctx.groups for k in g.sig})
-    rows = [[g.task, g.agent, g.label, g.n, csv_num(g.mean), csv_num(g.std), ' '.join(sorted(set(g.rules))),
-             ' '.join(str(r.flags.get('seed')) for r in g.runs)] + [_cell_value(g.sig.get(k)) for k in keys]
-            for g in sorted(ctx.groups, key=lambda g: (task_sort_key(g.task), g.agent, g.label))]
-    buf = io.StringIO()
-    buf.write(f'# command: {ctx.command}\n# commit: {ctx.commit}\n# {rule_caption(ctx.groups)}\n')
-    writer = csv.writer(buf)
-    writer.writerow(['task', 'agent', 'setting', 'n', 'mean', 'std', 'rules', 'seeds'] + keys)
-    writer.writerows(rows)
-    os.makedirs(ctx.out_dir, exist_ok=True)
-    write_text_atomic(os.path.join(ctx.out_dir, name), buf.getvalue(), newline='')
-
-
-# --- interval estimates (tools.stats, rliable) ------------------------------------------------------
-STATS_CSV = ['kind', 'column', 'versus', 'task', 'preset', 'seeds', 'n', 'n_versus', 'point', 'lo', 'hi',
-             'iqm', 'iqm_lo', 'iqm_hi', 'mean_difference', 'seeds_to_detect']
-
-
+# --- interval estimates over a table's columns (tools.stats, rliable) ---------------------------------
+# ``columns``: [(label, {(task, preset): Group or None})] in display order; ``comparisons``: [(label X, label Y)].
 def common_seed_matrix(groups):
     """(runs x tasks score matrix over the seeds every group has, those seeds); (None, []) when none is shared."""
     per_group = [g.seed_scores() for g in groups]
@@ -391,12 +397,34 @@ def common_seed_matrix(groups):
     return np.array([[d[s] for d in per_group] for s in common]), common
 
 
-def _seeds_text(seeds):
-    return ','.join(str(s) for s in seeds)
+def suite(task):
+    """The task family an estimate over tasks stays within: 'pointmaze' for pointmaze-large-navigate-v0."""
+    return task.split('-', 1)[0]
 
 
-def _detect_text(n):
-    return '—' if n is None else ('never (equal means)' if n == math.inf else f'{n}')
+def scopes_of(columns):
+    """(preset, suite) pairs with runs: estimates over tasks never mix presets or suites."""
+    return sorted({(p, suite(t)) for _, cells in columns for (t, p), g in cells.items() if g is not None})
+
+
+def in_scope(key, scope):
+    return (key[1], suite(key[0])) == scope
+
+
+def scope_columns(columns, scope):
+    """The columns with a cell in ``scope`` (a group, or None for one still missing): a column with none there (a
+    switch run on one maze only) is not part of that suite's comparison and does not empty its shared tasks."""
+    return [(label, cells) for label, cells in columns if any(in_scope(k, scope) for k in cells)]
+
+
+def shared_tasks(columns, scope):
+    """(task, preset) keys of ``scope`` where every column of :func:`scope_columns` has a group, in table order."""
+    taking_part = scope_columns(columns, scope)
+    if not taking_part:
+        return []
+    keys = set.intersection(*({k for k, g in cells.items() if g is not None and in_scope(k, scope)}
+                              for _, cells in taking_part))
+    return sorted(keys, key=lambda k: task_sort_key(k[0]))
 
 
 def _per_task_rows(columns):
@@ -406,43 +434,9 @@ def _per_task_rows(columns):
             if g is None:
                 continue
             iqm = stats.interval(g.scores, 'iqm', **BOOTSTRAP) if g.n >= 4 else g.interval  # IQM = mean for n <= 3
-            rows.append(['task', label, '', task, preset, _seeds_text(sorted(g.seed_scores())), g.n, '',
+            rows.append(['task', label, '', task, preset, seeds_text(sorted(g.seed_scores())), g.n, '',
                          *interval_csv_cells(g.interval, g.n), *interval_csv_cells(iqm, g.n), '', ''])
     return rows
-
-
-def suite(task):
-    """The task family an estimate over tasks stays within: 'pointmaze' for pointmaze-large-navigate-v0."""
-    return task.split('-', 1)[0]
-
-
-def scopes_of(columns):
-    """(preset, suite) pairs with runs: estimates over tasks never mix presets or suites (a pointmaze
-    and an antmaze score are not draws of one distribution)."""
-    return sorted({(p, suite(t)) for _, cells in columns for (t, p), g in cells.items() if g is not None})
-
-
-def in_scope(key, scope):
-    """Whether a (task, preset) key belongs to a (preset, suite) scope."""
-    return (key[1], suite(key[0])) == scope
-
-
-def scope_columns(columns, scope):
-    """The columns that take part in ``scope``: those with a cell there (a group, or None for one still
-    missing). A column with no cell at all in a suite (an ablation switch run on one maze only) is not
-    part of that suite's comparison, so it does not empty the task set the others share."""
-    return [(label, cells) for label, cells in columns if any(in_scope(k, scope) for k in cells)]
-
-
-def shared_tasks(columns, scope):
-    """(task, preset) keys of ``scope`` where every column of :func:`scope_columns` has a group, in table
-    order: what the columns share."""
-    taking_part = scope_columns(columns, scope)
-    if not taking_part:
-        return []
-    keys = set.intersection(*({k for k, g in cells.items() if g is not None and in_scope(k, scope)}
-                              for _, cells in taking_part))
-    return sorted(keys, key=lambda k: task_sort_key(k[0]))
 
 
 def _aggregate_rows(columns, scopes):
@@ -451,22 +445,41 @@ def _aggregate_rows(columns, scopes):
     for preset, family in scopes:
         keys = shared_tasks(columns, (preset, family))
         for label, cells in scope_columns(columns, (preset, family)):
-            groups = [cells[k] for k in keys]
-            matrix, seeds = common_seed_matrix(groups)
+            matrix, seeds = common_seed_matrix([cells[k] for k in keys])
             if matrix is None:
                 continue
             mean, iqm = stats.interval(matrix, 'mean', **BOOTSTRAP), stats.interval(matrix, 'iqm', **BOOTSTRAP)
-            md.append([label, family, preset, len(groups), _seeds_text(seeds),
+            md.append([label, family, preset, len(keys), seeds_text(seeds),
                        estimate_text(mean, len(seeds)), estimate_text(iqm, len(seeds))])
-            out.append(['all tasks', label, '', f'{len(groups)} {family} tasks', preset, _seeds_text(seeds), len(seeds), '',
-                        *interval_csv_cells(mean, len(seeds)), *interval_csv_cells(iqm, len(seeds)), '', ''])
+            out.append(['all tasks', label, '', f'{len(keys)} {family} tasks', preset, seeds_text(seeds),
+                        len(seeds), '', *interval_csv_cells(mean, len(seeds)), *interval_csv_cells(iqm, len(seeds)),
+                        '', ''])
     return md, out
 
 
 def _improvement_cell(est, gx, gy):
-    # One seed in an arm: the "interval" is the point, and no verdict is drawn.
     return (stats.improvement_text(est) if has_interval(min(gx.n, gy.n))
             else f'{est.point:.2f} (one seed in an arm: no interval, no verdict)')
+
+
+def _pairs(columns, x_label, y_label):
+    """[((task, preset), group X, group Y)] where both columns have a group, in column X's order (which fixes the
+    task order of an estimate over tasks, and so which resample each task gets)."""
+    cells = dict(columns)
+    pairs = [(k, gx, cells[y_label].get(k)) for k, gx in cells[x_label].items()]
+    return [p for p in pairs if p[1] is not None and p[2] is not None]
+
+
+def _in_table_order(pairs):
+    return sorted(pairs, key=lambda p: cell_order(p[0]))
+
+
+def _task_improvements(columns, comparisons):
+    """{(X label, Y label, (task, preset)): P(X > Y)} for every task both arms have, computed once."""
+    cells = dict(columns)
+    return {(x, y, k): stats.improvement(gx.scores, cells[y][k].scores, **BOOTSTRAP)
+            for x, y in comparisons for k, gx in cells[x].items()
+            if gx is not None and cells[y].get(k) is not None}
 
 
 def seed_cell(group):
@@ -477,26 +490,11 @@ def seed_cell(group):
     return f'{estimate_text(group.interval, group.n)} ({per_seed})'
 
 
-def _task_improvements(columns, comparisons):
-    """{(X label, Y label, (task, preset)): P(X > Y) estimate} for every task both arms have: computed once
-    (about a second each at 10k resamples) for every section that shows it."""
-    cells = dict(columns)
-    return {(x, y, k): stats.improvement(gx.scores, cells[y][k].scores, **BOOTSTRAP)
-            for x, y in comparisons for k, gx in cells[x].items()
-            if gx is not None and cells[y].get(k) is not None}
-
-
 def per_seed_section(columns, comparisons, estimates):
-    """One row per task: each column's mean, interval and per-seed scores, then P(X > Y) for each comparison.
-
-    The view a reader compares arms by (what the README shows); ``columns`` and ``comparisons`` as in
-    :func:`interval_sections`, ``estimates`` from :func:`_task_improvements`.
-    """
+    """One row per task: each column's mean, interval and per-seed scores, then P(X > Y) of each comparison."""
     cells = dict(columns)
-    keys = sorted({k for _, c in columns for k, g in c.items() if g is not None},
-                  key=lambda k: (task_sort_key(k[0]), k[1]))
     rows = []
-    for key in keys:
+    for key in sorted({k for _, c in columns for k, g in c.items() if g is not None}, key=cell_order):
         row = [key[0], key[1]] + [seed_cell(c.get(key)) for _, c in columns]
         for x_label, y_label in comparisons:
             est = estimates.get((x_label, y_label, key))
@@ -509,73 +507,54 @@ def per_seed_section(columns, comparisons, estimates):
 
 
 def _improvement_rows(columns, comparisons, scopes, estimates=None):
-    cells = dict(columns)
     estimates = _task_improvements(columns, comparisons) if estimates is None else estimates
     md, out = [], []
     for x_label, y_label in comparisons:
-        pairs = [(k, cells[x_label].get(k), cells[y_label].get(k)) for k in cells[x_label]]
-        pairs = [(k, gx, gy) for k, gx, gy in pairs if gx is not None and gy is not None]
-        for (task, preset), gx, gy in sorted(pairs, key=lambda p: (task_sort_key(p[0][0]), p[0][1])):
+        pairs = _pairs(columns, x_label, y_label)
+        for (task, preset), gx, gy in _in_table_order(pairs):
             est = estimates[(x_label, y_label, (task, preset))]
             need = stats.seeds_to_detect(gx.scores, gy.scores)
             diff = gx.mean - gy.mean
-            text = _improvement_cell(est, gx, gy)
             md.append([f'{x_label} vs {y_label}', f'{task} ({preset})', f'{gx.n}, {gy.n}', f'{100 * diff:+.1f}',
-                       text, _detect_text(need)])
+                       _improvement_cell(est, gx, gy),
+                       '—' if need is None else ('never (equal means)' if need == math.inf else f'{need}')])
             out.append(['improvement', x_label, y_label, task, preset, '', gx.n, gy.n,
                         *interval_csv_cells(est, min(gx.n, gy.n), scale=1), '', '', '', csv_num(diff),
                         '' if need is None else need])
         for preset, family in scopes:
             # Over the tasks where both arms have at least two seeds (one-seed tasks would cut every task to one).
-            chosen = [(gx, gy) for (t, p), gx, gy in pairs
-                      if in_scope((t, p), (preset, family)) and has_interval(min(gx.n, gy.n))]
+            chosen = [(gx, gy) for k, gx, gy in pairs
+                      if in_scope(k, (preset, family)) and has_interval(min(gx.n, gy.n))]
             if len(chosen) < 2:
                 continue
-            mx, sx = common_seed_matrix([gx for gx, _ in chosen])
-            my, sy = common_seed_matrix([gy for _, gy in chosen])
+            (mx, sx), (my, sy) = (common_seed_matrix([pair[i] for pair in chosen]) for i in (0, 1))
             if mx is None or my is None:
                 continue
             est = stats.improvement(mx, my, **BOOTSTRAP)
             diff = float(mx.mean() - my.mean())
-            md.append([f'{x_label} vs {y_label}', f'all {len(chosen)} {family} tasks ({preset})', f'{len(sx)}, {len(sy)}',
-                       f'{100 * diff:+.1f}', stats.improvement_text(est), '—'])
+            md.append([f'{x_label} vs {y_label}', f'all {len(chosen)} {family} tasks ({preset})',
+                       f'{len(sx)}, {len(sy)}', f'{100 * diff:+.1f}', stats.improvement_text(est), '—'])
             out.append(['improvement', x_label, y_label, f'{len(chosen)} {family} tasks', preset, '', len(sx), len(sy),
                         *interval_csv_cells(est, min(len(sx), len(sy)), scale=1), '', '', '', csv_num(diff), ''])
     return md, out
 
 
-def _train_log(path):
-    """{step: row} of a run's ``train.csv``, cells as written (so equal means equal to the last digit; unlike
-    ``tools.runs.read_eval_csv``, which parses numbers); {} without one."""
-    try:
-        with open(os.path.join(path, 'train.csv'), newline='') as f:
-            return {row['step']: row for row in csv.DictReader(f)}
-    except (OSError, KeyError, csv.Error):
-        return {}
+def identical_networks(log_x, log_y):
+    """The networks (``training/<net>/...`` and ``validation/<net>/...`` columns) that two runs' ``train.csv``
+    logs ({step: row}, cells as written) hold the same, to the last digit, at every step both have.
 
-
-def identical_networks(path_x, path_y):
-    """The networks (``training/<net>/...`` and ``validation/<net>/...`` columns) that two runs logged the same, to
-    the last digit, at every step both ``train.csv`` files have.
-
-    Two runs of one seed whose settings differ only in a later part of the agent share the rest: the warm-up
-    changes only the low actor, so the values, R and the high actor train the same with and without it. This is
-    that claim measured, not assumed (a network with only empty cells does not count as the same).
+    Two runs of one seed whose settings differ only in a later part of the agent share the rest (the warm-up
+    changes only the low actor): that claim measured, not assumed (a network with only empty cells does not count).
     """
-    x, y = _train_log(path_x), _train_log(path_y)
-    steps = [s for s in x if s in y]
+    steps = [s for s in log_x if s in log_y]
     if not steps:
         return set()
     nets = collections.defaultdict(list)
-    for column in x[steps[0]]:
-        if column in y[steps[0]] and column.count('/') >= 2:
+    for column in log_x[steps[0]]:
+        if column in log_y[steps[0]] and column.count('/') >= 2:
             nets[column.split('/')[1]].append(column)
-    return {net for net, cols in nets.items()
-            if all(x[s][c] == y[s][c] for s in steps for c in cols) and any(x[s][c] != '' for s in steps for c in cols)}
-
-
-def _runs_by_seed(group):
-    return {r.flags.get('seed'): r for r in group.runs}
+    return {net for net, cols in nets.items() if all(log_x[s][c] == log_y[s][c] for s in steps for c in cols)
+            and any(log_x[s][c] != '' for s in steps for c in cols)}
 
 
 def _paired_verdict(est):
@@ -585,8 +564,7 @@ def _paired_verdict(est):
 
 
 def _difference_se(runs_x, runs_y):
-    """The evaluation noise of one seed's X - Y (root mean over seeds of se_x^2 + se_y^2, ``evaluation_se``);
-    None where a run lacks what it needs."""
+    """The evaluation noise of one seed's X - Y (root mean over seeds of se_x^2 + se_y^2, ``evaluation_se``)."""
     ses = [(evaluation_se(rx), evaluation_se(ry)) for rx, ry in zip(runs_x, runs_y)]
     if any(a is None or b is None for a, b in ses):
         return None
@@ -595,31 +573,40 @@ def _difference_se(runs_x, runs_y):
 
 def _paired_rows(columns, comparisons):
     """Per comparison and task, over the seeds both arms ran: each seed's X - Y, their mean with its t and bootstrap
-    intervals, and the networks the pairs share (:func:`identical_networks`, in every seed's pair)."""
-    cells = dict(columns)
+    intervals, and the networks every seed's pair shares (:func:`identical_networks`)."""
     md, out = [], []
     for x_label, y_label in comparisons:
-        keys = [k for k, g in cells[x_label].items() if g is not None and cells[y_label].get(k) is not None]
-        for task, preset in sorted(keys, key=lambda k: (task_sort_key(k[0]), k[1])):
-            gx, gy = cells[x_label][(task, preset)], cells[y_label][(task, preset)]
+        for (task, preset), gx, gy in _in_table_order(_pairs(columns, x_label, y_label)):
             sx, sy = gx.seed_scores(), gy.seed_scores()
             seeds = sorted(set(sx) & set(sy))
             if not has_interval(len(seeds)):
                 continue
             diffs = np.array([sx[s] - sy[s] for s in seeds])
             t_est, boot = stats.t_interval(diffs), stats.interval(diffs, 'mean', **BOOTSTRAP)
-            rx, ry = _runs_by_seed(gx), _runs_by_seed(gy)
-            shared = set.intersection(*(identical_networks(rx[s].path, ry[s].path) for s in seeds))
-            noise = _difference_se([rx[s] for s in seeds], [ry[s] for s in seeds])
-            md.append([f'{x_label} vs {y_label}', f'{task} ({preset})', _seeds_text(seeds),
+            rx, ry = (dict(zip((r.flags.get('seed') for r in g.runs), zip(g.runs, g.logs))) for g in (gx, gy))
+            shared = set.intersection(*(identical_networks(rx[s][1], ry[s][1]) for s in seeds))
+            noise = _difference_se([rx[s][0] for s in seeds], [ry[s][0] for s in seeds])
+            md.append([f'{x_label} vs {y_label}', f'{task} ({preset})', seeds_text(seeds),
                        ', '.join(f'{100 * d:+.1f}' for d in diffs), f'{t_est.text()} ({_paired_verdict(t_est)})',
                        boot.text(), '—' if noise is None else pct(noise), ', '.join(sorted(shared)) or 'none'])
             for kind, est in (('paired_t', t_est), ('paired_bootstrap', boot)):
-                out.append([kind, x_label, y_label, task, preset, _seeds_text(seeds), len(seeds), len(seeds),
+                out.append([kind, x_label, y_label, task, preset, seeds_text(seeds), len(seeds), len(seeds),
                             *interval_csv_cells(est, len(seeds)), '', '', '', csv_num(t_est.point), ''])
     return md, out
 
 
+AGGREGATE_TEXT = (
+    'Mean and interquartile mean (IQM: the 25 % trimmed mean) over runs x tasks, with 95 % percentile '
+    'intervals of rliable\'s stratified bootstrap ({reps} resamples, runs resampled within '
+    'each task; seed fixed, so a rebuild gives the same digits), within each suite (pointmaze, antmaze, ...) '
+    'over the tasks where every column has runs, and the seeds every one of those tasks has. Per-task estimates '
+    'are in the cells above and in `{name}_stats.csv`.')
+IMPROVEMENT_TEXT = (
+    'P(X > Y): the chance that a run of X scores above a run of Y on the same task (Mann-Whitney U / '
+    '(n_X n_Y), ties one half), averaged over tasks, with its 95 % bootstrap interval (runs of X and of Y '
+    'resampled independently). 0.5 is no difference; "no detectable difference" when the interval holds '
+    '0.5. Seeds to detect: per arm, for a two-sided t-test at 5 % with 80 % power to detect the measured '
+    'mean difference (normal approximation with the pooled variance; a planning figure).')
 PAIRED_TEXT = (
     'X - Y seed by seed, over the seeds both arms ran: a seed fixes the data subsets, initial networks and '
     'minibatches a setting leaves alone, so where a setting changes only part of the agent the rest trains the '
@@ -631,8 +618,6 @@ PAIRED_TEXT = (
     'Evaluation noise: the standard error of one seed\'s difference from the evaluation episodes alone (binomial '
     'per task, `tools.runs.evaluation_se`), what evaluating the same two policies again would scatter it by: '
     'differences well inside it say the setting changed nothing the evaluation can see.')
-
-
 LINESTYLES = ('-', '--', ':')
 
 
@@ -672,35 +657,22 @@ def _profile_figure(ctx, name, columns, scopes):
 
 
 def interval_sections(ctx, name, columns, comparisons=(), per_seed=False, paired=False):
-    """Interval estimates of a table's columns, and probabilities of improvement, with rliable.
-
-    ``columns``: [(label, {(task, preset): Group or None})] in display order; ``comparisons``:
-    [(label X, label Y)]; ``per_seed``: put :func:`per_seed_section` first; ``paired``: add the comparisons
-    seed by seed (:func:`_paired_rows`), for arms run at the same seeds. Returns the sections for
-    :func:`write_outputs` (the profile figure among them, as a link) and writes ``<name>_stats.csv``
-    (every estimate, per task and over tasks, with its interval and seeds).
-    """
+    """The interval sections of a table (for :func:`write_outputs`; the profile figure among them, as a link), and
+    ``<name>_stats.csv`` with every estimate. ``per_seed``: :func:`per_seed_section` first; ``paired``: the
+    comparisons seed by seed (:func:`_paired_rows`), for arms run at the same seeds."""
     scopes = scopes_of(columns)
     estimates = _task_improvements(columns, comparisons)
     agg_md, agg_csv = _aggregate_rows(columns, scopes)
     imp_md, imp_csv = _improvement_rows(columns, comparisons, scopes, estimates) if comparisons else ([], [])
     sections = [per_seed_section(columns, comparisons, estimates)] if per_seed else []
     if agg_md:
-        sections.append(('Interval estimates over tasks', (
-            'Mean and interquartile mean (IQM: the 25 % trimmed mean) over runs x tasks, with 95 % percentile '
-            f'intervals of rliable\'s stratified bootstrap ({BOOTSTRAP["reps"]} resamples, runs resampled within '
-            'each task; seed fixed, so a rebuild gives the same digits), within each suite (pointmaze, antmaze, ...) '
-            'over the tasks where every column has runs, and the seeds every one of those tasks has. Per-task estimates are in the cells above and in ' f'`{name}_stats.csv`.\n\n'
-            + md_table(['column', 'suite', 'preset', 'tasks', 'seeds', 'mean [95 % CI]', 'IQM [95 % CI]'], agg_md))))
+        sections.append(('Interval estimates over tasks', AGGREGATE_TEXT.format(reps=BOOTSTRAP['reps'], name=name)
+                         + '\n\n' + md_table(['column', 'suite', 'preset', 'tasks', 'seeds', 'mean [95 % CI]',
+                                              'IQM [95 % CI]'], agg_md)))
     if imp_md:
-        sections.append(('Probability of improvement', (
-            'P(X > Y): the chance that a run of X scores above a run of Y on the same task (Mann-Whitney U / '
-            '(n_X n_Y), ties one half), averaged over tasks, with its 95 % bootstrap interval (runs of X and of Y '
-            'resampled independently). 0.5 is no difference; "no detectable difference" when the interval holds '
-            '0.5. Seeds to detect: per arm, for a two-sided t-test at 5 % with 80 % power to detect the measured '
-            'mean difference (normal approximation with the pooled variance; a planning figure).\n\n'
-            + md_table(['comparison', 'task', 'n (X, Y)', 'mean difference (points)', 'P(X > Y) [95 % CI]',
-                        'seeds per arm to detect'], imp_md))))
+        sections.append(('Probability of improvement', IMPROVEMENT_TEXT + '\n\n' + md_table(
+            ['comparison', 'task', 'n (X, Y)', 'mean difference (points)', 'P(X > Y) [95 % CI]',
+             'seeds per arm to detect'], imp_md)))
     paired_md, paired_csv = _paired_rows(columns, comparisons) if paired else ([], [])
     if paired_md:
         sections.append(('Paired by seed', PAIRED_TEXT + '\n\n' + md_table(
@@ -710,26 +682,19 @@ def interval_sections(ctx, name, columns, comparisons=(), per_seed=False, paired
     image = _profile_figure(ctx, name, columns, scopes)
     if image:
         sections.append(('Performance profile', f'![{os.path.basename(image)}]({os.path.basename(image)})'))
-    rows = _per_task_rows(columns) + agg_csv + imp_csv + paired_csv
-    buf = io.StringIO()
-    buf.write(f'# command: {ctx.command}\n# commit: {ctx.commit}\n# point/lo/hi: mean (kind task, all tasks) or '
-              f'P(X > Y) (kind improvement) with its 95 % bootstrap interval, success in %; iqm: interquartile mean\n')
+    comments = ['point/lo/hi: mean (kind task, all tasks) or P(X > Y) (kind improvement) with its 95 % bootstrap '
+                'interval, success in %; iqm: interquartile mean']
     if paired_csv:
-        buf.write('# kind paired_t / paired_bootstrap: the mean of the per-seed differences X - Y (points) with its '
-                  'Student t / bootstrap 95 % interval\n')
-    writer = csv.writer(buf)
-    writer.writerow(STATS_CSV)
-    writer.writerows(rows)
-    os.makedirs(ctx.out_dir, exist_ok=True)
-    write_text_atomic(os.path.join(ctx.out_dir, f'{name}_stats.csv'), buf.getvalue(), newline='')
+        comments.append('kind paired_t / paired_bootstrap: the mean of the per-seed differences X - Y (points) with '
+                        'its Student t / bootstrap 95 % interval')
+    write_csv(ctx, f'{name}_stats.csv', comments, STATS_CSV, _per_task_rows(columns) + agg_csv + imp_csv + paired_csv)
     return sections
 
 
-# --- learning curves ------------------------------------------------------------------------------
+# --- learning curves ----------------------------------------------------------------------------------
 def curve_values(group):
     """(steps every seed of the group evaluated at, overall success as a (seeds, steps) array)."""
-    common = set.intersection(*({int(r['step']) for r in run.evals} for run in group.runs))
-    steps = sorted(common)
+    steps = sorted(set.intersection(*({int(r['step']) for r in run.evals} for run in group.runs)))
     values = np.array([[next(float(r[OVERALL]) for r in run.evals if int(r['step']) == s) for s in steps]
                        for run in group.runs])
     return steps, values
