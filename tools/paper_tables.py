@@ -1,19 +1,16 @@
 """The paper's tables and figures: each one's rows, columns, captions and the published numbers beside them.
 
-One builder per ``--table`` of ``tools.aggregate`` (:data:`BUILDERS`), each writing its files into ``ctx.out_dir``
-from the groups of ``tools.tables``: ``table1`` (tasks x agents), ``table2`` (DreamHIQL's warm-up x D_low
-transitions), ``table3`` (HIQL merged / HIQL on D_high / DreamHIQL), ``fig3`` (success vs A_plus), ``figs45``
-(DreamHIQL's gain over HIQL on D_high vs maze size, one PNG per body), ``fig6`` (success vs --suboptimal_ratio),
-``curves`` (success vs step), and beyond the paper ``ablation`` (DreamHIQL's mechanism switches, one at a time,
-with the logged R and explore share) and ``long`` (the ``--preset=cpu_long`` runs along training).
+One builder per ``--table`` of ``tools.aggregate`` (:data:`BUILDERS`) writes its files from the groups of
+``tools.tables``: ``table1`` (tasks x agents), ``table2`` (DreamHIQL's warm-up x D_low transitions), ``table3``
+(HIQL merged / on D_high / DreamHIQL), ``fig3`` (success vs A_plus), ``figs45`` (DreamHIQL's gain over HIQL on
+D_high vs maze size), ``fig6`` (success vs --suboptimal_ratio), ``curves``, and beyond the paper ``ablation``
+(DreamHIQL's mechanism switches) and ``long`` (the ``--preset=cpu_long`` runs along training).
 
-Published numbers, in %, copied by hand: the DreamHIQL paper's Tables 1-3 (no standard deviations printed) and
-OGBench's main table (mean, std over 8 seeds; Park et al., ICLR 2025; transcribed without a check against its
-PDF: a sanity band, not a citation). The paper names rows ``human-medium``, ``ant-giant``, ...; here they are
-keyed by OGBench's dataset names. In the paper's Table 1 the benchmark columns (GCBC .. CRL, copied from OGBench)
-of the rows "ant-giant" and "ant-large" hold OGBench's antmaze-large and antmaze-giant numbers (0/0/0/14/16 are
-OGBench's antmaze-giant ones), so they are filed under the swapped tasks; the HIQL and "Ours" columns (the
-authors' own runs) are filed as printed: they agree with Table 3's rows of the same label and with OGBench's HIQL.
+Published numbers, in %, copied by hand: the paper's Tables 1-3 (no std printed) and OGBench's main table (mean,
+std over 8 seeds; transcribed without a check against its PDF: a sanity band). In the paper's Table 1 the
+benchmark columns (GCBC .. CRL, copied from OGBench) of the rows "ant-giant" and "ant-large" hold OGBench's
+antmaze-large and antmaze-giant numbers, so they are filed under the swapped tasks; the HIQL and "Ours" columns
+(the authors' runs) are filed as printed: they agree with Table 3's rows of the same label.
 """
 
 import collections

@@ -42,10 +42,6 @@ class Run:
     def data(self):
         return self.meta.get('data', {})
 
-    @property
-    def last_step(self) -> Optional[int]:
-        return int(self.evals[-1]['step']) if self.evals else None
-
 
 def _number(text):
     try:
@@ -129,13 +125,8 @@ LAST_K = 3
 
 
 def seed_score(evals: list) -> tuple[float, str]:
-    """(score in [0, 1], rule) of one finished run.
-
-    OGBench reports the mean overall success of the last three evaluations (800K, 900K and 1M
-    steps of a 1M-step run). The rule here: when the run has at least three evaluations after
-    step 1 (the untrained evaluation), the score is the mean of the last three ('last3'); otherwise
-    it is the final evaluation ('final'), e.g. the CPU preset's evaluations at 1, 25K and 50K.
-    """
+    """(score in [0, 1], rule) of one finished run: OGBench's mean overall success of the last three evaluations
+    ('last3') when the run has three after step 1 (the untrained evaluation), else its final one ('final')."""
     rows, rule = _scored_rows(evals)
     return sum(float(r[OVERALL]) for r in rows) / len(rows), rule
 

@@ -1,22 +1,14 @@
 """Interval estimates over seeds with ``rliable`` (Agarwal et al., 2021): what a comparison can claim.
 
-Scores are per-seed success rates in [0, 1] (``tools.runs.seed_score``), arranged as rliable's
-``(num_runs, num_tasks)`` matrices. Three estimates, each with a 95 % percentile interval from
-rliable's stratified bootstrap (runs resampled within each task, tasks kept):
+Scores are per-seed success rates in [0, 1] arranged as rliable's ``(num_runs, num_tasks)`` matrices; each
+estimate has a 95 % percentile interval from rliable's stratified bootstrap (runs resampled within each task):
+:func:`interval` (the mean or the interquartile mean over runs and tasks; for n <= 3 runs of one task the IQM
+is the mean), :func:`improvement` (the probability of improvement P(X > Y), averaged over tasks; 0.5 is no
+difference) and :func:`profile` (the share of runs above each threshold). For two arms run at the same seeds,
+:func:`t_interval` gives the mean per-seed difference with its Student t interval.
 
-* ``interval(scores, 'mean' | 'iqm')``: the mean, or the interquartile mean (25 % trimmed), over
-  runs and tasks. For one task and n <= 3 runs the IQM trims nothing and equals the mean;
-* ``improvement(x, y)``: the probability of improvement P(X > Y), the Mann-Whitney U statistic
-  over pairs of runs divided by n_x * n_y (ties count one half), averaged over tasks; 0.5 means
-  no difference, and an interval that holds 0.5 means none was detected;
-* ``profile(scores, taus)``: the performance profile, the share of runs scoring above each tau.
-
-and, for two arms run at the same seeds, ``t_interval(differences)``: the mean per-seed difference with
-its Student t interval (scipy), the paired view beside the bootstrap's.
-
-rliable draws its bootstrap indices from numpy's global RNG. Every estimate here seeds it (``seed``,
-default 0) and restores the previous state afterwards, so a table rebuilt from the same runs has
-the same intervals to the last digit, and nothing else that uses the global RNG is disturbed.
+rliable draws its bootstrap indices from numpy's global RNG: every estimate seeds it (``seed``, default 0) and
+restores its previous state afterwards, so a rebuild has the same intervals to the last digit.
 """
 
 import contextlib
@@ -85,13 +77,9 @@ def interval(scores, metric='mean', reps=REPS, seed=0):
 
 
 def probability_of_improvement(x, y):
-    """rliable's ``metrics.probability_of_improvement`` in closed form, vectorised over the runs of each task.
-
-    Per task, the share of (run of X, run of Y) pairs with X's score above Y's, ties counting one half,
-    which is scipy's Mann-Whitney U divided by n_x * n_y (and 0.5 for identical runs, as rliable
-    special-cases); then the mean over tasks. Same numbers (``tests/test_stats.py``), without a scipy
-    call per task and resample, which made the bootstrap about ten times slower.
-    """
+    """rliable's ``metrics.probability_of_improvement`` in closed form, vectorised over the runs of each task: per
+    task, the share of (run of X, run of Y) pairs with X above Y, ties one half (scipy's Mann-Whitney U / (n_x n_y)),
+    then the mean over tasks; same numbers (``tests/test_stats.py``), ten times faster in the bootstrap."""
     above = (x[:, None, :] > y[None, :, :]).mean(axis=(0, 1))
     ties = (x[:, None, :] == y[None, :, :]).mean(axis=(0, 1))
     return float(np.mean(above + 0.5 * ties))
@@ -111,12 +99,8 @@ def improvement(x, y, reps=REPS, seed=0):
 
 
 def t_interval(x, confidence=CONFIDENCE):
-    """The mean of ``x`` with its Student t interval (``ddof=1``): for a mean of paired differences over seeds.
-
-    At a handful of seeds a percentile bootstrap's interval of a mean lies within the values' range
-    (at three seeds it is the range); the t interval widens with the few degrees of freedom
-    (t_{0.975} = 4.30 at three seeds), the honest width for so few. Needs two values at least.
-    """
+    """The mean of ``x`` with its Student t interval (``ddof=1``), for a mean of paired differences over seeds: at a
+    handful of seeds a percentile bootstrap's interval lies within the values' range, the t interval widens honestly."""
     from scipy import stats as st
     x = np.asarray(x, float).ravel()
     if len(x) < 2:
@@ -144,12 +128,9 @@ def improvement_text(est):
 
 
 def seeds_to_detect(x, y, alpha=0.05, power=0.8):
-    """Seeds per arm that a two-sided two-sample t-test would need to detect the measured mean difference.
-
-    Normal approximation, n = 2 (z_{1-alpha/2} + z_{power})^2 s^2 / d^2 with s^2 the pooled (ddof=1)
-    variance; ``inf`` when the two means are equal, None with fewer than two runs in an arm.
-    A planning figure (how many seeds the difference of this size would need), not a test result.
-    """
+    """Seeds per arm a two-sided two-sample t-test would need to detect the measured mean difference (normal
+    approximation with the pooled ddof=1 variance; ``inf`` for equal means, None under two runs an arm): a planning
+    figure, not a test result."""
     from scipy import stats as st
     x, y = np.asarray(x, float).ravel(), np.asarray(y, float).ravel()
     if len(x) < 2 or len(y) < 2:

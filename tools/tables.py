@@ -1,19 +1,13 @@
 """Run directories as one pandas DataFrame, grouped into cells with their statistics, written as Markdown, CSV, PNG.
 
-The generic half of ``tools.aggregate`` (the paper's layouts are ``tools.paper_tables``):
-
-* :func:`load_frame` reads every run directory once: a row per run with its status, flattened ``flags.json``
-  (``flags.*``, ``agent.*``, ``data.*``), task, agent (``hiql_merged`` for HIQL on D_high and D_low merged),
-  seed, per-seed score and rule (``tools.runs.seed_score``), setting (:func:`signature`: everything but the
-  seed that can change a result) and ``train.csv`` (the mechanism metrics);
-* :func:`build_groups` groups its finished runs with ``groupby`` (task, agent, setting), one run per seed, each
-  group labelled by the keys that differ between groups of one (task, agent, preset);
-* cells: a group's mean, std (``ddof=0``) and bootstrap interval; :func:`interval_sections` adds the estimates
-  over tasks, probabilities of improvement, paired comparisons and performance profiles (``tools.stats``);
-* files: :func:`write_outputs` (``<name>.md`` and ``<name>.csv`` with the command and commit that made them),
-  :func:`write_figure`, :func:`write_groups_csv`, :func:`read_table_csv`.
-
-Every interval uses the resamples and seed of :data:`BOOTSTRAP` (``--reps`` and ``--bootstrap_seed``).
+:func:`load_frame` reads every run directory once: a row per run with its status, flattened ``flags.json``
+(``flags.*``, ``agent.*``, ``data.*``), task, agent (``hiql_merged``: HIQL on D_high and D_low merged), seed,
+per-seed score and rule (``tools.runs.seed_score``), setting (:func:`signature`) and ``train.csv``.
+:func:`build_groups` groups the finished runs with ``groupby`` (task, agent, setting), one run per seed, each
+labelled by the keys that differ between groups of one (task, agent, preset). A cell is a group's mean, std
+(``ddof=0``) and bootstrap interval; :func:`interval_sections` adds the estimates over tasks, probabilities of
+improvement, paired comparisons and profiles (``tools.stats``, with :data:`BOOTSTRAP`'s resamples and seed);
+:func:`write_outputs` writes ``<name>.md`` and ``<name>.csv`` with the command and commit that made them.
 """
 
 import collections
@@ -540,12 +534,8 @@ def _improvement_rows(columns, comparisons, scopes, estimates=None):
 
 
 def identical_networks(log_x, log_y):
-    """The networks (``training/<net>/...`` and ``validation/<net>/...`` columns) that two runs' ``train.csv``
-    logs ({step: row}, cells as written) hold the same, to the last digit, at every step both have.
-
-    Two runs of one seed whose settings differ only in a later part of the agent share the rest (the warm-up
-    changes only the low actor): that claim measured, not assumed (a network with only empty cells does not count).
-    """
+    """The networks (``training/<net>/...``, ``validation/<net>/...`` columns) two runs' ``train.csv`` logs hold the
+    same, to the last digit, at every step both have: the warm-up changes only the low actor, measured, not assumed."""
     steps = [s for s in log_x if s in log_y]
     if not steps:
         return set()

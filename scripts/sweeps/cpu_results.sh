@@ -92,7 +92,7 @@ giant() {
   TASKS=antmaze-giant-navigate-v0 SEEDS=0 VARIANTS=hiql bash scripts/sweeps/table1.sh
 }
 
-export_tables() {
+export_tables() {  # tools/rebuild.py repeats these calls on the committed runs: keep the two alike
   local groups=()
   for g in $GROUPS_ALL; do [ -d "$SAVE_DIR/$g" ] && groups+=("$SAVE_DIR/$g"); done
   "$PY" -m tools.export_runs "${groups[@]}" --to="$OUT/runs"
