@@ -24,19 +24,20 @@ from absl import app, flags, logging
 from ml_collections import config_flags
 
 from agents import agents
-from envs.env_utils import DEFAULT_DATASET_DIR, DatasetError, env_name_from_dataset, make_env
+from envs.env_utils import DEFAULT_DATASET_DIR, DatasetError, env_name_from_dataset, is_registered_dataset, make_env
+from utils import flag_defs as fd
 from utils import run_dir as rundir
-from utils.data_setup import assemble, device_bytes, load_datasets
+from utils.data_setup import assemble, check_fits, device_bytes, load_datasets
 from utils.environment import describe as describe_environment
 from utils.environment import record as record_environment
 from utils.evaluation import evaluate_all_tasks
-from utils.flag_rules import check_agent_config, check_run_flags
+from utils.flag_defs import INT32_MAX, SEED_MAX
 from utils.flax_utils import restore_agent, save_agent
 from utils.log_utils import CsvLogger, WandbLogger, print_eval_table, read_csv, write_json
-from utils.presets import apply_preset, explicit_agent_keys
+from utils.presets import PRESETS, apply_preset, explicit_agent_keys, precheck_agent_flags
 from utils.train_loop import (chunk_boundaries, fused_updates, fused_updates_seeds, host_update_steps, sample_batch,
                               seed_slice, stack_seeds, to_host_metrics)
-from utils.validation import UserError, check_fits, fail, one_line_flags_parser, precheck_agent_flags
+from utils.validation import UserError, fail, one_line_flags_parser
 
 FLAGS = flags.FLAGS
 
@@ -47,45 +48,67 @@ if __name__ == '__main__':
 
 # --- flags (OGBench names first, then this project's additions) ---------------------------------
 _ABSL_FLAGS = set(FLAGS)
-flags.DEFINE_string('run_group', 'Debug', 'Run group (a sub-directory of save_dir).')
-flags.DEFINE_integer('seed', 0, 'Random seed.')
-flags.DEFINE_string('env_name', 'pointmaze-medium-navigate-v0', 'Dataset name (OGBench naming).')
-flags.DEFINE_string('save_dir', 'exp/', 'Root directory of run directories.')
-flags.DEFINE_string('restore_path', None, 'Run directory to restore the agent from.')
-flags.DEFINE_integer('restore_epoch', None, 'Checkpoint step to restore.')
+fd.text('run_group', 'Debug', 'Run group (a sub-directory of save_dir).', 'name')
+fd.integer('seed', 0, 'Random seed.', 0, SEED_MAX)
+fd.text('env_name', 'pointmaze-medium-navigate-v0', 'Dataset name (OGBench naming).', 'custom',
+        test=is_registered_dataset, words='a dataset name of a registered environment',
+        fix='e.g. pointmaze-medium-navigate-v0 (OGBench naming: <body>-<maze>-<type>-v0)')
+fd.text('save_dir', 'exp/', 'Root directory of run directories.', 'writable_dir')
+fd.text('restore_path', None, 'Run directory to restore the agent from.', 'existing_dir',
+        fix='a run directory that holds params_<step>.msgpack')
+fd.integer('restore_epoch', None, 'Checkpoint step to restore.', 0)
 flags.DEFINE_bool('allow_pickle', False, 'Also open OGBench\'s pickle params_<step>.pkl under --restore_path; '
                   'unpickling can run code, so only for files you trust.')
-flags.DEFINE_integer('train_steps', 1_000_000, 'Number of gradient updates.')
-flags.DEFINE_integer('log_interval', 5_000, 'Logging interval (train and validation metrics).')
-flags.DEFINE_integer('eval_interval', 100_000, 'Evaluation interval (also evaluates after step 1).')
-flags.DEFINE_integer('save_interval', 1_000_000, 'Checkpoint interval.')
-flags.DEFINE_integer('eval_tasks', None, 'Number of evaluation tasks (None for all 5).')
-flags.DEFINE_integer('eval_episodes', 20, 'Episodes per task (the benchmark uses 50).')
-flags.DEFINE_float('eval_temperature', 0, 'Actor temperature at evaluation.')
-flags.DEFINE_float('eval_gaussian', None, 'Std of extra Gaussian action noise at evaluation.')
-flags.DEFINE_integer('video_episodes', 0, 'Accepted for OGBench compatibility; videos are not rendered.')
-flags.DEFINE_string('dataset_dir', DEFAULT_DATASET_DIR, 'Directory holding <env_name>.npz files.')
+# Step counts and intervals stay int32: the jitted loops count steps in int32.
+fd.integer('train_steps', 1_000_000, 'Number of gradient updates.', 1, INT32_MAX)
+fd.integer('log_interval', 5_000, 'Logging interval (train and validation metrics).', 1, INT32_MAX)
+fd.integer('eval_interval', 100_000, 'Evaluation interval (also evaluates after step 1).', 1, INT32_MAX)
+fd.integer('save_interval', 1_000_000, 'Checkpoint interval.', 1, INT32_MAX)
+fd.integer('eval_tasks', None, 'Number of evaluation tasks (None for all 5).', 1, 5,
+           fix='every OGBench maze has 5 evaluation tasks')
+fd.integer('eval_episodes', 20, 'Episodes per task (the benchmark uses 50).', 1, INT32_MAX)
+fd.number('eval_temperature', 0, 'Actor temperature at evaluation.', 0)
+fd.number('eval_gaussian', None, 'Std of extra Gaussian action noise at evaluation.', 0)
+fd.integer('video_episodes', 0, 'Accepted for OGBench compatibility; videos are not rendered.', 0)
+fd.text('dataset_dir', DEFAULT_DATASET_DIR, 'Directory holding <env_name>.npz files.', 'directory')
 flags.DEFINE_string('dataset_path', None, 'Explicit path of the training .npz (overrides dataset_dir).')
 flags.DEFINE_string('suboptimal_dataset_name', None,
                     'Noisy dataset D_low by name from dataset_dir, e.g. pointmaze-medium-navigate_noise30-v0 '
                     '(a two-dataset agent such as DreamHIQL reads its maze\'s noisy dataset when unset).')
 flags.DEFINE_string('suboptimal_dataset_path', None, 'Explicit path of the noisy dataset D_low.')
-flags.DEFINE_integer('suboptimal_transitions', None, 'Use this many D_low transitions (whole episodes).')
-flags.DEFINE_float('suboptimal_ratio', None, 'Use |D_low| = ratio * |D_high| transitions (whole episodes).')
-flags.DEFINE_integer('suboptimal_seed', 0, 'Seed of the episode order that picks the D_low subset.')
-flags.DEFINE_string('preset', 'none', 'Run preset: none (paper defaults), cpu, cpu_long, tiny (utils/presets.py).')
+fd.integer('suboptimal_transitions', None, 'Use this many D_low transitions (whole episodes).', 1)
+fd.number('suboptimal_ratio', None, 'Use |D_low| = ratio * |D_high| transitions (whole episodes).', 0, low_open=True)
+fd.integer('suboptimal_seed', 0, 'Seed of the episode order that picks the D_low subset.', 0, SEED_MAX)
+fd.choice('preset', 'none', sorted(PRESETS),
+          'Run preset: none (paper defaults), cpu, cpu_long, tiny (utils/presets.py).')
 flags.DEFINE_enum('sampler', 'device', ['device', 'host'],
                   'device: data on the device, all updates between two log points in one jitted loop; host: '
                   'numpy batches, one jitted update per step (the reference loop).')
-flags.DEFINE_integer('num_seeds', 1, 'Train seeds seed..seed+N-1 as one vmapped agent (one run dir per seed).')
-flags.DEFINE_string('run_name', None, 'Run directory name (default <env_name>_<agent_name>_sd<seed>).')
+fd.integer('num_seeds', 1, 'Train seeds seed..seed+N-1 as one vmapped agent (one run dir per seed).', 1)
+fd.text('run_name', None, 'Run directory name (default <env_name>_<agent_name>_sd<seed>).', 'name')
 flags.DEFINE_bool('overwrite', False, 'Allow writing into an existing run directory (starts from scratch).')
 flags.DEFINE_bool('resume', False, 'Continue a stopped run from its rolling checkpoint (logs are kept, not duplicated).')
-flags.DEFINE_integer('eval_num_envs', 50, 'Environment instances run in lockstep at evaluation (1 = sequential).')
+# Each environment instance holds its own MuJoCo model and data; beyond a few hundred, lockstep
+# evaluation gains nothing and the instances can exhaust host memory.
+fd.integer('eval_num_envs', 50, 'Environment instances run in lockstep at evaluation (1 = sequential).', 1, 512,
+           fix='50 (the default) fills the batched policy call')
 flags.DEFINE_bool('enable_wandb', False, 'Also log to Weights & Biases (needs `pip install wandb` and a login).')
 flags.DEFINE_bool('progress', True, 'Show a progress bar.')
 flags.DEFINE_bool('plot_maps', False, 'After each evaluation, draw task 1 maps (value, novelty/density, paths) as '
                   'PNGs into the run directory (utils/agent_maps.py).')
+
+
+# Combinations, checked with the values at parse time.
+flags.mark_bool_flags_as_mutual_exclusive(['resume', 'overwrite'])  # continue a run, or restart it: not both
+flags.mark_flags_as_mutual_exclusive(['suboptimal_transitions', 'suboptimal_ratio'])  # two ways to size D_low
+flags.register_multi_flags_validator(['num_seeds', 'sampler'],
+                                     lambda f: f['num_seeds'] == 1 or f['sampler'] == 'device',
+                                     '--num_seeds > 1 needs --sampler=device')
+flags.register_multi_flags_validator(['restore_path', 'restore_epoch'],
+                                     lambda f: f['restore_path'] is None or f['restore_epoch'] is not None,
+                                     '--restore_path needs --restore_epoch=STEP, the step of the params_<STEP>.msgpack')
+flags.register_multi_flags_validator(['seed', 'num_seeds'], lambda f: f['seed'] + f['num_seeds'] - 1 <= SEED_MAX,
+                                     f'--seed + --num_seeds - 1 must be <= {SEED_MAX} (each seed is a 32-bit seed)')
 
 config_flags.DEFINE_config_file('agent', 'agents/hiql.py', lock_config=False)
 RUN_FLAG_NAMES = sorted(set(FLAGS) - _ABSL_FLAGS - {'agent'})
@@ -114,10 +137,21 @@ class Run:
         return seed_slice(tree, i) if self.vmapped else tree
 
 
+def checked_agent_class(config, agent_file):
+    """The registered class of ``config.agent_name``, once its own ``check_config`` accepts the entries."""
+    if config.get('agent_name') not in agents:
+        raise UserError(f"Agent config {agent_file} names agent_name={config.get('agent_name')!r}, "
+                        f'which is not registered in agents/__init__.py ({sorted(agents)}).')
+    try:
+        agents[config.agent_name].check_config(config)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    return agents[config.agent_name]
+
+
 def setup(config):
     """Validate, build data and agents, restore or resume; everything before the first update."""
-    check_run_flags(FLAGS)
-    agent_class = check_agent_config(config, agents, FLAGS['agent'].config_filename)
+    agent_class = checked_agent_class(config, FLAGS['agent'].config_filename)
     if FLAGS.num_seeds > 1 and jax.default_backend() == 'cpu':
         print(f'Note: on CPU, {FLAGS.num_seeds} vmapped seeds are slower than running them one after another '
               '(0.5-0.7x measured on 2 cores; results/profile_cpu.md); --num_seeds pays on a GPU.', file=sys.stderr)

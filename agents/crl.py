@@ -42,8 +42,11 @@ import jax.numpy as jnp
 import ml_collections
 import optax
 
+from agents.config_bounds import ACTOR_CHOICE, SHARED, check_config
+
 from utils.flax_utils import ModuleDict, TrainState, gradient_step, nonpytree_field, sample_clipped, sum_losses
 from utils.losses import awr_weights, contrastive_bce_loss, contrastive_logits, ddpgbc_actor_loss
+from utils.flag_defs import Bounds
 from utils.networks import GCActor, GCBilinearValue
 
 
@@ -53,6 +56,8 @@ class CRLAgent(flax.struct.PyTreeNode):
     rng: Any
     network: Any
     config: Any = nonpytree_field()
+    CONFIG_BOUNDS = dict(SHARED, **ACTOR_CHOICE, alpha=Bounds('number', 0), latent_dim=Bounds('integer', 1))
+    check_config = classmethod(check_config)
 
     # --- critic --------------------------------------------------------------------------------
 

@@ -64,6 +64,8 @@ import numpy as np
 
 from agents.hiql import HIQLAgent, goal_rep_module
 from agents.hiql import get_config as hiql_config
+from agents.config_bounds import PROBABILITY
+from utils.flag_defs import INT32_MAX, Bounds
 from utils.networks import GCValue, MLP
 
 EXPLORE = 'explore_'
@@ -98,25 +100,6 @@ SWITCHES = dict(mix=('value', 'advantage'), novelty=('learned', 'constant'), nov
                 low_actor_data=('high', 'both'))
 LOW_ACTOR_KEYS = ('observations', 'next_observations', 'actions', 'low_actor_goals')
 XY = 2  # entries of the observation that hold the agent's (x, y) position in every locomotion maze
-
-
-def check_config(config):
-    """Raise ValueError naming the entry and the fix for a config DreamHIQL cannot train with.
-
-    ``warmup_steps=None`` passes: it means one pass over D_high, filled in by :meth:`complete_config`
-    once the data is known (``create`` refuses it unfilled). main.py calls this before reading data.
-    """
-    warmup = config.get('warmup_steps')
-    if warmup is not None and warmup < 0:
-        raise ValueError(f'--agent.warmup_steps must be >= 0 (got {warmup}).')
-    if not config['a_plus'] > config['a_minus']:
-        raise ValueError(f"--agent.a_plus ({config['a_plus']}) must be greater than --agent.a_minus "
-                         f"({config['a_minus']}).")
-    for key, allowed in SWITCHES.items():
-        if config[key] not in allowed:
-            raise ValueError(f"--agent.{key}={config[key]!r} is not one of {', '.join(allowed)}.")
-    if config['novelty'] == 'constant' and not 0 <= config['novelty_constant'] <= 1:
-        raise ValueError(f"--agent.novelty_constant must be in [0, 1] (got {config['novelty_constant']}).")
 
 
 def low_actor_batch(batch):
@@ -215,7 +198,22 @@ class DreamHIQLAgent(HIQLAgent):
         })
         return inputs
 
-    check_config = staticmethod(check_config)
+    CONFIG_BOUNDS = dict(
+        HIQLAgent.CONFIG_BOUNDS, a_minus=PROBABILITY, a_plus=PROBABILITY, novelty_constant=PROBABILITY,
+        novelty_hidden_dims=Bounds('dims', fix='e.g. --agent.novelty_hidden_dims="(256, 256)"'),
+        # None: one pass over D_high, filled in by complete_config once the data is known
+        warmup_steps=Bounds('integer', 0, INT32_MAX, optional=True),
+        suboptimal_batch_size=Bounds('integer', 1, INT32_MAX, optional=True),
+        **{key: Bounds('one_of', options=allowed) for key, allowed in SWITCHES.items()})
+
+    @classmethod
+    def check_config(cls, config):
+        """HIQL's entries and DreamHIQL's own in range, and a_minus < a_plus (the mix's ramp goes upwards).
+        ``warmup_steps=None`` passes: ``create`` refuses it unfilled. main.py calls this before reading data."""
+        super().check_config(config)
+        if not config['a_plus'] > config['a_minus']:
+            raise ValueError(f"--agent.a_plus ({config['a_plus']}) must be greater than --agent.a_minus "
+                             f"({config['a_minus']}).")
 
     @staticmethod
     def complete_config(config, high):
@@ -226,7 +224,7 @@ class DreamHIQLAgent(HIQLAgent):
 
     @classmethod
     def create(cls, seed, ex_observations, ex_actions, config):
-        check_config(config)
+        cls.check_config(config)
         if config.get('warmup_steps') is None:
             raise ValueError('warmup_steps is unset: main.py fills it from the dataset size (one pass over D_high, '
                              'DreamHIQLAgent.complete_config); pass --agent.warmup_steps=N when building the agent '

@@ -30,6 +30,8 @@ import jax.numpy as jnp
 import ml_collections
 import optax
 
+from agents.config_bounds import SHARED, check_config
+
 from utils.flax_utils import ModuleDict, TrainState, gradient_step, nonpytree_field, sample_clipped, sum_losses
 from utils.networks import GCActor
 
@@ -40,6 +42,8 @@ class GCBCAgent(flax.struct.PyTreeNode):
     rng: Any
     network: Any
     config: Any = nonpytree_field()
+    CONFIG_BOUNDS = SHARED
+    check_config = classmethod(check_config)
 
     # --- loss ----------------------------------------------------------------------------------
 

@@ -40,8 +40,11 @@ import jax.numpy as jnp
 import ml_collections
 import optax
 
+from agents.config_bounds import ACTOR_CHOICE, EXPECTILE, SHARED, check_config
+
 from utils.flax_utils import ModuleDict, TrainState, gradient_step, nonpytree_field, sample_clipped, sum_losses
 from utils.losses import awr_weights, ddpgbc_actor_loss, expectile_loss
+from utils.flag_defs import Bounds
 from utils.networks import GCActor, GCValue
 
 
@@ -51,6 +54,8 @@ class GCIQLAgent(flax.struct.PyTreeNode):
     rng: Any
     network: Any
     config: Any = nonpytree_field()
+    CONFIG_BOUNDS = dict(SHARED, **EXPECTILE, **ACTOR_CHOICE, alpha=Bounds('number', 0))
+    check_config = classmethod(check_config)
 
     # --- value and critic ----------------------------------------------------------------------
 

@@ -37,8 +37,11 @@ import jax.numpy as jnp
 import ml_collections
 import optax
 
+from agents.config_bounds import EXPECTILE, SHARED, check_config
+
 from utils.flax_utils import ModuleDict, TrainState, gradient_step, nonpytree_field, sample_clipped, sum_losses
 from utils.losses import awr_weights, iql_value_loss
+from utils.flag_defs import Bounds
 from utils.networks import GCActor, GCValue
 
 
@@ -48,6 +51,8 @@ class GCIVLAgent(flax.struct.PyTreeNode):
     rng: Any
     network: Any
     config: Any = nonpytree_field()
+    CONFIG_BOUNDS = dict(SHARED, **EXPECTILE, alpha=Bounds('number', 0))  # AWR weights are capped at 100
+    check_config = classmethod(check_config)
 
     # --- value ---------------------------------------------------------------------------------
 

@@ -37,8 +37,11 @@ import jax.numpy as jnp
 import ml_collections
 import optax
 
+from agents.config_bounds import EXPECTILE, SHARED, check_config
+
 from utils.flax_utils import ModuleDict, TrainState, gradient_step, nonpytree_field
 from utils.losses import awr_weights, iql_value_loss
+from utils.flag_defs import INT32_MAX, Bounds
 from utils.networks import GCActor, GCValue, LengthNormalize, MLP, length_normalize
 
 
@@ -56,6 +59,10 @@ class HIQLAgent(flax.struct.PyTreeNode):
     rng: Any
     network: Any
     config: Any = nonpytree_field()
+    # AWR weights exp(alpha * A) are capped at 100, so any alpha >= 0 is defined.
+    CONFIG_BOUNDS = dict(SHARED, **EXPECTILE, high_alpha=Bounds('number', 0), low_alpha=Bounds('number', 0),
+                         subgoal_steps=Bounds('integer', 1, INT32_MAX), rep_dim=Bounds('integer', 1))
+    check_config = classmethod(check_config)
 
     # --- value -----------------------------------------------------------------------------
 

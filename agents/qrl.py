@@ -47,8 +47,11 @@ import jax.numpy as jnp
 import ml_collections
 import optax
 
+from agents.config_bounds import ACTOR_CHOICE, SHARED, check_config
+
 from utils.flax_utils import ModuleDict, TrainState, gradient_step, nonpytree_field, sample_clipped, sum_losses
 from utils.losses import awr_weights, ddpgbc_actor_loss, qrl_value_and_dual_losses
+from utils.flag_defs import Bounds
 from utils.networks import GCActor, GCIQEValue, GCMRNValue, LatentDynamics, LogParam
 
 
@@ -62,6 +65,17 @@ class QRLAgent(flax.struct.PyTreeNode):
     rng: Any
     network: Any
     config: Any = nonpytree_field()
+    # eps is the tolerance of the constraint relu(d - 1)^2 <= eps: at 0 the multiplier grows without end.
+    CONFIG_BOUNDS = dict(SHARED, **ACTOR_CHOICE, alpha=Bounds('number', 0), latent_dim=Bounds('integer', 1),
+                         dim_per_component=Bounds('integer', 1), eps=Bounds('number', 0, low_open=True),
+                         quasimetric_type=Bounds('one_of', options=('iqe', 'mrn')))
+
+    @classmethod
+    def check_config(cls, config):
+        check_config(cls, config)
+        if config['quasimetric_type'] == 'iqe' and config['latent_dim'] % config['dim_per_component']:
+            raise ValueError(f"--agent.latent_dim ({config['latent_dim']}) must be a multiple of "
+                             f"--agent.dim_per_component ({config['dim_per_component']}): IQE splits phi into groups.")
 
     # --- value ---------------------------------------------------------------------------------
 

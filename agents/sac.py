@@ -51,6 +51,8 @@ import jax.numpy as jnp
 import ml_collections
 import optax
 
+from agents.config_bounds import SHARED, check_config
+from utils.flag_defs import Bounds
 from utils.flax_utils import ModuleDict, TrainState, gradient_step, nonpytree_field
 from utils.networks import GCActor, GCValue, LogParam
 
@@ -68,6 +70,18 @@ class SACAgent(flax.struct.PyTreeNode):
     rng: Any
     network: Any
     config: Any = nonpytree_field()
+    # Online, with no goal sampler: a discount of 1 is defined (the critic bootstraps through terminal masks).
+    CONFIG_BOUNDS = dict(SHARED, discount=Bounds('number', 0, 1), tau=Bounds('number', 0, 1, low_open=True),
+                         actor_fc_scale=Bounds('number', 0, low_open=True), log_std_min=Bounds('number'),
+                         log_std_max=Bounds('number'), target_entropy=Bounds('number', optional=True),
+                         target_entropy_multiplier=Bounds('number'))
+
+    @classmethod
+    def check_config(cls, config):
+        check_config(cls, config)
+        if not config['log_std_min'] < config['log_std_max']:
+            raise ValueError(f"--agent.log_std_min ({config['log_std_min']}) must be below --agent.log_std_max "
+                             f"({config['log_std_max']}).")
 
     def _reduce_q(self, qs):
         """min over the two members (``min_q``) or their mean; ``qs`` has the members on axis 0."""

@@ -37,23 +37,23 @@ from utils.datasets import Dataset, to_layout  # noqa: E402
 from utils.evaluation import evaluate  # noqa: E402
 from utils.presets import apply_agent_preset  # noqa: E402
 from utils.train_loop import fused_updates, fused_updates_seeds, host_update_steps, stack_seeds  # noqa: E402
-from utils import flag_rules  # noqa: E402
+from utils import flag_defs as fd  # noqa: E402
 from utils.validation import run_absl  # noqa: E402
 
 FLAGS = flags.FLAGS
-flags.DEFINE_list('scales', ['cpu', 'paper'], 'cpu (the CPU preset), paper (batch 1024, 3x512) and/or tiny (the '
-                  'tiny preset: a smoke run).')
-flags.DEFINE_list('agents', ['hiql', 'dream_hiql'], 'Agents to time.')
-flags.DEFINE_integer('steps', 100, 'Updates per timing at the CPU preset (paper scale uses steps // 10).')
-flags.DEFINE_integer('eval_episodes', 50, 'Episodes for the batched evaluation timing (sequential uses 1/10).')
-flags.DEFINE_integer('eval_envs', 50, 'Environment instances in lockstep.')
-flags.DEFINE_integer('num_seeds', 8, 'Seeds in the vmapped timing.')
-flags.DEFINE_integer('obs_dim', 2, 'Observation size of the synthetic data (2 = PointMaze, 29 = AntMaze).')
-flags.DEFINE_integer('matmul_size', 2048, 'Side of the square float32 matmul that measures the practical peak '
-                     '(8192 on a GPU: 2048 is too small to fill one).')
-flags.DEFINE_string('csv_path', None, 'Also write the training rows (and the evaluation timing) to this CSV file.')
-
 SCALES = ('cpu', 'paper', 'tiny')
+fd.items('scales', ['cpu', 'paper'], SCALES, 'cpu (the CPU preset), paper (batch 1024, 3x512) and/or tiny (the '
+         'tiny preset: a smoke run).')
+fd.items('agents', ['hiql', 'dream_hiql'], ('hiql', 'dream_hiql'), 'Agents to time.')
+fd.integer('steps', 100, 'Updates per timing at the CPU preset (paper scale uses steps // 10).', 2)
+fd.integer('eval_episodes', 50, 'Episodes for the batched evaluation timing (sequential uses 1/10).', 1)
+fd.integer('eval_envs', 50, 'Environment instances in lockstep.', 1, 512,
+           fix='50 (the default) fills the batched policy call')
+fd.integer('num_seeds', 8, 'Seeds in the vmapped timing.', 1)
+fd.integer('obs_dim', 2, 'Observation size of the synthetic data (2 = PointMaze, 29 = AntMaze).', 2)
+fd.integer('matmul_size', 2048, 'Side of the square float32 matmul that measures the practical peak '
+           '(8192 on a GPU: 2048 is too small to fill one).', 16, 32768)
+fd.text('csv_path', None, 'Also write the training rows (and the evaluation timing) to this CSV file.', 'writable_file')
 CSV_FIELDS = ('agent', 'scale', 'batch', 'steps', 'host', 'fused', 'vmap', 'num_seeds', 'gflops', 'matmul_gflops')
 
 
@@ -167,11 +167,6 @@ def write_csv(path, rows, peak, eval_rates):
 
 
 def main(_):
-    bad = [s for s in FLAGS.scales if s not in SCALES]
-    if bad:
-        print(f'error: --scales={",".join(FLAGS.scales)}: unknown scale {bad[0]!r} (choose from {", ".join(SCALES)}).',
-              file=sys.stderr)
-        sys.exit(2)
     device = jax.devices()[0]
     print(f'# Benchmark on {device.platform} ({device.device_kind}), {os.cpu_count()} CPU cores, jax {jax.__version__}')
     high = synthetic_dataset(obs_dim=FLAGS.obs_dim)
@@ -208,4 +203,4 @@ def main(_):
 
 
 if __name__ == '__main__':
-    run_absl(main, flag_rules.BENCH)
+    run_absl(main)

@@ -33,26 +33,27 @@ sys.path.insert(0, ROOT)
 
 from tools.runs import read_eval_csv  # noqa: E402
 from utils.files import atomic_output, write_text_atomic  # noqa: E402
-from utils import flag_rules  # noqa: E402
+from utils import flag_defs as fd  # noqa: E402
 from utils.environment import checkout_commit  # noqa: E402
 from utils.validation import run_absl  # noqa: E402
 
 FLAGS = flags.FLAGS
 flags.DEFINE_bool('smoke', False, 'Tiny sizes on whatever device there is (CPU here): checks the plumbing, measures nothing.')
-flags.DEFINE_string('out_dir', os.environ.get('OUT') or 'results/device_check',
-                    'Where the report goes (default $OUT, else results/device_check).')
-flags.DEFINE_string('data_dir', None, 'Directory for the PointMaze datasets (default <work_dir>/data).')
-flags.DEFINE_string('work_dir', '/tmp/dreamhiql_device_check', 'Run directories and logs (kept out of out_dir).')
-flags.DEFINE_integer('num_seeds', None, 'Vmapped seeds in the bench and the training runs (default 8; 2 with --smoke).')
-flags.DEFINE_integer('episodes', None, 'Episodes per generated dataset (default 300; 10 with --smoke).')
-flags.DEFINE_integer('bench_steps', None, "bench.py's --steps (paper scale times steps // 10; default 10000).")
-flags.DEFINE_float('train_budget_s', 60, 'Seconds of updates per agent in step 3 (sets --train_steps).')
-flags.DEFINE_float('deadline_s', 480, 'Wall-clock target for the whole check: step 3 shortens its runs to end by then.')
-flags.DEFINE_float('overhead_s', 90, "Step 3's estimate of one run's seconds besides updates (start, compilation, "
-                   'evaluation), used with --deadline_s.')
-flags.DEFINE_integer('max_train_steps', 50_000, 'Cap on the training run length.')
-flags.DEFINE_integer('eval_episodes', 5, 'Episodes per task in the training runs (5 tasks).')
-flags.DEFINE_list('agents', ['hiql', 'dream_hiql'], 'Agents to bench and train.')
+fd.text('out_dir', os.environ.get('OUT') or 'results/device_check',
+        'Where the report goes (default $OUT, else results/device_check).', 'writable_dir')
+fd.text('data_dir', None, 'Directory for the PointMaze datasets (default <work_dir>/data).', 'writable_dir')
+fd.text('work_dir', '/tmp/dreamhiql_device_check', 'Run directories and logs (kept out of out_dir).', 'writable_dir')
+fd.integer('num_seeds', None, 'Vmapped seeds in the bench and the training runs (default 8; 2 with --smoke).', 1)
+fd.integer('episodes', None, 'Episodes per generated dataset (default 300; 10 with --smoke).', 2)
+fd.integer('bench_steps', None, "bench.py's --steps (paper scale times steps // 10; default 10000).", 10)
+fd.number('train_budget_s', 60, 'Seconds of updates per agent in step 3 (sets --train_steps).', 0, low_open=True)
+fd.number('deadline_s', 480, 'Wall-clock target for the whole check: step 3 shortens its runs to end by then.', 0,
+          low_open=True)
+fd.number('overhead_s', 90, "Step 3's estimate of one run's seconds besides updates (start, compilation, "
+          'evaluation), used with --deadline_s.', 0)
+fd.integer('max_train_steps', 50_000, 'Cap on the training run length.', 1, fd.INT32_MAX)
+fd.integer('eval_episodes', 5, 'Episodes per task in the training runs (5 tasks).', 1)
+fd.items('agents', ['hiql', 'dream_hiql'], ('hiql', 'dream_hiql'), 'Agents to bench and train.')
 flags.DEFINE_string('commit', None, "The code's commit for the report (default: git's; give it where the tree has no .git).")
 
 ENV = 'pointmaze-medium-navigate-v0'
@@ -320,4 +321,4 @@ def copy_logs(log_dir):
 
 
 if __name__ == '__main__':
-    run_absl(lambda argv: sys.exit(main(argv)), flag_rules.DEVICE_CHECK)
+    run_absl(lambda argv: sys.exit(main(argv)))

@@ -18,7 +18,7 @@ import numpy as np
 import tqdm
 
 from data_gen.expert_utils import ReplayBuffer, create_expert, evaluate_expert, read_flags_json
-from data_gen.online_envs import ONLINE_ENVS, get_env_state, make_online_env, set_env_state
+from data_gen.online_envs import get_env_state, make_online_env, set_env_state
 from utils.flax_utils import load_state, save_agent, save_state
 from utils.log_utils import CsvLogger, write_json
 
@@ -68,31 +68,14 @@ class RunState:
                    tuple(meta['episode']), [tuple(f) for f in meta['finished']])
 
 
-def validate(args):
-    checks = [
-        (args.env_name in ONLINE_ENVS, f'--env_name must be one of {sorted(ONLINE_ENVS)}'),
-        (args.train_steps > 0, '--train_steps must be > 0'),
-        (args.max_episode_steps > 0, '--max_episode_steps must be > 0'),
-        (args.train_interval > 0, '--train_interval must be > 0'),
-        (args.start_training >= 1, '--start_training must be >= 1'),
-        (args.buffer_size >= args.start_training, '--buffer_size must be >= --start_training'),
-        (min(args.log_interval, args.eval_interval, args.save_interval, args.checkpoint_interval) > 0,
-         'the --*_interval flags must be > 0'),
-        (args.eval_episodes > 0, '--eval_episodes must be > 0'),
-    ]
-    for ok, message in checks:
-        if not ok:
-            raise ExpertTrainingError(message)
-
-
 def json_config(config):
     """The agent config as flags.json stores it (tuples become lists)."""
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dict(config).items()}
 
 
 def train(args, agent_config):
-    """Train (or, with ``args.resume``, continue) one expert; returns the final :class:`RunState`."""
-    validate(args)
+    """Train (or, with ``args.resume``, continue) one expert; returns the final :class:`RunState`. The ranges of
+    ``args`` are data_gen/train_expert.py's flag definitions, checked when it parses them."""
     save_dir = os.path.expanduser(args.save_dir)
     resume_path = os.path.join(save_dir, RESUME_FILE)
     flags_path = os.path.join(save_dir, 'flags.json')

@@ -35,9 +35,9 @@ import numpy as np
 import tqdm
 from absl import flags
 
-from envs.env_utils import make_env
+from envs.env_utils import make_env, registered_env_ids
 from envs.maze_utils import MazeOracle, ScopedNumpyRNG, bfs_distances, free_cells, vertex_cells
-from utils import flag_rules
+from utils import flag_defs as fd
 from utils.files import atomic_write_bytes
 from utils.flax_utils import CheckpointError, load_state, save_state
 from utils.validation import run_absl
@@ -309,27 +309,36 @@ def generate(env_name, dataset_type, noise, num_episodes, max_episode_steps, see
 
 
 FLAGS = flags.FLAGS
-flags.DEFINE_string('env_name', 'pointmaze-medium-v0', 'Environment id, e.g. pointmaze-large-v0.')
-flags.DEFINE_string('dataset_type', 'navigate', 'navigate, stitch, explore or path.')
-flags.DEFINE_string('restore_path', None, 'Expert directory written by data_gen/train_expert.py (ant: experts/ant, '
-                    'humanoid: experts/humanoid); unused for pointmaze.')
-flags.DEFINE_integer('restore_epoch', None, 'Expert checkpoint step (params_<step>.msgpack; ant 400000, humanoid '
-                     '40000000); default: the latest in --restore_path.')
+MAZE_BODIES = ('pointmaze', 'antmaze', 'humanoidmaze')  # the bodies with an oracle policy for collection
+
+
+def is_maze_env(env_id):
+    return env_id.split('-')[0] in MAZE_BODIES and env_id in registered_env_ids()
+
+
+fd.text('env_name', 'pointmaze-medium-v0', 'Environment id, e.g. pointmaze-large-v0.', 'custom', test=is_maze_env,
+        words=f"a registered {', '.join(MAZE_BODIES)} environment id",
+        fix='e.g. pointmaze-medium-v0 or antmaze-large-v0')
+fd.choice('dataset_type', 'navigate', DATASET_TYPES, 'navigate, stitch, explore or path.')
+fd.text('restore_path', None, 'Expert directory written by data_gen/train_expert.py (ant: experts/ant, '
+        'humanoid: experts/humanoid); unused for pointmaze.', 'existing_dir',
+        fix='the expert directory, e.g. experts/ant')
+fd.integer('restore_epoch', None, 'Expert checkpoint step (params_<step>.msgpack; ant 400000, humanoid '
+           '40000000); default: the latest in --restore_path.', 0)
 flags.DEFINE_bool('allow_pickle', False, 'Also open an expert saved as a pickle (params_<step>.pkl, from older runs '
                   'or OGBench) when there is no params_<step>.msgpack. Opening a pickle can run arbitrary code: '
                   'pass this only for files you trust.')
-flags.DEFINE_string('save_path', None, 'Output .npz path (the val file goes beside it as <name>-val.npz).')
-flags.DEFINE_float('noise', 0.2, 'Std of the Gaussian action noise (0.5 point / 0.2 ant for near-expert data).')
-flags.DEFINE_integer('num_episodes', 1000, 'Number of training episodes (10% more are collected for val).')
-flags.DEFINE_integer('max_episode_steps', 1001, 'Stored rows per episode.')
-flags.DEFINE_integer('seed', 0, 'Seed of every random choice of the collection.')
-flags.DEFINE_integer('checkpoint_every', 100, 'Save the partial collection every N episodes (0: never); a rerun '
-                     'of the same command continues from it.')
+fd.text('save_path', None, 'Output .npz path (the val file goes beside it as <name>-val.npz).', 'writable_file',
+        optional=False, fix='e.g. --save_path=~/.ogbench/data/pointmaze-medium-navigate-v0.npz')
+fd.number('noise', 0.2, 'Std of the Gaussian action noise (0.5 point / 0.2 ant for near-expert data).', 0)
+fd.integer('num_episodes', 1000, 'Number of training episodes (10% more are collected for val).', 1)
+fd.integer('max_episode_steps', 1001, 'Stored rows per episode.', 2)  # a transition needs two rows
+fd.integer('seed', 0, 'Seed of every random choice of the collection.', 0, fd.SEED_MAX)
+fd.integer('checkpoint_every', 100, 'Save the partial collection every N episodes (0: never); a rerun '
+           'of the same command continues from it.', 0)
 
 
 def main(_):
-    if FLAGS.save_path is None:
-        raise SystemExit('--save_path is required, e.g. --save_path=~/.ogbench/data/pointmaze-medium-navigate-v0.npz')
     s = generate(FLAGS.env_name, FLAGS.dataset_type, FLAGS.noise, FLAGS.num_episodes, FLAGS.max_episode_steps,
                  FLAGS.seed, FLAGS.save_path, FLAGS.restore_path, FLAGS.restore_epoch,
                  checkpoint_every=FLAGS.checkpoint_every, allow_pickle=FLAGS.allow_pickle)
@@ -341,4 +350,4 @@ def main(_):
 
 
 if __name__ == '__main__':
-    run_absl(main, flag_rules.GENERATE)
+    run_absl(main)

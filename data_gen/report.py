@@ -33,7 +33,7 @@ from absl import flags
 
 from envs.env_utils import env_name_from_dataset, make_env
 from envs.maze_utils import free_cells
-from utils import flag_rules
+from utils import flag_defs as fd
 from utils.validation import run_absl
 
 MAZE_UNIT, OFFSET = 4.0, 4.0  # OGBench's maze geometry (envs/maze_utils.MazeOracle reads the same from the env)
@@ -179,13 +179,14 @@ def report(paths, names=None, figure_path=None):
 
 FLAGS = flags.FLAGS
 flags.DEFINE_list('dataset_paths', None, 'One or two .npz dataset files (comma-separated).')
+fd.declare('dataset_paths', fd.Bounds('custom', words='one or two existing .npz files, comma-separated',
+                                      test=lambda v: 1 <= len(v) <= 2 and all(os.path.isfile(os.path.expanduser(p))
+                                                                              for p in v)))
 flags.DEFINE_list('dataset_names', None, 'Their dataset names, if the file names are not <name>.npz.')
-flags.DEFINE_string('figure_path', None, 'PNG of per-cell visits (default: <first file without .npz>_cells.png).')
+fd.text('figure_path', None, 'PNG of per-cell visits (default: <first file without .npz>_cells.png).', 'writable_file')
 
 
 def main(_):
-    if not FLAGS.dataset_paths:
-        raise SystemExit('--dataset_paths is required (one or two .npz files).')
     figure = FLAGS.figure_path or os.path.expanduser(FLAGS.dataset_paths[0]).replace('.npz', '') + '_cells.png'
     try:
         summaries = report(FLAGS.dataset_paths, FLAGS.dataset_names, figure)
@@ -197,4 +198,4 @@ def main(_):
 
 
 if __name__ == '__main__':
-    run_absl(main, flag_rules.REPORT)
+    run_absl(main)

@@ -39,35 +39,44 @@ if __package__ in (None, ''):  # allow `python data_gen/train_expert.py` from th
 from absl import flags
 from ml_collections import config_flags
 
+from agents.sac import SACAgent
 from data_gen.expert_training import RUN_SETTINGS, ExpertTrainingError, train
 from data_gen.online_envs import ONLINE_ENVS
-from utils import flag_rules
+from utils import flag_defs as fd
 from utils.validation import run_absl
 
 FLAGS = flags.FLAGS
-flags.DEFINE_string('env_name', 'online-ant-xy-v0', f'Online task: one of {sorted(ONLINE_ENVS)}.')
-flags.DEFINE_string('save_dir', 'experts/ant', 'Output directory (flags.json, csv logs, checkpoints).')
-flags.DEFINE_integer('seed', 0, 'Seed of everything (agent init, env, directions, random actions, batches).')
-flags.DEFINE_integer('train_steps', 400_000, 'Environment steps (400000 ant, 40000000 humanoid).')
-flags.DEFINE_integer('max_episode_steps', 1000, 'Time limit of training and evaluation episodes (OGBench: 1000).')
-flags.DEFINE_integer('train_interval', 1, 'One gradient update every N env steps (1 ant, 4 humanoid).')
-flags.DEFINE_integer('start_training', 10_000,
-                     'Random actions for the first N env steps; updates start once the buffer holds N transitions.')
-flags.DEFINE_integer('buffer_size', 1_000_000, 'Replay buffer capacity.')
-flags.DEFINE_integer('log_interval', 5_000, 'Write a train.csv row every N env steps.')
-flags.DEFINE_integer('eval_interval', 100_000, 'Evaluate every N env steps (and at the end).')
-flags.DEFINE_integer('eval_episodes', 50, 'Evaluation episodes (deterministic actions).')
-flags.DEFINE_integer('save_interval', 400_000, 'Write params_<step>.msgpack every N env steps (and at the end).')
-flags.DEFINE_integer('checkpoint_interval', 50_000, 'Rewrite the resumable resume.msgpack every N env steps.')
+fd.choice('env_name', 'online-ant-xy-v0', sorted(ONLINE_ENVS), f'Online task: one of {sorted(ONLINE_ENVS)}.')
+fd.text('save_dir', 'experts/ant', 'Output directory (flags.json, csv logs, checkpoints).', 'writable_dir')
+fd.integer('seed', 0, 'Seed of everything (agent init, env, directions, random actions, batches).', 0, fd.SEED_MAX)
+fd.integer('train_steps', 400_000, 'Environment steps (400000 ant, 40000000 humanoid).', 1)
+fd.integer('max_episode_steps', 1000, 'Time limit of training and evaluation episodes (OGBench: 1000).', 1)
+fd.integer('train_interval', 1, 'One gradient update every N env steps (1 ant, 4 humanoid).', 1)
+fd.integer('start_training', 10_000,
+           'Random actions for the first N env steps; updates start once the buffer holds N transitions.', 1)
+fd.integer('buffer_size', 1_000_000, 'Replay buffer capacity.', 1, 20_000_000,
+           fix='the replay buffer is allocated up front (a 20M-transition humanoid buffer is about 13 GB)')
+fd.integer('log_interval', 5_000, 'Write a train.csv row every N env steps.', 1)
+fd.integer('eval_interval', 100_000, 'Evaluate every N env steps (and at the end).', 1)
+fd.integer('eval_episodes', 50, 'Evaluation episodes (deterministic actions).', 1)
+fd.integer('save_interval', 400_000, 'Write params_<step>.msgpack every N env steps (and at the end).', 1)
+fd.integer('checkpoint_interval', 50_000, 'Rewrite the resumable resume.msgpack every N env steps.', 1)
 flags.DEFINE_bool('resume', False, 'Continue from <save_dir>/resume.msgpack (same env, seed and agent config).')
 flags.DEFINE_bool('overwrite', False, 'Allow starting a new run in a save_dir that already holds one.')
 flags.DEFINE_bool('progress', True, 'Show a progress bar.')
+flags.register_multi_flags_validator(['buffer_size', 'start_training'],
+                                     lambda f: f['buffer_size'] >= f['start_training'],
+                                     '--buffer_size must be >= --start_training (the first update samples a full buffer)')
 config_flags.DEFINE_config_file('agent', os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                                                       'agents', 'sac.py'), lock_config=False)
 
 
 def main(_):
     args = types.SimpleNamespace(**{k: FLAGS[k].value for k in RUN_SETTINGS})
+    try:
+        SACAgent.check_config(FLAGS.agent)
+    except ValueError as e:
+        raise SystemExit(str(e)) from None
     try:
         run = train(args, FLAGS.agent)
     except ExpertTrainingError as e:
@@ -77,4 +86,4 @@ def main(_):
 
 
 if __name__ == '__main__':
-    run_absl(main, flag_rules.TRAIN_EXPERT)
+    run_absl(main)

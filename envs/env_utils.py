@@ -6,6 +6,7 @@ directory ``~/.ogbench/data`` unless ``--dataset_dir`` says otherwise) or at an 
 :func:`generate_command` names the ``data_gen`` command that makes a missing one.
 """
 
+import functools
 import os
 import shlex
 
@@ -46,6 +47,23 @@ def env_name_from_dataset(dataset_name):
         raise DatasetError(f'Cannot parse dataset name {dataset_name!r}: expected <env>-<maze>-<type>-v0, '
                            'e.g. pointmaze-medium-navigate-v0.')
     return '-'.join(parts[:-2] + parts[-1:])
+
+
+@functools.lru_cache(maxsize=1)
+def registered_env_ids():
+    """Every registered environment id (gymnasium's registry, with OGBench's ids)."""
+    import gymnasium
+    import ogbench  # noqa: F401  (registers OGBench's environment ids)
+
+    return frozenset(gymnasium.envs.registry)
+
+
+def is_registered_dataset(name):
+    """Whether ``name`` is a dataset name (<env>-<maze>-<type>-v0) of a registered environment."""
+    try:
+        return env_name_from_dataset(name) in registered_env_ids()
+    except DatasetError:
+        return False
 
 
 def parse_dataset_type(dataset_name):

@@ -111,8 +111,7 @@ def run_main_in_process(argv):
 
     from absl import flags
 
-    from utils.presets import explicit_agent_keys
-    from utils.validation import precheck_agent_flags
+    from utils.presets import explicit_agent_keys, precheck_agent_flags
 
     names = _project_flag_names(flags.FLAGS)
     set_aside = {name: flags.FLAGS[name] for name in names}

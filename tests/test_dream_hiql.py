@@ -175,11 +175,7 @@ def test_size_flags():
     assert suboptimal_request(flags, high) == 50
     flags = types.SimpleNamespace(suboptimal_transitions=30, suboptimal_ratio=None)
     assert suboptimal_request(flags, high) == 30
-    for bad in (dict(suboptimal_transitions=-1, suboptimal_ratio=None),
-                dict(suboptimal_transitions=None, suboptimal_ratio=-0.5),
-                dict(suboptimal_transitions=10, suboptimal_ratio=1.0)):
-        with pytest.raises(ValueError):
-            suboptimal_request(types.SimpleNamespace(**bad), high)
+    # a size <= 0 and both flags at once are refused where main.py defines them (tests/test_reliability.py)
 
 
 # --- mechanism switches (beyond the paper; the defaults above are the paper's method) ------------
@@ -369,7 +365,7 @@ def test_low_actor_data_both_takes_d_low_subgoals_from_d_low(two_regions):
 def test_unknown_switch_value_is_refused(two_regions):
     high, _ = two_regions
     for key, value in (('mix', 'values'), ('novelty', 'fixed'), ('novelty_input', 'pos'), ('low_actor_data', 'all')):
-        with pytest.raises(ValueError, match=f'--agent.{key}=.*is not one of'):
+        with pytest.raises(ValueError, match=f"--agent.{key} must be one of .* \\(got '{value}'\\)"):
             make_agent(high, tiny_config(**{key: value}))
 
 

@@ -82,31 +82,36 @@ def test_suboptimal_shape_mismatch(data_dir, tmp_path):
 
 
 FLAG_CASES = {
-    'eval_episodes': (['--eval_episodes=0'], '--eval_episodes must be > 0'),
-    'train_steps': (['--train_steps=-5'], '--train_steps must be > 0'),
-    'subgoal_steps': (['--agent.subgoal_steps=0'], '--agent.subgoal_steps must be > 0'),
-    'batch_size': (['--agent.batch_size=-1'], '--agent.batch_size must be > 0'),
+    'eval_episodes': (['--eval_episodes=0'],
+                      'flag --eval_episodes=0: 0 is not an integer in the range [1, 2147483647]'),
+    'train_steps': (['--train_steps=-5'], 'flag --train_steps=-5: -5 is not an integer in the range [1, 2147483647]'),
+    'subgoal_steps': (['--agent.subgoal_steps=0'], '--agent.subgoal_steps must be in 1..2147483647 (got 0).'),
+    'batch_size': (['--agent.batch_size=-1'], '--agent.batch_size must be in 1..2147483647 (got -1).'),
     'probabilities': (['--agent.value_p_curgoal=0.5'], 'must sum to 1'),
     'a_plus': (['--agent=agents/dream_hiql.py', '--agent.a_plus=0.0', '--suboptimal_dataset_name=' + NAME],
                'a_plus (0.0) must be greater'),
     'negative_transitions': (['--suboptimal_dataset_name=' + NAME, '--suboptimal_transitions=-3'],
-                             '--suboptimal_transitions must be > 0'),
+                             'flag --suboptimal_transitions=-3: -3 is not a positive integer'),
     'negative_ratio': (['--suboptimal_dataset_name=' + NAME, '--suboptimal_ratio=-0.5'],
-                       '--suboptimal_ratio must be > 0'),
+                       'flag --suboptimal_ratio=-0.5: must be > 0'),
     'too_many': (['--suboptimal_dataset_name=' + NAME, '--suboptimal_transitions=999999'], 'holds only'),
     'both_size_flags': (['--suboptimal_dataset_name=' + NAME, '--suboptimal_transitions=10', '--suboptimal_ratio=0.5'],
-                        'Pass only one of --suboptimal_transitions and --suboptimal_ratio.'),
-    'preset': (['--preset=huge'], 'Unknown --preset'),
+                        'At most one of (suboptimal_transitions, suboptimal_ratio) must have a value other than None.'),
+    'preset': (['--preset=huge'], 'flag --preset=huge: value should be one of <cpu|cpu_long|none|tiny>'),
     'no_d_low': (['--agent=agents/dream_hiql.py'],
                  'pointmaze-medium-navigate_noise30-v0.npz does not exist; make it with: python '
                  'data_gen/generate_locomaze.py --env_name=pointmaze-medium-v0 --dataset_type=navigate --noise=30'),
     'warmup': (['--agent=agents/dream_hiql.py', '--agent.warmup_steps=-1', '--suboptimal_dataset_name=' + NAME],
-               'warmup_steps must be >= 0'),
-    'discount': (['--agent.discount=1.5'], '--agent.discount must be in (0, 1] (got 1.5).'),
+               '--agent.warmup_steps must be in 0..2147483647 (got -1).'),
+    'discount': (['--agent.discount=1.5'], '--agent.discount must be in [0, 1) (got 1.5).'),
     'expectile': (['--agent.expectile=1'], '--agent.expectile must be in (0, 1) (got 1'),
     'resume_and_overwrite': (['--resume', '--overwrite'],
-                             '--resume continues a run and --overwrite restarts it: pass only one.'),
-    'num_seeds_on_host_sampler': (['--num_seeds=2', '--sampler=host'], '--num_seeds > 1 needs --sampler=device.'),
+                             'flags resume=True, overwrite=True: At most one of (resume, overwrite) must be True.'),
+    'discount_of_one': (['--agent.discount=1'], '--agent.discount must be in [0, 1) (got 1.0).'),
+    'seeds_past_32_bits': (['--seed=4294967295', '--num_seeds=2'], '--seed + --num_seeds - 1 must be <= 4294967295'),
+    'restore_without_epoch': (['--restore_path=/tmp'], '--restore_path needs --restore_epoch=STEP'),
+    'num_seeds_on_host_sampler': (['--num_seeds=2', '--sampler=host'],
+                                  'flags num_seeds=2, sampler=host: --num_seeds > 1 needs --sampler=device'),
 }
 
 
@@ -145,7 +150,7 @@ def test_two_dataset_agent_on_a_dataset_without_a_default_noisy_one(tmp_path):
 # The other entry points of docs/errors.md with a one-line error: (command, exit code, message).
 OTHER_ENTRY_POINTS = {
     'bench_scale': ([os.path.join(ROOT, 'bench', 'bench.py'), '--scales=huge'], 2,
-                    "error: --scales must be a comma-separated list of cpu, paper, tiny (got ['huge'])."),
+                    "error: flag --scales=['huge']: must be a comma-separated list of cpu, paper, tiny (see --help)."),
     'aggregate_reps': (['-m', 'tools.aggregate', '{tmp}', '--out_dir={tmp}/out', '--reps=10'], 2,
                        'error: --reps must be >= 100 (got 10); the default is 10000.'),
 }

@@ -58,7 +58,7 @@ from absl import flags
 from agents import agents
 from envs.env_utils import env_name_from_dataset, make_env
 from utils.agent_maps import grid_observations, make_maps, read_run  # noqa: F401  (grid_observations: tests)
-from utils import flag_rules
+from utils import flag_defs as fd
 from utils.flax_utils import restore_agent
 from utils.validation import run_absl
 
@@ -109,15 +109,15 @@ def load_agent(run_dir, run_info, env, step=None, allow_pickle=False):
 
 
 def define_flags():
-    flags.DEFINE_string('run_dir', None, 'A main.py run directory (holds flags.json and params_<step>.msgpack).')
-    flags.DEFINE_integer('step', None, 'Checkpoint step (default: the latest params_<step>.msgpack).')
+    fd.text('run_dir', None, 'A main.py run directory (holds flags.json and params_<step>.msgpack).', 'existing_dir',
+            optional=False, fix='a main.py run directory (holds flags.json)')
+    fd.integer('step', None, 'Checkpoint step (default: the latest params_<step>.msgpack).', 0)
     flags.DEFINE_bool('allow_pickle', False, 'Also open a run\'s older params_<step>.pkl checkpoints (pickle can run '
                       'code when opened: only for runs you trust).')
-    flags.DEFINE_integer('task_id', 1, 'Evaluation task (1-5).')
-    flags.DEFINE_string('out_dir', None, 'Where the PNGs go (default: the run directory).')
-    flags.DEFINE_integer('grid_per_cell', 8, 'Grid points per maze-cell side.')
-    flags.DEFINE_integer('eval_episodes', None, "Episodes to draw (default: the run's --eval_episodes).")
-    flags.mark_flag_as_required('run_dir')
+    fd.integer('task_id', 1, 'Evaluation task (1-5).', 1, 5)
+    fd.text('out_dir', None, 'Where the PNGs go (default: the run directory).', 'writable_dir')
+    fd.integer('grid_per_cell', 8, 'Grid points per maze-cell side.', 1, 64)  # per_cell^2 value calls per cell
+    fd.integer('eval_episodes', None, "Episodes to draw (default: the run's --eval_episodes).", 1)
 
 
 def main(_):
@@ -142,4 +142,4 @@ def main(_):
 
 if __name__ == '__main__':
     define_flags()
-    run_absl(main, flag_rules.PLOT_MAPS)
+    run_absl(main)

@@ -53,9 +53,9 @@ import time
 
 from tools.cells import DEFAULT_SEEDS, SCALES, enumerate_cells, normalize_task, parse_cell
 from tools.runs import REPO_ROOT, has_rolling_checkpoint, run_status
-from utils import flag_rules
 from utils.environment import checkout_commit
-from utils.validation import OneLineArgumentParser, check_args, run_cli
+from utils.flag_defs import arg_type
+from utils.validation import OneLineArgumentParser, run_cli
 
 
 def parse_shard(text):
@@ -241,19 +241,22 @@ def make_parser():
     p.add_argument('--shard', default=_env('SHARD', '0/1'), help='i/n: run cells i, i+n, ... (env SHARD)')
     p.add_argument('--dry_run', action='store_true', default=_env('DRY_RUN', '0') not in ('0', 'false', 'False'),
                    help='print the commands, run nothing (env DRY_RUN=1)')
-    p.add_argument('--workers', type=int, default=_env('WORKERS', '1'), help='cells at a time (env WORKERS)')
+    p.add_argument('--workers', type=arg_type('integer', low=1), default=_env('WORKERS', '1'),
+                   help='cells at a time (env WORKERS)')
     p.add_argument('--ray_address', default=_env('RAY_ADDRESS'),
                    help='submit one Ray task per cell to this cluster ("local": start one here; env RAY_ADDRESS)')
-    p.add_argument('--ray_cpus_per_cell', type=float, default=1.0)
-    p.add_argument('--ray_gpus_per_cell', type=float, default=0.0, help='e.g. 1 on a GPU cluster')
-    p.add_argument('--ray_local_cpus', type=int, default=None, help='CPUs of a --ray_address=local cluster')
-    p.add_argument('--save_dir', default=_env('SAVE_DIR', 'exp'), help='env SAVE_DIR (default exp)')
+    p.add_argument('--ray_cpus_per_cell', type=arg_type('number', low=0, low_open=True), default=1.0)
+    p.add_argument('--ray_gpus_per_cell', type=arg_type('number', low=0), default=0.0, help='e.g. 1 on a GPU cluster')
+    p.add_argument('--ray_local_cpus', type=arg_type('integer', low=1), default=None,
+                   help='CPUs of a --ray_address=local cluster')
+    p.add_argument('--save_dir', type=arg_type('writable_dir'), default=_env('SAVE_DIR', 'exp'),
+                   help='env SAVE_DIR (default exp)')
     p.add_argument('--python', default=_env('PYTHON', sys.executable), help='interpreter for main.py (env PYTHON)')
     p.add_argument('--extra_args', default=_env('EXTRA_ARGS', ''), help='appended to every command (env EXTRA_ARGS)')
     p.add_argument('--unfinished', default=_env('UNFINISHED', 'overwrite'), choices=('overwrite', 'resume'),
                    help='a started, unfinished cell: restart it (--overwrite) or continue it (--resume, where '
                         'main.py left a rolling checkpoint); env UNFINISHED')
-    p.add_argument('--active_grace_s', type=float, default=_env('ACTIVE_GRACE_S', 600.0),
+    p.add_argument('--active_grace_s', type=arg_type('number', low=0), default=_env('ACTIVE_GRACE_S', 600.0),
                    help='skip an unfinished run whose files changed this recently (running elsewhere); 0: never '
                         '(env ACTIVE_GRACE_S)')
     p.add_argument('--dry_run_cmd', default=None, help='run this shell template instead of main.py (tests)')
@@ -299,7 +302,6 @@ def launch_command(cell, status, args):
 
 def main(argv=None, echo=print):
     args = make_parser().parse_args(argv)
-    check_args(vars(args), *flag_rules.ENTRY_POINTS['tools/sweep.py'][1])
     try:
         cells, mine = plan(args)
     except ValueError as e:

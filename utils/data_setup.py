@@ -31,6 +31,7 @@ import jax
 from envs.env_utils import DatasetError, dataset_paths, suboptimal_dataset_name
 from utils.datasets import (JAX_SAMPLERS, NUMPY_SAMPLERS, DualDataset, JaxDualSampler, concatenate_datasets,
                             device_arrays, load_dataset, take_episodes)
+from utils.validation import UserError
 
 
 @dataclasses.dataclass
@@ -71,17 +72,12 @@ def make_samplers(config):
 
 
 def suboptimal_request(flags, high):
-    """The number of D_low transitions asked for (None = all of them)."""
+    """The number of D_low transitions asked for (None = all of them). main.py's flag definitions hold the
+    ranges (> 0) and that only one of the two is given."""
     count, ratio = flags.suboptimal_transitions, flags.suboptimal_ratio
-    if count is not None and ratio is not None:
-        raise ValueError('Pass only one of --suboptimal_transitions and --suboptimal_ratio.')
     if count is not None:
-        if count <= 0:
-            raise ValueError(f'--suboptimal_transitions must be > 0 (got {count}).')
         return int(count)
     if ratio is not None:
-        if ratio <= 0:
-            raise ValueError(f'--suboptimal_ratio must be > 0 (got {ratio}).')
         return int(round(ratio * high.num_transitions()))
     return None
 
@@ -191,3 +187,34 @@ def assemble(config, high, low=None, val=None, low_val=None, summary=None, compl
     return TrainingData(jax_sampler=jax_sampler, numpy_sampler=numpy_sampler, data=jax.device_put(data),
                         val_data=None if val_data is None else jax.device_put(val_data), agent_config=config,
                         summary=summary)
+
+
+def available_device_bytes():
+    """(bytes free on JAX's default device, its name): the accelerator's free memory, or the host's
+    available memory on CPU; (None, name) when it cannot be told."""
+    import jax
+
+    device = jax.devices()[0]
+    try:
+        stats = device.memory_stats() or {}
+    except Exception:  # noqa: BLE001 (backends without memory statistics)
+        stats = {}
+    if 'bytes_limit' in stats:
+        return stats['bytes_limit'] - stats.get('bytes_in_use', 0), device.platform
+    try:
+        with open('/proc/meminfo') as f:
+            info = dict(line.split(':', 1) for line in f)
+        return int(info['MemAvailable'].split()[0]) * 1024, device.platform
+    except (OSError, KeyError, ValueError):
+        return None, device.platform
+
+
+def check_fits(needed, what, fix):
+    """Stop before allocating ``needed`` bytes that the device cannot hold (the estimate and the free memory named)."""
+    free, platform = available_device_bytes()
+    if free is not None and needed > free:
+        raise UserError(f'{what} need about {needed / 2**30:.2f} GiB on the {platform} device but only '
+                        f'{free / 2**30:.2f} GiB is free; {fix}.')
+
+
+# --- parse errors as one line -------------------------------------------------------------------

@@ -92,8 +92,6 @@ def evaluate(agent, envs, task_id, num_episodes, seed=0, temperature=0.0, eval_g
 
     ``trajectories``: None, or a list that receives every episode's record (module docstring).
     """
-    if num_episodes <= 0:
-        raise ValueError('--eval_episodes must be > 0.')
     results = collections.defaultdict(list)
     for start in range(0, num_episodes, len(envs)):
         ids = np.arange(start, min(start + len(envs), num_episodes))

@@ -11,6 +11,11 @@ written to the run's ``flags.json``. Agent defaults stay the paper's (``--preset
 * ``tiny``: seconds-long smoke runs for tests and CI; it learns nothing useful.
 """
 
+import importlib.util
+import os
+
+from utils.validation import fail
+
 PRESETS = {
     'none': dict(agent={}, run={}),
     'cpu': dict(
@@ -65,3 +70,32 @@ def apply_preset(name, config, flags_obj, argv):
             flags_obj[key].value = value
             changed[key] = value
     return changed
+
+
+def agent_file_from_argv(argv, default='agents/hiql.py'):
+    path = default
+    for i, arg in enumerate(argv):
+        if arg.startswith('--agent='):
+            path = arg.split('=', 1)[1]
+        elif arg == '--agent' and i + 1 < len(argv):
+            path = argv[i + 1]
+    return path
+
+
+def precheck_agent_flags(argv, explicit_keys):
+    """Catch a missing agent file or an unknown ``--agent.KEY`` before absl prints a traceback for it.
+
+    ``explicit_keys``: the ``--agent.KEY`` names given on the command line.
+    """
+    path = agent_file_from_argv(argv)
+    if not os.path.exists(path):
+        fail(f'--agent={path}: no such agent config file (choose one of agents/*.py, e.g. --agent=agents/hiql.py).')
+    spec = importlib.util.spec_from_file_location('_agent_config_check', path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    if not hasattr(module, 'get_config'):
+        fail(f'--agent={path} has no get_config(); an agent file ends with one (see agents/hiql.py).')
+    known = set(module.get_config().keys())
+    for key in sorted(explicit_keys):
+        if key not in known:
+            fail(f'--agent.{key}: {path} has no config entry {key!r}; known entries: {", ".join(sorted(known))}.')
