@@ -66,7 +66,8 @@ flags.DEFINE_bool('overwrite', False, 'Allow starting a new run in a save_dir th
 flags.DEFINE_bool('progress', True, 'Show a progress bar.')
 flags.register_multi_flags_validator(['buffer_size', 'start_training'],
                                      lambda f: f['buffer_size'] >= f['start_training'],
-                                     '--buffer_size must be >= --start_training (the first update samples a full buffer)')
+                                     '--buffer_size must be >= --start_training (updates start once the buffer holds '
+                                     '--start_training transitions)')
 config_flags.DEFINE_config_file('agent', os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                                                       'agents', 'sac.py'), lock_config=False)
 

@@ -144,7 +144,8 @@ def at_the_ends(b):
         return options + [[o] for o in options] + [options, options[0] + 'x', [options[0] + 'x'], '', []]
     return ['ok', '', '.', '..', 'a/b', '/proc/none/x', '/tmp', ROOT, MAIN_PY, [MAIN_PY], [MAIN_PY] * 3, [ROOT],
             'pointmaze-medium-navigate-v0', 'antmaze-large-navigate_noise2-v0', 'pointmaze-medium-v0',
-            'antmaze-giant-v0', 'nope-maze-navigate-v0', 'cube-single-v0', (1,), (512, 512), (0,), (512, 0), (-1,), (), (2.0,), (True,)]
+            'antmaze-giant-v0', 'nope-maze-navigate-v0', 'cube-single-v0', (1,), (512, 512), (0,), (512, 0), (-1,), (),
+            (2.0,), (True,)]
 
 
 GENERIC = st.one_of(st.integers(-2 ** 40, 2 ** 40), st.floats(allow_nan=True, allow_infinity=True),
@@ -232,21 +233,30 @@ def agent_rules_hold(agent, key, v):
                 and config['latent_dim'] % config['dim_per_component'])
 
 
+class NotJudged(Exception):
+    """A value no parser would hand over to this check (another type, a NUL byte): nothing to judge."""
+
+
+def require(condition):
+    if not condition:
+        raise NotJudged
+
+
 def judge(entry, v):
     """(expected verdict, refusal message or None) for the value ``v`` drawn for ``entry``."""
     script, prefix, name, b = entry
     if prefix == '--agent.':
         key, _, agent = name.partition('@')
         v, refusal = agent_refusal(agent, key, v)
-        assume(refusal != 'type')  # refused by the config's types: nothing for the bounds to say
+        require(refusal != 'type')  # refused by the config's types: nothing for the bounds to say
         return declared_verdict(script, name, b, v) and agent_rules_hold(agent, key, v), refusal
     if script in flag_docs.ARGPARSE_SCRIPTS:
-        assume(name != 'roots' or isinstance(v, list))  # argparse hands the positional arguments over as a list
+        require(name != 'roots' or isinstance(v, list))  # argparse hands the positional arguments over as a list
         if script != 'tools/aggregate.py':
             v = as_parsed(b, as_text(v))
         return declared_verdict(script, name, b, v), argparse_refusal(script, prefix, name, v)
     text = as_text(v)
-    assume('\0' not in text)  # no command line holds one
+    require('\0' not in text)  # no command line holds one
     parsed = as_parsed(b, text)
     expected = parsed is not None and declared_verdict(script, name, b, parsed)
     if expected and (script, name) == ('main.py', 'num_seeds'):  # seeds seed..seed+N-1 (seed 0 here) are 32-bit
@@ -265,6 +275,8 @@ def test_every_entry_point_refuses_exactly_what_its_bounds_exclude(data, tmp_pat
     os.chdir(tmp_path_factory.getbasetemp())  # relative paths drawn as values resolve in a scratch directory
     try:
         expected, refusal = judge(entry, value)
+    except NotJudged:
+        assume(False)
     finally:
         os.chdir(ROOT)
     script, prefix, name, _ = entry
@@ -280,10 +292,8 @@ def test_every_entry_point_at_its_declared_ends():
         for value in at_the_ends(entry[3]):
             try:
                 expected, refusal = judge(entry, value)
-            except Exception as e:  # hypothesis' assume outside a test: a value of another type
-                if type(e).__name__ == 'UnsatisfiedAssumption':
-                    continue
-                raise
+            except NotJudged:
+                continue
             assert (refusal is None) == expected, (entry[0], entry[1], entry[2], value, refusal)
             checked += 1
     assert checked > 1000
