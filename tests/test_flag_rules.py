@@ -178,7 +178,12 @@ def absl_refusal(script, name, text):
 
 
 def argparse_refusal(script, prefix, name, v):
-    if script == 'tools/aggregate.py':  # still a table (utils/flag_rules.py)
+    """None if ``script``'s argparse parser accepts the value (with its required arguments), else its one line."""
+    import contextlib
+    import io
+
+    module = flag_docs.importlib.import_module(script[:-3].replace('/', '.'))
+    if not hasattr(module, 'make_parser'):  # tools/aggregate.py: still a table (utils/flag_rules.py)
         from utils import flag_rules
         from utils.validation import check_args
         try:
@@ -186,17 +191,21 @@ def argparse_refusal(script, prefix, name, v):
         except SystemExit as e:
             return str(e.code)
         return None
-    import contextlib
-    import io
-
+    args = [*map(as_text, v)] if prefix == '' else [f'--{name}={as_text(v)}']  # a positional list: one per item
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
         try:
-            flag_docs.importlib.import_module('tools.sweep').make_parser().parse_args(
-                ['--experiment=x', f'--{name}={as_text(v)}'])
+            module.make_parser().parse_args(REQUIRED_ARGS[script](prefix) + args)
         except SystemExit:
             return err.getvalue().strip()
     return None
+
+
+# What the argparse scripts need besides the drawn value (by the drawn value's prefix: '' for a positional one).
+REQUIRED_ARGS = {
+    'tools/sweep.py': lambda prefix: ['--experiment=x'],
+    'tools/aggregate.py': lambda prefix: ['--out_dir=/tmp/never/aggregated'] + ([ROOT] if prefix else []),
+}
 
 
 def agent_refusal(agent, key, v):
@@ -251,10 +260,16 @@ def judge(entry, v):
         require(refusal != 'type')  # refused by the config's types: nothing for the bounds to say
         return declared_verdict(script, name, b, v) and agent_rules_hold(agent, key, v), refusal
     if script in flag_docs.ARGPARSE_SCRIPTS:
-        require(name != 'roots' or isinstance(v, list))  # argparse hands the positional arguments over as a list
-        if script != 'tools/aggregate.py':
-            v = as_parsed(b, as_text(v))
-        return declared_verdict(script, name, b, v), argparse_refusal(script, prefix, name, v)
+        if prefix == '':
+            require(isinstance(v, list))  # argparse hands positional arguments over as a list
+        refusal = argparse_refusal(script, prefix, name, v)
+        if not hasattr(flag_docs.importlib.import_module(script[:-3].replace('/', '.')), 'make_parser'):
+            return declared_verdict(script, name, b, v), refusal  # the table judges the values argparse made
+        if prefix == '':  # a positional list, each item judged by the bounds (argparse: at least one)
+            items = [as_parsed(b, as_text(x)) for x in v]
+            return (len(items) > 0 and all(declared_verdict(script, name, b, x) for x in items)
+                    if b.kind != 'custom' else declared_verdict(script, name, b, v)), refusal
+        return declared_verdict(script, name, b, as_parsed(b, as_text(v))), refusal
     text = as_text(v)
     require('\0' not in text)  # no command line holds one
     parsed = as_parsed(b, text)

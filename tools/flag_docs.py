@@ -74,12 +74,13 @@ def script_flags(script):
 
 
 def argparse_bounds(script):
-    """{(prefix, name): Bounds} of an argparse script's checked arguments."""
-    if script == 'tools/aggregate.py':  # its bounds are still a table (utils/flag_rules.py)
+    """{(prefix, name): Bounds} of an argparse script's checked arguments ('' for a positional one)."""
+    module = importlib.import_module(script[:-3].replace('/', '.'))
+    if not hasattr(module, 'make_parser'):  # tools/aggregate.py until its bounds move into argparse types
         from utils import flag_rules
         return {(p, n): b for p, table in flag_rules.ENTRY_POINTS[script][1] for n, b in table.items()}
-    parser = importlib.import_module(script[:-3].replace('/', '.')).make_parser()
-    return {('--', a.dest): a.type.bounds for a in parser._actions if hasattr(a.type, 'bounds')}
+    return {('--' if a.option_strings else '', a.dest): a.type.bounds
+            for a in module.make_parser()._actions if hasattr(a.type, 'bounds')}
 
 
 def agent_classes(script):
