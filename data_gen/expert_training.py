@@ -18,7 +18,7 @@ import numpy as np
 import tqdm
 
 from data_gen.expert_utils import ReplayBuffer, create_expert, evaluate_expert, read_flags_json
-from data_gen.online_envs import ONLINE_ENVS, get_env_state, make_online_env, set_env_state
+from data_gen.online_envs import get_env_state, make_online_env, set_env_state
 from utils.flax_utils import load_state, save_agent, save_state
 from utils.log_utils import CsvLogger, write_json
 
@@ -26,7 +26,7 @@ RESUME_FILE = 'resume.msgpack'
 RESUME_FORMAT = 'expert-training-state'
 RUN_SETTINGS = ('env_name', 'save_dir', 'seed', 'train_steps', 'max_episode_steps', 'train_interval',
                 'start_training', 'buffer_size', 'log_interval', 'eval_interval', 'eval_episodes', 'save_interval',
-                'checkpoint_interval', 'resume', 'overwrite', 'progress', 'fall_height')
+                'checkpoint_interval', 'resume', 'overwrite', 'progress')
 
 
 class ExpertTrainingError(ValueError):
@@ -68,34 +68,14 @@ class RunState:
                    tuple(meta['episode']), [tuple(f) for f in meta['finished']])
 
 
-def validate(args):
-    checks = [
-        (args.env_name in ONLINE_ENVS, f'--env_name must be one of {sorted(ONLINE_ENVS)}'),
-        (args.train_steps > 0, '--train_steps must be > 0'),
-        (args.max_episode_steps > 0, '--max_episode_steps must be > 0'),
-        (args.train_interval > 0, '--train_interval must be > 0'),
-        (args.start_training >= 1, '--start_training must be >= 1'),
-        (args.buffer_size >= args.start_training, '--buffer_size must be >= --start_training'),
-        (min(args.log_interval, args.eval_interval, args.save_interval, args.checkpoint_interval) > 0,
-         'the --*_interval flags must be > 0'),
-        (args.eval_episodes > 0, '--eval_episodes must be > 0'),
-        (args.fall_height >= 0, '--fall_height must be >= 0 (0: no early termination)'),
-        (args.fall_height == 0 or ONLINE_ENVS[args.env_name][2] == 'humanoid',
-         '--fall_height is a humanoid option (the ant terminates on its own when it falls); leave it at 0'),
-    ]
-    for ok, message in checks:
-        if not ok:
-            raise ExpertTrainingError(message)
-
-
 def json_config(config):
     """The agent config as flags.json stores it (tuples become lists)."""
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dict(config).items()}
 
 
 def train(args, agent_config):
-    """Train (or, with ``args.resume``, continue) one expert; returns the final :class:`RunState`."""
-    validate(args)
+    """Train (or, with ``args.resume``, continue) one expert; returns the final :class:`RunState`. The ranges of
+    ``args`` are data_gen/train_expert.py's flag definitions, checked when it parses them."""
     save_dir = os.path.expanduser(args.save_dir)
     resume_path = os.path.join(save_dir, RESUME_FILE)
     flags_path = os.path.join(save_dir, 'flags.json')
@@ -108,8 +88,7 @@ def train(args, agent_config):
     os.makedirs(save_dir, exist_ok=True)
 
     # --- setup (do not change: seeding) ---
-    env = make_online_env(args.env_name, seed=args.seed, max_episode_steps=args.max_episode_steps,
-                          fall_height=args.fall_height)
+    env = make_online_env(args.env_name, seed=args.seed, max_episode_steps=args.max_episode_steps)
     obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
     agent_seed, host_seed, eval_seed = (int(s) for s in np.random.SeedSequence(args.seed).generate_state(3))
     agent = create_expert(agent_config, obs_dim, act_dim, seed=agent_seed)
@@ -117,8 +96,7 @@ def train(args, agent_config):
     explore_key = jax.random.PRNGKey(host_seed)
     if args.resume:
         stored = read_flags_json(save_dir)
-        stored['flags'].setdefault('fall_height', 0.0)  # runs from before the option never terminated on a fall
-        changed = {k: stored['flags'].get(k) for k in ('env_name', 'seed', 'max_episode_steps', 'fall_height')
+        changed = {k: stored['flags'].get(k) for k in ('env_name', 'seed', 'max_episode_steps')
                    if stored['flags'].get(k) != getattr(args, k)}
         if stored['agent'] != stored_config:
             changed['agent'] = stored['agent']
@@ -174,7 +152,6 @@ def train(args, agent_config):
                 metrics['training/episode_return'] = float(episodes[:, 0].mean())
                 metrics['training/episode_length'] = float(episodes[:, 1].mean())
                 metrics['training/displacement_per_step'] = float((episodes[:, 2] / episodes[:, 1]).mean())
-                metrics['training/episodes'] = len(episodes)
             metrics['training/buffer_size'] = run.buffer.size
             metrics['time/env_steps_per_sec'] = steps_since_log / max(elapsed, 1e-9)
             metrics['time/updates_per_sec'] = updates_since_log / max(elapsed, 1e-9)
