@@ -188,7 +188,9 @@ def test_one_seed_arms_get_no_verdict_and_leave_the_over_tasks_row():
          ('maze-c', 'cpu'): Cell([0.9])}
     y = {('maze-a', 'cpu'): Cell([0.1, 0.2, 0.3]), ('maze-b', 'cpu'): Cell([0.1, 0.2, 0.3]),
          ('maze-c', 'cpu'): Cell([0.1])}
-    md, out = tables._improvement_rows([('X', x), ('Y', y)], [('X', 'Y')], [('cpu', 'maze')])
+    columns = [('X', x), ('Y', y)]
+    md, out = tables._improvement_rows(columns, [('X', 'Y')], [('cpu', 'maze')],
+                                       tables._task_improvements(columns, [('X', 'Y')]))
     # Every X seed beats every Y seed in maze-a and maze-b: P(X > Y) = 1 in every resample, so [1.00, 1.00];
     # the over-tasks row is over those two (mean difference (50 + 40) / 2).
     assert md == [['X vs Y', 'maze-a (cpu)', '3, 3', '+50.0', '1.00 [1.00, 1.00] (better)', '2'],

@@ -3,21 +3,13 @@
     python -m tools.aggregate exp/table1_paper exp/table3_paper --out_dir=results/paper --table=table1,table3
     python -m tools.aggregate exp --out_dir=results/all --table=all
 
-Every directory under the roots holding a ``flags.json`` is a run (``tools.runs``). Finished runs (last
-evaluation step >= ``flags.train_steps``) are grouped by task, agent and setting (everything but the seed that
-can change a result: preset, evaluation protocol, dataset sizes, the D_low request, the resolved agent config)
-and averaged over seeds, one run per seed (a repeated seed is listed under "Notes"); unfinished and missing runs
-are listed in every Markdown file. Per seed: the mean overall success of the last three evaluations when a run
-has three after step 1, else its final one (``tools.runs.seed_score``); per group: mean, std (``ddof=0``) and
-rliable's bootstrap interval (``tools.stats``). The tables (``--table``, comma-separated, or ``all``) are those
-of ``tools.paper_tables``.
-
-Outputs in ``--out_dir``: ``<name>.md``, ``<name>.csv`` (a figure's holds the plotted numbers; ``# `` comment
-lines first: read with :func:`tools.tables.read_table_csv`), the PNGs, ``<name>_stats.csv`` (every interval
-estimate) and ``groups.csv`` with every group (``--groups_csv`` names it; empty leaves it out, so a figure built
-into a folder from other roots keeps the folder's). Each file records the command and commit that made it.
-Modules: this file is the command line; ``tools.tables`` loads the runs into a DataFrame, groups them and writes
-the files; ``tools.paper_tables`` holds each table's layout and the published numbers.
+Every directory under the roots holding a ``flags.json`` is a run (``tools.runs``). Finished runs are grouped by
+task, agent and setting (everything but the seed that can change a result) and averaged over seeds, one run per
+seed (``tools.tables``); unfinished and missing runs are listed in every Markdown file. The tables (``--table``,
+comma-separated, or ``all``) are those of ``tools.paper_tables``. Outputs in ``--out_dir``: ``<name>.md``,
+``<name>.csv`` (``# `` comment lines first: :func:`tools.tables.read_table_csv`), the PNGs, ``<name>_stats.csv``
+(every interval estimate) and ``groups.csv`` (``--groups_csv``; empty leaves it out), each with the command and
+commit that made it.
 """
 
 import shlex
@@ -50,8 +42,7 @@ def parse_seeds(text):
 
 
 def main(argv=None, recorded=None):
-    """``recorded``: (command, commit) to write in the files' headers in place of this call's own, so that a
-    rebuild into another folder (``tools.rebuild``) can be compared byte for byte with the committed files."""
+    """``recorded``: (command, commit) for the files' headers in place of this call's own (``tools.rebuild``)."""
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = OneLineArgumentParser(prog='python -m tools.aggregate', description=__doc__.split('\n\n')[0])
     parser.add_argument('roots', nargs='+', help='directories searched recursively for run directories')
@@ -77,10 +68,8 @@ def main(argv=None, recorded=None):
     except FileNotFoundError as e:
         raise SystemExit(f'error: {e}')
     runs = list(frame.run)
-    command, commit = recorded or (' '.join(shlex.quote(a) for a in ['python', '-m', 'tools.aggregate', *argv]),
-                                   checkout_commit())
-    ctx = tables.Context(command=command, commit=commit, runs=runs, groups=tables.build_groups(frame),
-                         out_dir=args.out_dir)
+    command, commit = recorded or (shlex.join(['python', '-m', 'tools.aggregate', *argv]), checkout_commit())
+    ctx = tables.Context(command, commit, runs, tables.build_groups(frame), args.out_dir)
     if args.groups_csv:
         tables.write_groups_csv(ctx, args.groups_csv)
     for name in names:

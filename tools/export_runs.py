@@ -5,9 +5,7 @@ results folder, or committed runs back into a sweep's layout (so that the sweep 
     python -m tools.export_runs results/cpu/runs/table1_cpu --to=~/dreamhiql_runs/sweeps --finished_only --keep_existing
 
 Each run directory under a root goes to ``DEST/<its path relative to the root's parent>/`` (checkpoints stay
-behind), each file written atomically. Unfinished runs are copied too, so the aggregator lists them;
-``--finished_only`` leaves them out, ``--keep_existing`` leaves alone every destination that exists already (a
-run going on there keeps its own, newer logs).
+behind), each file written atomically; ``--keep_existing`` leaves every existing destination alone.
 """
 
 import argparse
@@ -22,29 +20,21 @@ RUN_FILES = ('flags.json', 'train.csv', 'eval.csv', 'environment.json')  # the l
 
 
 def export_runs(roots, dest, match=None, finished_only=False, keep_existing=False):
-    """Copy RUN_FILES of every run dir under ``roots`` (whose path contains ``match``) into ``dest``.
-
-    Returns the destination run directories written, sorted.
-    """
-    dest = os.path.expanduser(dest)
+    """Copy RUN_FILES of every run dir under ``roots`` (whose path contains ``match``) into ``dest``; returns the
+    destination run directories written, sorted."""
     written = []
     for root in roots:
         base = os.path.dirname(os.path.normpath(os.path.abspath(root)))
         for run_dir in find_run_dirs([root]):
             rel = os.path.relpath(os.path.abspath(run_dir), base)
-            if match and match not in rel:
-                continue
-            if finished_only and run_status(run_dir) != 'finished':
-                continue
-            target = os.path.join(dest, rel)
-            if keep_existing and os.path.exists(target):
+            target = os.path.join(os.path.expanduser(dest), rel)
+            if ((match and match not in rel) or (finished_only and run_status(run_dir) != 'finished')
+                    or (keep_existing and os.path.exists(target))):
                 continue
             os.makedirs(target, exist_ok=True)
-            for name in RUN_FILES:
-                src = os.path.join(run_dir, name)
-                if os.path.exists(src):
-                    with atomic_output(os.path.join(target, name)) as tmp:
-                        shutil.copyfile(src, tmp)
+            for name in (n for n in RUN_FILES if os.path.exists(os.path.join(run_dir, n))):
+                with atomic_output(os.path.join(target, name)) as tmp:
+                    shutil.copyfile(os.path.join(run_dir, name), tmp)
             written.append(target)
     return sorted(written)
 

@@ -3,11 +3,9 @@
     python -m tools.mechanism RUN_DIR [RUN_DIR ...] [--steps=1000,10000,25000,50000] [--out=FILE.md]
     python -m tools.mechanism RUN_DIR [RUN_DIR ...] --final=r_high   # one number: the mean at the last step
 
-Reads each run's ``train.csv`` (the metrics of ``agents/dream_hiql.py``, method.md section 3.6) and prints one
-Markdown table: at each requested step (the logged step closest to it, the same in every run) the mean +- std
-over runs (ddof=0, as the tables) of R on D_high and D_low states, the share of the low-level advantage from
-V_explore's terms, the two low-level advantages and the two values: how a tie or a loss of DreamHIQL against
-HIQL gets explained. A run directory that has not finished (``tools.runs.run_status``) is left out and named.
+Prints one Markdown table of each run's ``train.csv`` metrics (``agents/dream_hiql.py``): at each requested step
+(the closest step every run logged) the mean ± std over runs (ddof=0) of R on D_high and D_low states, the
+explore share of the low-level advantage, the advantages and the values. Unfinished runs are left out and named.
 """
 
 import os
@@ -33,12 +31,6 @@ METRICS = (  # (train.csv column, table header)
 DEFAULT_STEPS = (1000, 10000, 25000, 50000)
 
 
-def finished_runs(run_dirs):
-    """(run dirs to use, run dirs left out): a dir with a flags.json must have finished to be used."""
-    left_out = [d for d in run_dirs if run_status(d) not in ('finished', 'absent')]
-    return [d for d in run_dirs if d not in left_out], left_out
-
-
 def shared_logs(run_dirs, logs=None):
     """(each run's train.csv as {step: row}, the steps every run logged); ``logs``: those already read. An
     error when a run has no DreamHIQL metrics or the runs share no step."""
@@ -62,27 +54,17 @@ def values_at(logs, step, column):
     return [float(log[step][column]) for log in logs if log[step].get(column) not in (None, '')]
 
 
-def final_values(run_dirs, columns=tuple(c for c, _ in METRICS), logs=None):
-    """(the last step every run logged, {column: [value of each run there]}); ``logs`` as :func:`shared_logs`."""
-    logs, common = shared_logs(run_dirs, logs)
-    step = max(common)
-    return step, {c: values_at(logs, step, c) for c in columns}
-
-
 def mechanism_table(run_dirs, steps=DEFAULT_STEPS):
-    """Markdown table (str) of the metrics at ``steps``, mean +- std over ``run_dirs``."""
+    """Markdown table (str) of the metrics at ``steps``, mean ± std over ``run_dirs``."""
     logs, common = shared_logs(run_dirs)
     rows = []
     for step in sorted({min(common, key=lambda c: (abs(c - s), c)) for s in steps}):  # closest common step
         cells = [str(step)]
-        for column, _ in METRICS:
-            values = values_at(logs, step, column)
-            if not values:
-                cells.append('-')
-            elif len(values) == 1:
-                cells.append(f'{values[0]:.3g}')
-            else:  # population std (ddof=0), as the aggregator's tables
+        for values in (values_at(logs, step, column) for column, _ in METRICS):
+            if len(values) > 1:
                 cells.append(f'{np.mean(values):.3g} ± {np.std(values):.2g}')
+            else:
+                cells.append(f'{values[0]:.3g}' if values else '-')
         rows.append(cells)
     return md_table(['step'] + [name for _, name in METRICS], rows) + '\n'
 
@@ -101,17 +83,18 @@ def main(argv=None):
         steps = [int(s) for s in args.steps.split(',') if s.strip()]
     except ValueError:
         raise SystemExit(f'error: --steps={args.steps!r} is not a comma-separated list of integers')
-    used, left_out = finished_runs(args.run_dirs)
+    left_out = [d for d in args.run_dirs if run_status(d) not in ('finished', 'absent')]
+    used = [d for d in args.run_dirs if d not in left_out]
     if args.final:
         if left_out:
             raise SystemExit(f'error: not finished: {", ".join(left_out)} (--final reads finished runs only)')
         column = next(c for c, _ in METRICS if c.endswith('/' + args.final))
-        _, values = final_values(used, [column])
-        if not values[column]:
+        logs, common = shared_logs(used)
+        values = values_at(logs, max(common), column)
+        if not values:
             raise SystemExit(f'error: no run logged {column}')
-        text = f'{np.mean(values[column]):.3f}'
-        print(text)
-        return text
+        print(f'{np.mean(values):.3f}')
+        return f'{np.mean(values):.3f}'
     text = f'{len(used)} run(s), mean ± std over runs:\n\n' + mechanism_table(used, steps)
     if left_out:
         text += f'\nLeft out (not finished): {", ".join(left_out)}\n'

@@ -1,10 +1,10 @@
 """The paper's tables and figures: each one's rows, columns, captions and the published numbers beside them.
 
-One builder per ``--table`` of ``tools.aggregate`` (:data:`BUILDERS`) writes its files from the groups of
-``tools.tables``: ``table1`` (tasks x agents), ``table2`` (DreamHIQL's warm-up x D_low transitions), ``table3``
-(HIQL merged / on D_high / DreamHIQL), ``fig3`` (success vs A_plus), ``figs45`` (DreamHIQL's gain over HIQL on
-D_high vs maze size), ``fig6`` (success vs --suboptimal_ratio), ``curves``, and beyond the paper ``ablation``
-(DreamHIQL's mechanism switches) and ``long`` (the ``--preset=cpu_long`` runs along training).
+One builder per ``--table`` of ``tools.aggregate`` (:data:`BUILDERS`), from the groups of ``tools.tables``:
+``table1`` (tasks x agents), ``table2`` (DreamHIQL's warm-up x D_low transitions), ``table3`` (HIQL merged / on
+D_high / DreamHIQL), ``fig3`` (success vs A_plus), ``figs45`` (DreamHIQL's gain over HIQL on D_high vs maze size),
+``fig6`` (success vs --suboptimal_ratio), ``curves``, and beyond the paper ``ablation`` (DreamHIQL's mechanism
+switches) and ``long`` (the ``--preset=cpu_long`` runs along training).
 
 Published numbers, in %, copied by hand: the paper's Tables 1-3 (no std printed) and OGBench's main table (mean,
 std over 8 seeds; transcribed without a check against its PDF: a sanity band). In the paper's Table 1 the
@@ -14,17 +14,17 @@ antmaze-large and antmaze-giant numbers, so they are filed under the swapped tas
 """
 
 import collections
+import json
 import math
 
 import numpy as np
 
 from tools import stats
-from tools.mechanism import final_values, shared_logs, values_at
+from tools.mechanism import shared_logs, values_at
 from tools.runs import describe
 from tools.tables import (ADDED_ENTRIES, BOOTSTRAP, GROUP_CSV, NO_RUNS, SHORT, cell_order, cell_text, csv_num,
-                          curve, curve_values, estimate_text, group_csv_cells, has_interval, interval_sections,
-                          md_table, one_per_x, pct, pick, pyplot, rows_for, rule_caption, select, series_by_task,
-                          write_figure, write_outputs)
+                          curve_values, estimate_text, group_csv_cells, has_interval, interval_sections, md_table,
+                          pct, pick, pyplot, rule_caption, select, task_sort_key, write_figure, write_outputs)
 
 # --- published numbers ----------------------------------------------------------------------------
 AGENTS_T1 = ('gcbc', 'gcivl', 'gciql', 'qrl', 'crl', 'hiql', 'dream_hiql')
@@ -86,19 +86,7 @@ OGBENCH = {(task, agent): (float(m), float(s)) for task, row in _OGB_ROWS.items(
            for agent, (m, s) in zip(AGENTS_T1, row)}
 
 
-def ref_text(paper=None, ogbench=None):
-    parts = [f'paper {paper:g}'] if paper is not None else []
-    if ogbench is not None:
-        parts.append(f'OGBench {ogbench[0]:g} ± {ogbench[1]:g}')
-    return ' · '.join(parts)
-
-
-def with_ref(g, paper=None, ogbench=None):
-    refs = ref_text(paper, ogbench)
-    return cell_text(g) + (f' · {refs}' if refs else '')
-
-
-# --- the settings of each column ------------------------------------------------------------------
+# --- the settings of each column, and a table of one group per (row, column) -------------------------
 AGENT_TITLES = dict(gcbc='GCBC', gcivl='GCIVL', gciql='GCIQL', qrl='QRL', crl='CRL', hiql='HIQL',
                     dream_hiql='DreamHIQL (Ours)', hiql_merged='HIQL merged')
 DREAM_DEFAULTS = {'agent.a_plus': 0.5, 'agent.a_minus': 0.0}
@@ -117,49 +105,60 @@ def cell_of(agent):
     return dream_default() if agent == 'dream_hiql' else ALL_OF_D_LOW
 
 
-def agent_rows(ctx, notes, used, agents, keys, conditions, refs):
-    """A tasks x agents table: ({agent: {(task, preset): group}}, Markdown rows, CSV rows); ``refs(task, agent)``:
-    the published numbers beside a cell, (paper, OGBench) and their CSV cells."""
-    columns = {agent: {} for agent in agents}
+def rows_for(groups, agents):
+    """(task, preset) pairs that have a finished group of one of ``agents``, in table order."""
+    return sorted({(g.task, g.preset) for g in groups if g.agent in agents}, key=cell_order)
+
+
+def grid(used, rows, columns, find, paper, ogbench=None, keep=None):
+    """One group per (row, column), the published numbers beside it: ({column: {row: group}}, Markdown rows, CSV
+    rows). ``find``, ``paper``, ``ogbench``: (row, column) -> the group, the paper's number, OGBench's (mean, std);
+    ``keep(row, groups)``: whether a row is shown."""
+    cells = {c: {} for c in columns}
     md_rows, csv_rows = [], []
-    for task, preset in keys:
-        md_row, csv_row = [task, preset], [task, preset]
-        for agent in agents:
-            g = pick(ctx, notes, task, preset, agent, **conditions(agent))
-            columns[agent][(task, preset)] = g
+    for row in rows:
+        md, out = list(row), list(row)
+        for c in columns:
+            g = cells[c][row] = find(row, c)
             used += [g] if g else []
-            shown, cells = refs(task, agent)
-            md_row.append(with_ref(g, *shown))
-            csv_row += group_csv_cells(g) + cells
-        md_rows.append(md_row)
-        csv_rows.append(csv_row)
-    return columns, md_rows, csv_rows
+            ref, ogb = paper(row, c), ogbench and ogbench(row, c)
+            refs = ([] if ref is None else [f'paper {ref:g}']) + ([f'OGBench {ogb[0]:g} ± {ogb[1]:g}'] if ogb else [])
+            md.append(' · '.join([cell_text(g)] + refs))
+            out += group_csv_cells(g) + [csv_num(ref, 1)]
+            out += [csv_num(ogb and ogb[0], 1), csv_num(ogb and ogb[1], 1)] if ogbench else []
+        if keep is None or keep(row, [cells[c][row] for c in columns]):
+            md_rows.append(md)
+            csv_rows.append(out)
+    return cells, md_rows, csv_rows
+
+
+def agent_grid(ctx, notes, used, agents, keys, conditions, paper, ogbench=None):
+    """A tasks x agents :func:`grid`; ``conditions(agent)``: the settings of an agent's cell."""
+    return grid(used, keys, agents, lambda row, a: pick(ctx, notes, *row, a, **conditions(a)),
+                lambda row, a: paper.get((row[0], a)), ogbench and (lambda row, a: ogbench.get((row[0], a))))
 
 
 # --- Tables 1-3 -------------------------------------------------------------------------------------
+BY_AGENT = 'By agent'  # the section of table1.md that README.md shows (tools.sync_readme copies it)
+T1_CAPTION = (
+    ' GCBC .. HIQL train on D_high; DreamHIQL on D_high + D_low (decoupled, a_plus 0.5, warm-up on, all of D_low). '
+    'Beside each cell: the paper\'s Table 1 (8 seeds, no std printed) and OGBench\'s published mean ± std '
+    '(transcribed, not checked against the OGBench paper). Published numbers are for the paper scale (preset none, '
+    '1M updates); rows of another preset are not comparable to them.')
+
+
 def table1(ctx):
     agents, notes, used = AGENTS_T1, [], []
-
-    def refs(task, agent):
-        paper, ogb = PAPER_TABLE1.get((task, agent)), OGBENCH.get((task, agent))
-        return (paper, ogb), [csv_num(paper, 1), csv_num(ogb and ogb[0], 1), csv_num(ogb and ogb[1], 1)]
-    conditions = lambda agent: dream_default() if agent == 'dream_hiql' else {}  # noqa: E731
-    columns, md_rows, csv_rows = agent_rows(ctx, notes, used, agents, rows_for(ctx.groups, agents), conditions, refs)
-    csv_header = ['task', 'preset'] + [f'{a}_{c}' for a in agents
-                                       for c in GROUP_CSV + ('paper', 'ogbench_mean', 'ogbench_std')]
-    caption = (rule_caption(used) + ' GCBC .. HIQL train on D_high; DreamHIQL on D_high + D_low (decoupled, '
-               'a_plus 0.5, warm-up on, all of D_low). Beside each cell: the paper\'s Table 1 (8 seeds, no std '
-               'printed) and OGBench\'s published mean ± std (transcribed, not checked against the OGBench paper). '
-               'Published numbers are for the paper scale (preset none, 1M updates); rows of another '
-               'preset are not comparable to them.')
+    columns, md_rows, csv_rows = agent_grid(ctx, notes, used, agents, rows_for(ctx.groups, agents),
+                                            lambda a: dream_default() if a == 'dream_hiql' else {}, PAPER_TABLE1,
+                                            OGBENCH)
     extra = interval_sections(ctx, 'table1', [(AGENT_TITLES[a], columns[a]) for a in agents],
                               [(AGENT_TITLES['dream_hiql'], AGENT_TITLES['hiql'])])
-    write_outputs(ctx, 'table1', 'Table 1: success rate per task and agent', caption,
-                  ['task', 'preset'] + [AGENT_TITLES[a] for a in agents], md_rows, csv_header, csv_rows, used, notes,
-                  sections=[(BY_AGENT, by_agent(md_rows, agents))] + extra)
-
-
-BY_AGENT = 'By agent'  # the section of table1.md that README.md shows (tools.sync_readme copies it)
+    write_outputs(ctx, 'table1', 'Table 1: success rate per task and agent', rule_caption(used) + T1_CAPTION,
+                  ['task', 'preset'] + [AGENT_TITLES[a] for a in agents], md_rows,
+                  ['task', 'preset'] + [f'{a}_{c}' for a in agents for c in GROUP_CSV + ('paper', 'ogbench_mean',
+                                                                                         'ogbench_std')],
+                  csv_rows, used, notes, sections=[(BY_AGENT, by_agent(md_rows, agents))] + extra)
 
 
 def by_agent(md_rows, agents):
@@ -177,49 +176,45 @@ def _warmup_order(w):
     return (0, 0) if w == 'on' else (1, 0) if w == 'off' else (2, int(w.split()[0]))
 
 
+T2_CAPTION = (
+    ' DreamHIQL (a_plus 0.5) with warm-up (on: the default, one pass over D_high; "N updates": a warm-up of that '
+    'length) and without (warmup_steps=0), by the number of D_low transitions (--suboptimal_transitions, whole '
+    'episodes; the last column without a cut is all of D_low, Table 1\'s DreamHIQL runs). Beside each cell: the '
+    'paper\'s Table 2 (antmaze-teleport, 8 runs).')
+
+
 def table2(ctx):
     cond = dict(DREAM_DEFAULTS, **DREAM_SWITCHES, suboptimal_ratio=None)
-    dream = [g for g in ctx.groups if g.agent == 'dream_hiql' and g.low_transitions is not None
+    dream = [g for g in ctx.groups if g.agent == 'dream_hiql' and g.get('low_transitions') is not None
              and all(g.get(k) == v for k, v in cond.items())]
     # A task is in the table when it ran a D_low cut or a warm-up other than the default; its DreamHIQL run
     # on all of D_low with the default warm-up (Table 1's) is then the all-of-D_low, warm-up-on cell.
     swept = {(g.task, g.preset) for g in dream if g.get('suboptimal_transitions') is not None or g.warmup != 'on'}
     cands = [g for g in dream if (g.task, g.preset) in swept]
-    notes, used, md_rows, csv_rows = [], [], [], []
-    by_column = collections.defaultdict(dict)
     keys = sorted(swept, key=cell_order)
-    columns = sorted({g.low_transitions for g in cands}
-                     | {n for (t, n, _) in PAPER_TABLE2 if any(t == k[0] for k in keys)})
+    sizes = sorted({g.get('low_transitions') for g in cands}
+                   | {n for (t, n, _) in PAPER_TABLE2 if any(t == k[0] for k in keys)})
     warmups = sorted({g.warmup for g in cands} | {'on', 'off'}, key=_warmup_order) if cands else []
-    for task, preset in keys:
-        for warmup in warmups:
-            md_row, csv_row = [task, preset, warmup], [task, preset, warmup]
-            for n in columns:
-                g = pick(ctx, notes, task, preset, 'dream_hiql', warmup=warmup, low_transitions=n, **cond)
-                by_column[(n, warmup)][(task, preset)] = g
-                used += [g] if g else []
-                paper = PAPER_TABLE2.get((task, n, warmup))
-                md_row.append(with_ref(g, paper))
-                csv_row += group_csv_cells(g) + [csv_num(paper, 1)]
-            if any(by_column[(n, warmup)].get((task, preset)) for n in columns) or warmup in ('on', 'off'):
-                md_rows.append(md_row)
-                csv_rows.append(csv_row)
-    caption = (rule_caption(used) + ' DreamHIQL (a_plus 0.5) with warm-up (on: the default, one pass over D_high; '
-               '"N updates": a warm-up of that length) and without (warmup_steps=0), by the number of D_low '
-               'transitions (--suboptimal_transitions, whole episodes; the last column without a cut is all of '
-               'D_low, Table 1\'s DreamHIQL runs). Beside each cell: the paper\'s Table 2 (antmaze-teleport, 8 runs).')
+    notes, used = [], []
+    cells, md_rows, csv_rows = grid(
+        used, [(t, p, w) for t, p in keys for w in warmups], sizes,
+        lambda row, n: pick(ctx, notes, row[0], row[1], 'dream_hiql', warmup=row[2], low_transitions=n, **cond),
+        lambda row, n: PAPER_TABLE2.get((row[0], n, row[2])), keep=lambda row, found: row[2] in ('on', 'off')
+        or any(found))
     label = lambda n, w: f'warm-up {w}, {n / 1e5:g} x 100k'  # noqa: E731
-    titled = [(label(n, w), by_column[(n, w)]) for n in columns for w in warmups if any(by_column[(n, w)].values())]
+    titled = [(label(n, w), {(t, p): g for (t, p, w2), g in cells[n].items() if w2 == w})
+              for n in sizes for w in warmups]
+    titled = [(title, column) for title, column in titled if any(column.values())]
     have = {t for t, _ in titled}
     # warm-up on vs off (the paper's question), and each other length vs the default one and vs none
-    pairs = [(label(n, 'on'), label(n, 'off')) for n in columns] + [
-        (label(n, w), label(n, base)) for n in columns for w in warmups if w not in ('on', 'off')
+    pairs = [(label(n, 'on'), label(n, 'off')) for n in sizes] + [
+        (label(n, w), label(n, base)) for n in sizes for w in warmups if w not in ('on', 'off')
         for base in ('on', 'off')]
     extra = interval_sections(ctx, 'table2', titled, [(x, y) for x, y in pairs if x in have and y in have],
                               paired=True)
-    write_outputs(ctx, 'table2', 'Table 2: warm-up ablation', caption,
-                  ['task', 'preset', 'warm-up'] + [f'{n / 1e5:g} x 100k' for n in columns], md_rows,
-                  ['task', 'preset', 'warmup'] + [f'{n}_{c}' for n in columns for c in GROUP_CSV + ('paper',)],
+    write_outputs(ctx, 'table2', 'Table 2: warm-up ablation', rule_caption(used) + T2_CAPTION,
+                  ['task', 'preset', 'warm-up'] + [f'{n / 1e5:g} x 100k' for n in sizes], md_rows,
+                  ['task', 'preset', 'warmup'] + [f'{n}_{c}' for n in sizes for c in GROUP_CSV + ('paper',)],
                   csv_rows, used, notes, sections=extra)
 
 
@@ -227,15 +222,10 @@ T3_TITLES = ('Baseline: HIQL on D_high + D_low merged', 'Ablation: HIQL on D_hig
 T3_NAMES = dict(hiql_merged='HIQL merged', hiql='HIQL on D_high', dream_hiql='DreamHIQL')
 
 
-def paper_t3(task, agent):
-    paper = PAPER_TABLE3.get((task, agent))
-    return (paper,), [csv_num(paper, 1)]
-
-
 def table3(ctx):
     notes, used = [], []
-    columns, md_rows, csv_rows = agent_rows(ctx, notes, used, T3_AGENTS, rows_for(ctx.groups, T3_AGENTS), cell_of,
-                                            paper_t3)
+    columns, md_rows, csv_rows = agent_grid(ctx, notes, used, T3_AGENTS, rows_for(ctx.groups, T3_AGENTS), cell_of,
+                                            PAPER_TABLE3)
     caption = (rule_caption(used) + ' All three use the same D_high; "merged" and DreamHIQL use all of D_low '
                '(the paper: 1M + 1M transitions). Beside each cell: the paper\'s Table 3.')
     extra = interval_sections(ctx, 'table3', [(T3_NAMES[a], columns[a]) for a in T3_AGENTS],
@@ -255,25 +245,22 @@ def switch_label(g):
     """The switches a DreamHIQL group sets away from the paper's, e.g. 'novelty=constant (R = 0.185)'."""
     parts = []
     for key, default in DREAM_SWITCHES.items():
-        value = g.get(key)
-        if value != default:
+        if g.get(key) != default:
             extra = f" (R = {g.get('agent.novelty_constant'):g})" if key == 'agent.novelty' else ''
-            parts.append(f"{key.removeprefix('agent.')}={value}{extra}")
+            parts.append(f"{key.removeprefix('agent.')}={g.get(key)}{extra}")
     return ', '.join(parts) or 'the paper (mix=value, novelty=learned on the state, low actor on D_high)'
 
 
-def mean_std(values):
-    return float(np.mean(values)), float(np.std(values))
-
-
-def final_metrics(group):
-    """{column: (mean, std)} of :data:`ABLATION_METRICS` over the group's runs at their last common logged step
-    (``train.csv``); {} when a run has no such log (HIQL, or logs without train.csv)."""
+def logged_metrics(group, steps=None):
+    """{step: {column: (mean, std)}} of :data:`ABLATION_METRICS` over the group's runs (``train.csv``) at ``steps``
+    that every run logged (default: the last such step); {} when a run has no such log (HIQL, no train.csv)."""
     try:
-        _, values = final_values([r.path for r in group.runs], [c for c, _ in ABLATION_METRICS], group.logs)
+        logs, common = shared_logs([r.path for r in group.runs], group.logs)
     except SystemExit:  # tools.mechanism's input errors: no train.csv, no DreamHIQL metrics, no shared step
         return {}
-    return {c: mean_std(v) for c, v in values.items() if v}
+    return {s: {c: (float(np.mean(v)), float(np.std(v))) for c, _ in ABLATION_METRICS
+                for v in [values_at(logs, s, c)] if v}
+            for s in ([max(common)] if steps is None else steps) if s in common}
 
 
 ABLATION_CAPTION = (
@@ -302,7 +289,7 @@ def ablation(ctx):
         for label, g in [('HIQL on D_high', base), (paper_label, ours)] + [(switch_label(g), g) for g in variants]:
             columns[label][(task, preset)] = g
             used += [g] if g else []
-            metrics = final_metrics(g) if g else {}
+            metrics = next(iter(logged_metrics(g).values()), {}) if g else {}
             diff = '' if g is None or ours is None or g is ours else f'{100 * (g.mean - ours.mean):+.1f}'
             md_rows.append([task, preset, label, cell_text(g), diff or '—']
                            + [f'{metrics[c][0]:.3g} ± {metrics[c][1]:.2g}' if c in metrics else '—'
@@ -323,17 +310,21 @@ def ablation(ctx):
 # --- figures --------------------------------------------------------------------------------------
 def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, reference=None):
     """Success vs the signature ``key`` (Figs. 3 and 6): one line per (task, preset), bars the 95 % interval, HIQL
-    on D_high dashed; its table, CSV and interval sections. ``reference``: an x (the agent's default) that every
-    other x is also compared against."""
-    series = series_by_task(groups, key)
+    on D_high dashed; its table, CSV and interval sections. ``groups``: the one with most seeds per (task, preset,
+    x); ``reference``: an x (the agent's default) every other x is also compared against."""
+    best = {}
+    for g in sorted(groups, key=lambda g: -g.n):
+        best.setdefault((g.task, g.preset, json.dumps(g.get(key))), g)
+    series = collections.defaultdict(list)
+    for g in best.values():
+        series[(g.task, g.preset)].append((g.get(key), g))
+    series = {k: sorted(v, key=lambda p: p[0])
+              for k, v in sorted(series.items(), key=lambda kv: task_sort_key(kv[0][0]))}
     baseline = {k: hiql_on_d_high(ctx, *k) for k in series}
     cells = [(task, preset, x, g) for (task, preset), points in series.items() for x, g in points]
-    md_rows = [[task, preset, describe(x), cell_text(g)] for task, preset, x, g in cells]
-    csv_rows = [[task, preset, x] + group_csv_cells(g) for task, preset, x, g in cells]
     images = []
     if series:
-        plt = pyplot()
-        fig, ax = plt.subplots(figsize=(6, 4))
+        fig, ax = pyplot().subplots(figsize=(6, 4))
         for (task, preset), points in series.items():
             ms = np.array([100 * g.mean for _, g in points])
             bars = np.array([[100 * (g.mean - g.interval.lo), 100 * (g.interval.hi - g.mean)] for _, g in points]).T
@@ -344,18 +335,15 @@ def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, re
                            label=f'HIQL on D_high, {task} ({preset})')
         if logx:
             ax.set_xscale('log', base=2)
-        ax.set_xlabel(xlabel)
-        ax.set_ylabel('success rate (%), bars: 95 % bootstrap CI')
-        ax.set_title(title)
+        ax.set(xlabel=xlabel, ylabel='success rate (%), bars: 95 % bootstrap CI', title=title)
         ax.legend(fontsize=7)
         images.append(write_figure(ctx, fig, f'{name}.png', dpi=120))
     by_x = collections.defaultdict(dict)
-    for (task, preset), points in series.items():
-        for x, g in points:
-            by_x[x][(task, preset)] = g
+    for task, preset, x, g in cells:
+        by_x[x][(task, preset)] = g
     # in increasing x, so a value only one task ran (0.25 beside 0.2, 0.3) sits in its place, not last
     label_of = {x: f'{SHORT.get(key, key.removeprefix("agent."))}={describe(x)}' for x in by_x}
-    columns = {label_of[x]: cells for x, cells in sorted(by_x.items())}
+    columns = {label_of[x]: cells_x for x, cells_x in sorted(by_x.items())}
     comparisons = []
     if any(b is not None for b in baseline.values()):
         columns['HIQL on D_high'] = baseline
@@ -364,8 +352,11 @@ def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, re
         # after the baseline's, so adding these leaves every earlier estimate's digits as they were
         comparisons += [(label_of[x], label_of[reference]) for x in sorted(by_x) if x != reference]
     extra = interval_sections(ctx, name, list(columns.items()), comparisons) if series else []
-    write_outputs(ctx, name, title, rule_caption(groups) + ' ' + caption, ['task', 'preset', xlabel, 'success (%)'],
-                  md_rows, ['task', 'preset', key, *GROUP_CSV], csv_rows, groups, images=images, sections=extra)
+    write_outputs(ctx, name, title, rule_caption(best.values()) + ' ' + caption,
+                  ['task', 'preset', xlabel, 'success (%)'],
+                  [[t, p, describe(x), cell_text(g)] for t, p, x, g in cells],
+                  ['task', 'preset', key, *GROUP_CSV], [[t, p, x] + group_csv_cells(g) for t, p, x, g in cells],
+                  best.values(), images=images, sections=extra)
 
 
 def hiql_on_d_high(ctx, task, preset):
@@ -374,10 +365,12 @@ def hiql_on_d_high(ctx, task, preset):
     return found[0] if found else None
 
 
+def dream_groups(ctx, **conditions):
+    return [g for g in ctx.groups if g.agent == 'dream_hiql' and all(g.get(k) == v for k, v in conditions.items())]
+
+
 def fig3(ctx):
-    cond = dict(DREAM_SWITCHES, warmup='on', **ALL_OF_D_LOW)
-    groups = one_per_x([g for g in ctx.groups if g.agent == 'dream_hiql' and g.get('agent.a_minus') == 0.0
-                        and all(g.get(k) == v for k, v in cond.items())], 'agent.a_plus')
+    groups = dream_groups(ctx, **{'agent.a_minus': 0.0}, **DREAM_SWITCHES, warmup='on', **ALL_OF_D_LOW)
     # Table 1's DreamHIQL runs are A_plus = 0.5 on every task; only tasks where other values ran are a sweep.
     swept = {(g.task, g.preset) for g in groups if g.get('agent.a_plus') != DREAM_DEFAULTS['agent.a_plus']}
     _sweep_figure(ctx, 'fig3', 'Fig. 3: DreamHIQL success vs A_plus', 'agent.a_plus', 'A_plus',
@@ -390,11 +383,10 @@ def fig3(ctx):
 
 
 def fig6(ctx):
-    cond = dict(DREAM_DEFAULTS, **DREAM_SWITCHES, warmup='on', suboptimal_transitions=None)
-    groups = one_per_x([g for g in ctx.groups if g.agent == 'dream_hiql' and g.get('suboptimal_ratio') is not None
-                        and all(g.get(k) == v for k, v in cond.items())], 'suboptimal_ratio')
+    groups = dream_groups(ctx, **DREAM_DEFAULTS, **DREAM_SWITCHES, warmup='on', suboptimal_transitions=None)
     _sweep_figure(ctx, 'fig6', 'Fig. 6: DreamHIQL success vs |D_low| / |D_high|', 'suboptimal_ratio',
-                  '|D_low| / |D_high| (--suboptimal_ratio)', groups,
+                  '|D_low| / |D_high| (--suboptimal_ratio)',
+                  [g for g in groups if g.get('suboptimal_ratio') is not None],
                   'DreamHIQL (a_plus 0.5, warm-up on) with D_low cut to ratio x |D_high| transitions (whole '
                   'episodes); dashed: HIQL on D_high only. The paper prints no numbers for Fig. 6.', logx=True)
 
@@ -437,8 +429,7 @@ def _improvement_figure(ctx, body, points):
 def figs45(ctx):
     notes, md_rows, csv_rows, used = [], [], [], []
     by_body = collections.defaultdict(list)
-    for task, preset in sorted({(g.task, g.preset) for g in ctx.groups if g.agent in ('dream_hiql', 'hiql')},
-                               key=cell_order):
+    for task, preset in rows_for(ctx.groups, ('dream_hiql', 'hiql')):
         maze = task.split('-')[1] if task.count('-') >= 2 else None
         if maze not in FREE_CELLS:
             continue
@@ -474,7 +465,8 @@ def curves(ctx):
         fig, axes = pyplot().subplots(1, len(agents), figsize=(4 * len(agents), 3.2), squeeze=False, sharey=True)
         for ax, agent in zip(axes[0], agents):
             for g in [g for g in members if g.agent == agent]:
-                steps, m, s = curve(g)
+                steps, values = curve_values(g)
+                m, s = values.mean(axis=0), values.std(axis=0)
                 label = g.label if len(g.label) <= 50 else g.label[:47] + '...'
                 ax.plot(steps, 100 * m, label=f'{label} (n={g.n})')
                 ax.fill_between(steps, 100 * (m - s), 100 * (m + s), alpha=0.2)
@@ -513,17 +505,6 @@ def success_along_training(group):
             for step, at_step in zip(steps, values.T)}
 
 
-def mechanism_along_training(group, steps):
-    """{step: {column: (mean, std)}} of :data:`ABLATION_METRICS` at the given steps (those every run logged); {}
-    when a run has no such log, as :func:`final_metrics`."""
-    try:
-        logs, common = shared_logs([r.path for r in group.runs], group.logs)
-    except SystemExit:  # tools.mechanism's input errors: no train.csv, no shared step
-        return {}
-    return {s: {c: mean_std(v) for c, _ in ABLATION_METRICS for v in [values_at(logs, s, c)] if v}
-            for s in steps if s in common}
-
-
 def _long_figure(ctx, task, preset, cells, csv_rows, curve_md, mech_md):
     """Success along training of both arms (with the paper's numbers) and DreamHIQL's R and explore share."""
     fig, axes = pyplot().subplots(1, 2, figsize=(9, 3.4))
@@ -543,7 +524,7 @@ def _long_figure(ctx, task, preset, cells, csv_rows, curve_md, mech_md):
         csv_rows += [[task, preset, agent, s, csv_num(e.point), csv_num(e.lo), csv_num(e.hi), g.n]
                      for s, e in sorted(along.items())]
         if agent == 'dream_hiql':
-            mech = mechanism_along_training(g, steps)
+            mech = logged_metrics(g, steps)
             for (column, label), ls in zip(ABLATION_METRICS, ('-', '--', ':')):
                 xs = [s for s in steps if column in mech.get(s, {})]
                 axes[1].plot(xs, [mech[s][column][0] for s in xs], color='tab:orange', ls=ls, label=label)
@@ -565,7 +546,7 @@ def long(ctx):
     tasks = {g.task for g in ctx.groups if g.preset == LONG_PRESET}
     keys = [k for k in rows_for(ctx.groups, LONG_AGENTS) if k[0] in tasks]
     notes, used, csv_rows, curve_md, mech_md = [], [], [], [], []
-    columns, md_rows, _ = agent_rows(ctx, notes, used, LONG_AGENTS, keys, cell_of, paper_t3)
+    columns, md_rows, _ = agent_grid(ctx, notes, used, LONG_AGENTS, keys, cell_of, PAPER_TABLE3)
     images = [_long_figure(ctx, task, preset, {a: columns[a][(task, preset)] for a in LONG_AGENTS}, csv_rows,
                            curve_md, mech_md) for task, preset in keys if preset == LONG_PRESET]
     sections = interval_sections(ctx, 'long', [(LONG_TITLES[a], columns[a]) for a in LONG_AGENTS],

@@ -3,9 +3,8 @@
     python -m tools.rebuild /tmp/rebuild
     diff -r -x runs -x README.md /tmp/rebuild results/cpu    # no output: the code reproduces every committed file
 
-The calls are those of ``export_tables`` in ``scripts/sweeps/cpu_results.sh`` without its export of runs
-(they are committed) and its README refresh. Each file's header keeps the command and commit that the committed
-file records, so a byte diff shows exactly what the code computes differently.
+The calls are ``export_tables``'s of ``scripts/sweeps/cpu_results.sh``; each file's header keeps the command and
+commit the committed file records, so a byte diff shows exactly what the code computes differently.
 """
 
 import contextlib
@@ -32,18 +31,17 @@ def recorded_commit(name):
 
 
 def rebuild(out_dir, only=None):
-    """Every aggregate call and mechanism table into ``out_dir``; ``only``: just these tables (names of
-    ``--table``, and 'mechanism')."""
+    """Every aggregate call and mechanism table into ``out_dir``; ``only``: just these (``--table`` names and
+    'mechanism')."""
     out_dir = os.path.abspath(out_dir)
     with contextlib.chdir(REPO_ROOT):  # the recorded commands name the runs from the repository root
-        for roots_and_flags in CALLS:
-            names = roots_and_flags[2].removeprefix('--table=').split(',')
+        for roots, names, flags in ((c[:2], c[2].removeprefix('--table=').split(','), c[3:]) for c in CALLS):
             chosen = [n for n in names if only is None or n in only]
             if chosen:
-                argv = roots_and_flags[:2] + [f'--out_dir={SOURCE}'] + roots_and_flags[2:]
-                recorded = (shlex.join(['python', '-m', 'tools.aggregate', *argv]), recorded_commit(names[0]))
-                aggregate.main(roots_and_flags[:2] + [f'--out_dir={out_dir}', f'--table={",".join(chosen)}']
-                               + roots_and_flags[3:], recorded=recorded)
+                recorded = shlex.join(['python', '-m', 'tools.aggregate', *roots, f'--out_dir={SOURCE}',
+                                       f'--table={",".join(names)}', *flags])
+                aggregate.main(roots + [f'--out_dir={out_dir}', f'--table={",".join(chosen)}'] + flags,
+                               recorded=(recorded, recorded_commit(names[0])))
         if only is None or 'mechanism' in only:
             for first in sorted(glob.glob(f'{RUNS}/table1_cpu/*__dream_hiql__sd0')):
                 task = os.path.basename(first).split('__')[0]

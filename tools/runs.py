@@ -1,12 +1,10 @@
 """Run directories as data: find them, read them, decide whether they finished, score one seed.
 
-A run directory holds a ``flags.json`` written by ``main.py`` (keys ``flags``, ``agent``, ``agent_file``,
-``preset_changes``, ``data``) and, once it has evaluated, ``eval.csv`` (``step``, ``evaluation/overall_success``,
-``evaluation/taskN_success``, ...) and ``train.csv``. :func:`run_status` is what "finished" means for both
-``tools.sweep`` (skip a finished cell) and ``tools.aggregate`` (average finished runs): ``finished`` (the last
-evaluation step >= ``flags.train_steps``), ``unfinished`` (it stops before), ``missing`` (no or an empty
-``eval.csv``), ``broken`` (``flags.json`` unreadable). Only the standard library is imported here, so the
-sweep runner starts fast and runs on a machine without the training stack.
+A run directory holds main.py's ``flags.json`` (``flags``, ``agent``, ``agent_file``, ``preset_changes``,
+``data``) and, once it has evaluated, ``eval.csv`` and ``train.csv``. :func:`load_run`'s status is what "finished"
+means for ``tools.sweep`` and ``tools.aggregate``: ``finished`` (the last evaluation step >= ``flags.train_steps``),
+``unfinished``, ``missing`` (no or an empty ``eval.csv``) or ``broken`` (``flags.json`` unreadable). Only the
+standard library is imported, so the sweep runner starts fast on a machine without the training stack.
 """
 
 import csv
@@ -14,12 +12,12 @@ import dataclasses
 import json
 import math
 import os
-from typing import Any, Optional
 
 from utils.run_dir import ROLLING_CHECKPOINT
 
 OVERALL = 'evaluation/overall_success'
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+LAST_K = 3  # OGBench's per-seed score: the mean of the last three evaluations
 
 
 @dataclasses.dataclass
@@ -29,18 +27,9 @@ class Run:
     reason: str  # one line for the "Unfinished or missing runs" list ('' when finished)
     meta: dict  # the parsed flags.json ({} when broken)
     evals: list  # rows of eval.csv (dicts), sorted by step; [] when missing
-
-    @property
-    def flags(self):
-        return self.meta.get('flags', {})
-
-    @property
-    def agent(self):
-        return self.meta.get('agent', {})
-
-    @property
-    def data(self):
-        return self.meta.get('data', {})
+    flags = property(lambda self: self.meta.get('flags', {}))
+    agent = property(lambda self: self.meta.get('agent', {}))
+    data = property(lambda self: self.meta.get('data', {}))
 
 
 def _number(text):
@@ -55,13 +44,11 @@ def read_eval_csv(path):
     """Rows of an ``eval.csv`` as dicts of numbers, sorted by step."""
     with open(path, newline='') as f:
         rows = [{k: _number(v) for k, v in row.items()} for row in csv.DictReader(f)]
-    rows = [r for r in rows if isinstance(r.get('step'), (int, float))]
-    return sorted(rows, key=lambda r: r['step'])
+    return sorted((r for r in rows if isinstance(r.get('step'), (int, float))), key=lambda r: r['step'])
 
 
 def read_train_log(run_dir):
-    """{step: row} of a run's ``train.csv``, rows by step, cells as written (so equal means equal to the last
-    digit); {} without one."""
+    """{step: row} of a run's ``train.csv``, cells as written (equal means equal to the last digit); {} without."""
     try:
         with open(os.path.join(run_dir, 'train.csv'), newline='') as f:
             rows = [(_number(r.get('step')), r) for r in csv.DictReader(f)]
@@ -78,16 +65,15 @@ def load_run(path) -> Run:
         train_steps = int(meta['flags']['train_steps'])
     except (OSError, ValueError, KeyError, TypeError) as e:
         return Run(path, 'broken', f'flags.json unreadable ({type(e).__name__}: {e})', {}, [])
-    eval_path = os.path.join(path, 'eval.csv')
-    if not os.path.exists(eval_path):
+    if not os.path.exists(os.path.join(path, 'eval.csv')):
         return Run(path, 'missing', 'no eval.csv', meta, [])
     try:
-        evals = read_eval_csv(eval_path)
+        evals = read_eval_csv(os.path.join(path, 'eval.csv'))
     except (OSError, csv.Error) as e:
         return Run(path, 'missing', f'eval.csv unreadable ({e})', meta, [])
     if not evals:
         return Run(path, 'missing', 'eval.csv has no rows', meta, [])
-    if OVERALL not in evals[-1] or evals[-1][OVERALL] == '':
+    if evals[-1].get(OVERALL, '') == '':
         return Run(path, 'missing', f'eval.csv has no {OVERALL} column', meta, evals)
     last = int(evals[-1]['step'])
     if last < train_steps:
@@ -96,10 +82,8 @@ def load_run(path) -> Run:
 
 
 def run_status(path):
-    """'finished', 'unfinished', 'missing' or 'broken' (see the module docstring); 'absent' if no flags.json."""
-    if not os.path.exists(os.path.join(path, 'flags.json')):
-        return 'absent'
-    return load_run(path).status
+    """:func:`load_run`'s status, or 'absent' if the directory has no flags.json."""
+    return load_run(path).status if os.path.exists(os.path.join(path, 'flags.json')) else 'absent'
 
 
 def has_rolling_checkpoint(path):
@@ -113,35 +97,27 @@ def find_run_dirs(roots):
     for root in roots:
         if not os.path.isdir(root):
             raise FileNotFoundError(f'{root} is not a directory')
-        for dirpath, dirnames, filenames in os.walk(root):
-            dirnames.sort()
-            if 'flags.json' in filenames:
-                found.add(os.path.normpath(dirpath))
+        found.update(os.path.normpath(d) for d, _, files in os.walk(root) if 'flags.json' in files)
     return sorted(found)
 
 
-# --- the per-seed score (OGBench's protocol) ------------------------------------------------------
-LAST_K = 3
-
-
-def seed_score(evals: list) -> tuple[float, str]:
-    """(score in [0, 1], rule) of one finished run: OGBench's mean overall success of the last three evaluations
-    ('last3') when the run has three after step 1 (the untrained evaluation), else its final one ('final')."""
-    rows, rule = _scored_rows(evals)
-    return sum(float(r[OVERALL]) for r in rows) / len(rows), rule
-
-
 def _scored_rows(evals):
-    """The evaluations a run's score averages, and the rule's name (:func:`seed_score`)."""
+    """(the evaluations a run's score averages, the rule): the last three after step 1 (the untrained evaluation)
+    when there are three, else the final one."""
     trained = [r for r in evals if r['step'] > 1]
     return (trained[-LAST_K:], 'last3') if len(trained) >= LAST_K else (evals[-1:], 'final')
 
 
-def evaluation_se(run) -> Optional[float]:
-    """The standard error of a run's score from its evaluation episodes alone: what evaluating the same policies
-    again would scatter by. Per evaluation, tasks weigh equally and each task's success is binomial over
-    ``eval_episodes`` episodes (var p (1 - p) / episodes); the score's evaluations count as independent.
-    None without per-task columns or an episode count."""
+def seed_score(evals):
+    """(score in [0, 1], rule 'last3' or 'final') of one finished run: the mean overall success of
+    :func:`_scored_rows`."""
+    rows, rule = _scored_rows(evals)
+    return sum(float(r[OVERALL]) for r in rows) / len(rows), rule
+
+
+def evaluation_se(run):
+    """The standard error of a run's score from its evaluation episodes alone (tasks weigh equally, each binomial
+    over ``eval_episodes``; the scored evaluations independent); None without per-task columns or episodes."""
     episodes = run.flags.get('eval_episodes')
     if not episodes:
         return None
@@ -156,8 +132,6 @@ def evaluation_se(run) -> Optional[float]:
     return math.sqrt(sum(variances)) / len(rows)
 
 
-def describe(value: Any) -> str:
+def describe(value):
     """Compact text of a config value for labels (tuples as 256x256)."""
-    if isinstance(value, (list, tuple)):
-        return 'x'.join(str(v) for v in value)
-    return str(value)
+    return 'x'.join(str(v) for v in value) if isinstance(value, (list, tuple)) else str(value)

@@ -1,14 +1,9 @@
 """Interval estimates over seeds with ``rliable`` (Agarwal et al., 2021): what a comparison can claim.
 
-Scores are per-seed success rates in [0, 1] arranged as rliable's ``(num_runs, num_tasks)`` matrices; each
-estimate has a 95 % percentile interval from rliable's stratified bootstrap (runs resampled within each task):
-:func:`interval` (the mean or the interquartile mean over runs and tasks; for n <= 3 runs of one task the IQM
-is the mean), :func:`improvement` (the probability of improvement P(X > Y), averaged over tasks; 0.5 is no
-difference) and :func:`profile` (the share of runs above each threshold). For two arms run at the same seeds,
-:func:`t_interval` gives the mean per-seed difference with its Student t interval.
-
-rliable draws its bootstrap indices from numpy's global RNG: every estimate seeds it (``seed``, default 0) and
-restores its previous state afterwards, so a rebuild has the same intervals to the last digit.
+Scores are per-seed success rates in [0, 1] as rliable's ``(num_runs, num_tasks)`` matrices; every estimate has a
+95 % percentile interval of rliable's stratified bootstrap (runs resampled within each task). rliable draws from
+numpy's global RNG: each estimate seeds it (``seed``) and restores its state after, so a rebuild gives the same
+digits.
 """
 
 import contextlib
@@ -39,10 +34,9 @@ class Estimate:
     lo: float
     hi: float
 
-    def text(self, scale=100.0, digits=1):
-        """``57.1 [54.0, 59.6]`` (scaled to %, by default)."""
-        f = f'{{:.{digits}f}}'
-        return f'{f.format(scale * self.point)} [{f.format(scale * self.lo)}, {f.format(scale * self.hi)}]'
+    def text(self):
+        """``57.1 [54.0, 59.6]`` (in %)."""
+        return f'{100 * self.point:.1f} [{100 * self.lo:.1f}, {100 * self.hi:.1f}]'
 
     def covers(self, value):
         return self.lo <= value <= self.hi
@@ -50,57 +44,49 @@ class Estimate:
 
 def _matrix(scores):
     scores = np.asarray(scores, dtype=float)
-    if scores.ndim == 1:  # the runs of one task
-        scores = scores[:, None]
+    scores = scores[:, None] if scores.ndim == 1 else scores  # the runs of one task
     if scores.ndim != 2 or scores.shape[0] < 1 or scores.shape[1] < 1:
         raise ValueError(f'scores must be (num_runs, num_tasks) with at least one of each, got shape {scores.shape}')
     return scores
 
 
-def _aggregate(metric):
-    from rliable import metrics
-    funcs = dict(mean=metrics.aggregate_mean, iqm=metrics.aggregate_iqm)
-    if metric not in funcs:
-        raise ValueError(f'unknown metric {metric!r} (choose from {", ".join(funcs)})')
-    return funcs[metric]
-
-
-def interval(scores, metric='mean', reps=REPS, seed=0):
-    """The ``metric`` ('mean' or 'iqm') over runs and tasks of ``scores``, with its 95 % stratified-bootstrap
-    interval."""
+def _bootstrap(data, func, reps, seed):
+    """rliable's point estimate and 95 % interval of ``func(*data)``."""
     from rliable import library as rly
-    scores, func = _matrix(scores), _aggregate(metric)
     with seeded_global_numpy(seed):
-        points, cis = rly.get_interval_estimates({'x': scores}, lambda s: np.array([func(s)]), reps=reps,
+        points, cis = rly.get_interval_estimates({'x': data}, lambda *s: np.array([func(*s)]), reps=reps,
                                                  confidence_interval_size=CONFIDENCE)
     return Estimate(float(points['x'][0]), float(cis['x'][0, 0]), float(cis['x'][1, 0]))
 
 
+def interval(scores, metric='mean', reps=REPS, seed=0):
+    """The ``metric`` ('mean' or 'iqm', the 25 % trimmed mean) over runs and tasks, with its interval."""
+    from rliable import metrics
+    funcs = dict(mean=metrics.aggregate_mean, iqm=metrics.aggregate_iqm)
+    if metric not in funcs:
+        raise ValueError(f'unknown metric {metric!r} (choose from {", ".join(funcs)})')
+    return _bootstrap(_matrix(scores), funcs[metric], reps, seed)
+
+
 def probability_of_improvement(x, y):
-    """rliable's ``metrics.probability_of_improvement`` in closed form, vectorised over the runs of each task: per
-    task, the share of (run of X, run of Y) pairs with X above Y, ties one half (scipy's Mann-Whitney U / (n_x n_y)),
-    then the mean over tasks; same numbers (``tests/test_stats.py``), ten times faster in the bootstrap."""
+    """rliable's ``metrics.probability_of_improvement`` in closed form (per task the share of (X run, Y run) pairs
+    with X above, ties one half; then the mean over tasks), ten times faster in the bootstrap."""
     above = (x[:, None, :] > y[None, :, :]).mean(axis=(0, 1))
     ties = (x[:, None, :] == y[None, :, :]).mean(axis=(0, 1))
     return float(np.mean(above + 0.5 * ties))
 
 
 def improvement(x, y, reps=REPS, seed=0):
-    """P(X > Y) averaged over tasks, with its 95 % interval (runs of X and of Y resampled independently per task)."""
-    from rliable import library as rly
+    """P(X > Y) averaged over tasks, with its interval (runs of X and of Y resampled independently per task)."""
     x, y = _matrix(x), _matrix(y)
     if x.shape[1] != y.shape[1]:
         raise ValueError(f'X and Y must have the same tasks, got {x.shape[1]} and {y.shape[1]}')
-    func = lambda a, b: np.array([probability_of_improvement(a, b)])  # noqa: E731
-    with seeded_global_numpy(seed):
-        points, cis = rly.get_interval_estimates({'x,y': [x, y]}, func, reps=reps,
-                                                 confidence_interval_size=CONFIDENCE)
-    return Estimate(float(points['x,y'][0]), float(cis['x,y'][0, 0]), float(cis['x,y'][1, 0]))
+    return _bootstrap([x, y], probability_of_improvement, reps, seed)
 
 
 def t_interval(x, confidence=CONFIDENCE):
-    """The mean of ``x`` with its Student t interval (``ddof=1``), for a mean of paired differences over seeds: at a
-    handful of seeds a percentile bootstrap's interval lies within the values' range, the t interval widens honestly."""
+    """The mean of paired differences ``x`` with its Student t interval (``ddof=1``): at a handful of seeds a
+    percentile bootstrap's interval lies within the values' range, the t interval widens honestly."""
     from scipy import stats as st
     x = np.asarray(x, float).ravel()
     if len(x) < 2:
@@ -111,33 +97,31 @@ def t_interval(x, confidence=CONFIDENCE):
 
 
 def profile(scores, taus, reps=None, seed=0):
-    """(share of runs x tasks with score > tau, lower, upper) for each tau: a performance profile with its band
-    (``reps`` resamples, default :data:`PROFILE_REPS`)."""
+    """(share of runs x tasks with score > tau, lower, upper) for each tau: a performance profile with its band."""
     from rliable import library as rly
-    reps = PROFILE_REPS if reps is None else reps
     with seeded_global_numpy(seed):
-        prof, cis = rly.create_performance_profile({'x': _matrix(scores)}, np.asarray(taus, float), reps=reps,
+        prof, cis = rly.create_performance_profile({'x': _matrix(scores)}, np.asarray(taus, float),
+                                                   reps=PROFILE_REPS if reps is None else reps,
                                                    confidence_interval_size=CONFIDENCE)
     return prof['x'], cis['x'][0], cis['x'][1]
 
 
 def improvement_text(est):
-    """``P(X>Y) 0.78 [0.44, 1.00]``, and whether the interval rules out 'no difference'."""
+    """``0.78 [0.44, 1.00] (verdict)``: whether the interval rules out 'no difference' (0.5)."""
     verdict = 'no detectable difference' if est.covers(0.5) else ('better' if est.lo > 0.5 else 'worse')
     return f'{est.point:.2f} [{est.lo:.2f}, {est.hi:.2f}] ({verdict})'
 
 
 def seeds_to_detect(x, y, alpha=0.05, power=0.8):
     """Seeds per arm a two-sided two-sample t-test would need to detect the measured mean difference (normal
-    approximation with the pooled ddof=1 variance; ``inf`` for equal means, None under two runs an arm): a planning
-    figure, not a test result."""
+    approximation, pooled ddof=1 variance; ``inf`` for equal means, None under two runs an arm): a planning figure."""
     from scipy import stats as st
     x, y = np.asarray(x, float).ravel(), np.asarray(y, float).ravel()
     if len(x) < 2 or len(y) < 2:
         return None
     d = float(np.mean(x) - np.mean(y))
-    pooled = ((len(x) - 1) * np.var(x, ddof=1) + (len(y) - 1) * np.var(y, ddof=1)) / (len(x) + len(y) - 2)
     if d == 0:
         return math.inf
+    pooled = ((len(x) - 1) * np.var(x, ddof=1) + (len(y) - 1) * np.var(y, ddof=1)) / (len(x) + len(y) - 2)
     z = st.norm.ppf(1 - alpha / 2) + st.norm.ppf(power)
     return max(2, math.ceil(2 * z * z * pooled / (d * d)))

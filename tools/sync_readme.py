@@ -4,8 +4,7 @@
     python -m tools.sync_readme --check    # exit 1, naming each stale block, if README.md is out of date
 
 A synced block is the text between ``<!-- synced from results/cpu/table1.md "By agent" -->`` and
-``<!-- end synced -->``: it is replaced by the first Markdown table under the heading ``## By agent`` of that file
-(a path relative to the README's folder). Everything outside the markers is left as written.
+``<!-- end synced -->``: the first Markdown table under ``## By agent`` of that file (relative to the README).
 """
 
 import argparse
@@ -23,12 +22,10 @@ BLOCK = re.compile(r'(<!-- synced from (?P<path>\S+) "(?P<section>[^"]+)" -->\n)
 def section_table(text, section, where):
     """The first Markdown table (consecutive lines starting with '|') under ``## section``."""
     lines = text.splitlines()
-    try:
-        start = lines.index(f'## {section}')
-    except ValueError:
-        raise ValueError(f'{where} has no "## {section}" heading; rebuild it with tools.aggregate') from None
+    if f'## {section}' not in lines:
+        raise ValueError(f'{where} has no "## {section}" heading; rebuild it with tools.aggregate')
     table = []
-    for line in lines[start + 1:]:
+    for line in lines[lines.index(f'## {section}') + 1:]:
         if line.startswith('|'):
             table.append(line)
         elif table or line.startswith('#'):
@@ -44,11 +41,10 @@ def synced(readme_text, root=REPO_ROOT):
 
     def replace(match):
         path, section = match.group('path'), match.group('section')
-        full = os.path.join(root, path)
-        if not os.path.exists(full):
+        if not os.path.exists(os.path.join(root, path)):
             raise ValueError(f'{path} (named by a synced block of the README) does not exist; '
                              f'run tools.aggregate to write it')
-        with open(full) as f:
+        with open(os.path.join(root, path)) as f:
             table = section_table(f.read(), section, path)
         if table != match.group('body'):
             stale.append(f'{path} "{section}"')
@@ -64,15 +60,13 @@ def main(argv=None):
     args = parser.parse_args(argv)
     with open(args.readme) as f:
         text = f.read()
-    root = os.path.dirname(os.path.abspath(args.readme))
     try:
-        new_text, stale = synced(text, root)
+        new_text, stale = synced(text, os.path.dirname(os.path.abspath(args.readme)))
     except ValueError as e:
         raise SystemExit(f'error: {e}')
+    if args.check and stale:
+        raise SystemExit(f'error: {args.readme} is out of date for {", ".join(stale)}; run python -m tools.sync_readme')
     if args.check:
-        if stale:
-            raise SystemExit(f'error: {args.readme} is out of date for {", ".join(stale)}; '
-                             f'run python -m tools.sync_readme')
         print(f'{args.readme}: every synced block is up to date')
         return 0
     if stale:

@@ -1,13 +1,10 @@
-"""Run directories as one pandas DataFrame, grouped into cells with their statistics, written as Markdown, CSV, PNG.
+"""Run directories as one pandas DataFrame, grouped into cells with their intervals, written as Markdown, CSV, PNG.
 
-:func:`load_frame` reads every run directory once: a row per run with its status, flattened ``flags.json``
-(``flags.*``, ``agent.*``, ``data.*``), task, agent (``hiql_merged``: HIQL on D_high and D_low merged), seed,
-per-seed score and rule (``tools.runs.seed_score``), setting (:func:`signature`) and ``train.csv``.
-:func:`build_groups` groups the finished runs with ``groupby`` (task, agent, setting), one run per seed, each
-labelled by the keys that differ between groups of one (task, agent, preset). A cell is a group's mean, std
-(``ddof=0``) and bootstrap interval; :func:`interval_sections` adds the estimates over tasks, probabilities of
-improvement, paired comparisons and profiles (``tools.stats``, with :data:`BOOTSTRAP`'s resamples and seed);
-:func:`write_outputs` writes ``<name>.md`` and ``<name>.csv`` with the command and commit that made them.
+:func:`load_frame` reads every run once (status, flattened ``flags.json``, task, agent, seed, per-seed score and
+rule, setting, ``train.csv``); :func:`build_groups` groups the finished runs by (task, agent, setting), one run per
+seed; :func:`interval_sections` adds rliable's estimates over tasks, probabilities of improvement, paired
+comparisons and profiles (``tools.stats``, :data:`BOOTSTRAP`); :func:`write_outputs` writes ``<name>.md`` and
+``<name>.csv`` with the command and commit that made them.
 """
 
 import collections
@@ -28,7 +25,6 @@ from utils.files import atomic_output, write_text_atomic
 
 TASK_ORDER = [f'{body}maze-{maze}-navigate-v0' for body in ('point', 'ant', 'humanoid')
               for maze in ('medium', 'large', 'giant', 'teleport')]
-# Signature keys shown under a shorter name in labels.
 SHORT = {'suboptimal_transitions': 'n_low', 'suboptimal_ratio': 'ratio', 'agent.warmup_steps': 'warmup_steps'}
 NO_RUNS = '(no finished runs for this table)'  # in place of a table without a finished run
 # Config entries added to an agent after runs of it were committed, with the default that reproduces
@@ -89,8 +85,7 @@ FRAME_COLUMNS = ['path', 'status', 'run', 'seed', 'task', 'agent', 'sig', 'setti
 
 
 def load_frame(run_dirs, seeds=None):
-    """Every run directory read once into a DataFrame (sorted by path); ``seeds``: keep only those (a run without
-    readable flags is kept, so it is still listed as broken)."""
+    """Every run directory read once into a DataFrame; ``seeds``: keep only those (and the broken runs)."""
     frame = pd.DataFrame([_record(load_run(p)) for p in run_dirs])
     frame = frame.reindex(columns=list(dict.fromkeys(FRAME_COLUMNS + list(frame.columns))))
     if seeds is not None:
@@ -100,71 +95,52 @@ def load_frame(run_dirs, seeds=None):
 
 @dataclasses.dataclass
 class Group:
+    """The finished runs of one (task, agent, setting), one per seed, in seed order."""
     task: str
     agent: str
     sig: dict
-    runs: list  # finished runs, one per seed
-    scores: list  # per-seed scores in [0, 1], same order as runs
+    runs: list
+    scores: list  # per-seed scores in [0, 1]
     rules: list  # per-seed rule ('last3' / 'final')
     label: str = 'default'
     dropped: list = dataclasses.field(default_factory=list)  # duplicate-seed runs left out
-    logs: list = dataclasses.field(default_factory=list)  # each run's train.csv, {step: row} (tools.mechanism)
-
-    @property
-    def n(self):
-        return len(self.scores)
-
-    @property
-    def mean(self):
-        return float(np.mean(self.scores))
-
-    @property
-    def std(self):
-        return float(np.std(self.scores))  # ddof=0: numpy's default, the population std
+    logs: list = dataclasses.field(default_factory=list)  # each run's train.csv, {step: row}
+    n = property(lambda self: len(self.scores))
+    mean = property(lambda self: float(np.mean(self.scores)))
+    std = property(lambda self: float(np.std(self.scores)))  # ddof=0: the population std
+    preset = property(lambda self: self.sig['preset'])
 
     @functools.cached_property
     def interval(self):
-        """The mean over seeds with its 95 % bootstrap interval (``tools.stats``, rliable)."""
         return stats.interval(self.scores, 'mean', **BOOTSTRAP)
 
     def seed_scores(self):
         return {r.flags.get('seed'): s for r, s in zip(self.runs, self.scores)}
 
     @property
-    def preset(self):
-        return self.sig['preset']
-
-    @property
     def warmup(self):
-        """'off' (no warm-up), 'on' (DreamHIQL's default: one pass over D_high), 'N updates' (another
-        length), None for an agent without one."""
+        """'off', 'on' (one pass over D_high, DreamHIQL's default), 'N updates', or None without a warm-up."""
         steps = self.sig.get('agent.warmup_steps', 'absent')
-        if steps == 'absent':
-            return None
-        if steps is None:  # the config's placeholder: one pass over D_high, filled in when the run starts
-            return 'on'
-        if steps == 0:
-            return 'off'
+        if steps in ('absent', None, 0):  # None: the placeholder filled in with one pass when the run starts
+            return {'absent': None, None: 'on', 0: 'off'}[steps]
         batch, n_high = self.sig.get('agent.batch_size'), self.sig.get('train_transitions')
         one_pass = math.ceil(n_high / batch) if batch and n_high else None
         return 'on' if steps == one_pass else f'{steps} updates'
 
-    @property
-    def low_transitions(self):
-        """D_low transitions the run was asked for; all of D_low (what was available) when none was asked."""
-        n = self.sig.get('suboptimal_transitions')
-        return self.sig.get('suboptimal_available') if n is None and self.sig.get('suboptimal_ratio') is None else n
-
     def get(self, key):
-        """A signature key, or one of the derived settings 'warmup' and 'low_transitions'."""
-        return getattr(self, key) if key in ('warmup', 'low_transitions') else self.sig.get(key)
+        """A signature key, 'warmup', or 'low_transitions' (D_low transitions asked for; all of D_low if none)."""
+        if key == 'low_transitions':
+            n = self.sig.get('suboptimal_transitions')
+            return self.sig.get('suboptimal_available') if n is None and self.get('suboptimal_ratio') is None else n
+        return self.warmup if key == 'warmup' else self.sig.get(key)
 
 
 def build_groups(frame):
-    """The finished runs of ``frame`` -> groups (one run per seed, the first by path), each with its label."""
-    finished = frame[frame.status == 'finished']
+    """The finished runs of ``frame`` -> groups (one run per seed, the first by path), each with its label: the
+    signature keys that differ between the groups of its (task, agent, preset)."""
     groups = []
-    for (task, agent, _), rows in finished.groupby(['task', 'agent', 'setting'], sort=False, dropna=False):
+    for (task, agent, _), rows in frame[frame.status == 'finished'].groupby(['task', 'agent', 'setting'],
+                                                                             sort=False, dropna=False):
         rows = rows.sort_values('path', kind='stable')
         repeated = rows.seed.duplicated()
         kept = rows[~repeated].sort_values(['seed', 'path'], kind='stable')
@@ -172,7 +148,7 @@ def build_groups(frame):
                             dropped=list(rows[repeated].run), logs=list(kept.train)))
     by_cell = collections.defaultdict(list)
     for g in groups:
-        by_cell[(g.task, g.agent, g.preset)].append(g)  # the preset is shown beside every label
+        by_cell[(g.task, g.agent, g.preset)].append(g)
     for members in by_cell.values():
         keys = sorted({k for g in members for k in g.sig})
         varying = [k for k in keys if len({json.dumps(g.sig.get(k), default=str) for g in members}) > 1]
@@ -193,7 +169,7 @@ def cell_order(key):
 
 def select(groups, task, preset, agent, **conditions):
     """Groups of (task, preset, agent) matching ``conditions`` (keys of :meth:`Group.get`), most seeds first."""
-    found = [g for g in groups if g.task == task and g.preset == preset and g.agent == agent
+    found = [g for g in groups if (g.task, g.preset, g.agent) == (task, preset, agent)
              and all(g.get(k) == v for k, v in conditions.items())]
     return sorted(found, key=lambda g: -g.n)
 
@@ -205,27 +181,6 @@ def pick(ctx, notes, task, preset, agent, **conditions):
         notes.append(f'{task} ({preset}) {agent}: {len(found)} settings match; showing "{found[0].label}" '
                      f'(most seeds), not: ' + '; '.join(f'"{g.label}"' for g in found[1:]) + '.')
     return found[0] if found else None
-
-
-def rows_for(groups, agents):
-    """(task, preset) pairs that have a finished group of one of ``agents``, in table order."""
-    return sorted({(g.task, g.preset) for g in groups if g.agent in agents}, key=cell_order)
-
-
-def one_per_x(groups, key):
-    """Keep, per (task, preset, x), the group with most seeds (others differ in another setting)."""
-    best = {}
-    for g in sorted(groups, key=lambda g: -g.n):
-        best.setdefault((g.task, g.preset, json.dumps(g.get(key))), g)
-    return list(best.values())
-
-
-def series_by_task(groups, key):
-    """{(task, preset): sorted [(x, group)]} of groups that differ in signature ``key``."""
-    out = collections.defaultdict(list)
-    for g in groups:
-        out[(g.task, g.preset)].append((g.get(key), g))
-    return {k: sorted(v, key=lambda p: p[0]) for k, v in sorted(out.items(), key=lambda kv: task_sort_key(kv[0][0]))}
 
 
 # --- formatting ---------------------------------------------------------------------------------------
@@ -250,8 +205,7 @@ def cell_text(group):
 
 def md_table(header, rows):
     lines = ['| ' + ' | '.join(header) + ' |', '|' + '|'.join(' --- ' for _ in header) + '|']
-    lines += ['| ' + ' | '.join(str(c).replace('|', '\\|') for c in row) + ' |' for row in rows]
-    return '\n'.join(lines)
+    return '\n'.join(lines + ['| ' + ' | '.join(str(c).replace('|', '\\|') for c in row) + ' |' for row in rows])
 
 
 def csv_num(x, scale=100.0):
@@ -261,15 +215,13 @@ def csv_num(x, scale=100.0):
 
 def interval_csv_cells(est, n, scale=100.0):
     """An estimate's (point, lo, hi) CSV cells; lo and hi empty from one seed, which gives no interval."""
-    bounds = (est.lo, est.hi) if has_interval(n) else (None, None)
-    return [csv_num(x, scale) for x in (est.point, *bounds)]
+    return [csv_num(x, scale) for x in (est.point, *((est.lo, est.hi) if has_interval(n) else (None, None)))]
 
 
 def group_csv_cells(g):
-    """A group's cells of :data:`GROUP_CSV` (empty cells and n = 0 for no group; no ci cells from one seed)."""
-    if g is None:
-        return ['', '', 0, '', '']
-    return [csv_num(g.mean), csv_num(g.std), g.n, *interval_csv_cells(g.interval, g.n)[1:]]
+    """A group's cells of :data:`GROUP_CSV` (empty cells and n = 0 for no group)."""
+    return ['', '', 0, '', ''] if g is None else [csv_num(g.mean), csv_num(g.std), g.n,
+                                                  *interval_csv_cells(g.interval, g.n)[1:]]
 
 
 def seeds_text(seeds):
@@ -298,43 +250,36 @@ def rule_caption(groups):
 
 def unfinished_section(runs):
     bad = [r for r in runs if r.status != 'finished']
-    lines = ['## Unfinished or missing runs', '']
     if not bad:
-        return '\n'.join(lines + ['None: every run under the given roots finished.'])
+        return '## Unfinished or missing runs\n\nNone: every run under the given roots finished.'
     rows = [(r.path, r.status, r.flags.get('env_name', '?'), agent_label(r) if r.agent else '?',
              r.flags.get('seed', '?'), r.reason) for r in bad]
-    lines += [f'{len(bad)} run(s) not averaged:', '']
-    return '\n'.join(lines + [md_table(['run directory', 'status', 'task', 'agent', 'seed', 'reason'], rows)])
-
-
-def notes_section(groups, extra=()):
-    notes = list(extra) + [f'{run.path}: same seed and setting as a run already in the group '
-                           f'({g.task}, {g.agent}, {g.label}); left out.' for g in groups for run in g.dropped]
-    return '\n'.join(['## Notes', ''] + [f'* {n}' for n in notes]) if notes else ''
+    return (f'## Unfinished or missing runs\n\n{len(bad)} run(s) not averaged:\n\n'
+            + md_table(['run directory', 'status', 'task', 'agent', 'seed', 'reason'], rows))
 
 
 def write_csv(ctx, file_name, comments, header, rows):
     """``<out_dir>/<file_name>``: the command, commit and ``comments`` as ``# `` lines, then the table."""
     buf = io.StringIO()
     buf.write(f'# command: {ctx.command}\n# commit: {ctx.commit}\n' + ''.join(f'# {c}\n' for c in comments))
-    writer = csv.writer(buf)
-    writer.writerow(header)
-    writer.writerows(rows)
+    csv.writer(buf).writerows([header] + rows)
     os.makedirs(ctx.out_dir, exist_ok=True)
     write_text_atomic(os.path.join(ctx.out_dir, file_name), buf.getvalue(), newline='')
 
 
 def write_outputs(ctx, name, title, caption, header, md_rows, csv_header, csv_rows, used_groups, notes=(),
                   images=(), sections=()):
-    """``sections``: extra (heading, Markdown) pairs placed after the main table."""
-    os.makedirs(ctx.out_dir, exist_ok=True)
+    """``<name>.md`` (the table, then ``sections``: (heading, Markdown) pairs, notes, unfinished runs) and
+    ``<name>.csv``."""
     parts = [f'# {title}', '', f'Command: `{ctx.command}`', '', f'Commit: `{ctx.commit}`', '', caption, '']
     parts += [f'![{os.path.basename(p)}]({os.path.basename(p)})' for p in images] + ([''] if images else [])
     parts += [md_table(header, md_rows) if md_rows else NO_RUNS, '']
     for heading, body in sections:
         parts += [f'## {heading}', '', body, '']
-    notes_md = notes_section(used_groups, notes)
-    parts += ([notes_md, ''] if notes_md else []) + [unfinished_section(ctx.runs), '']
+    notes = list(notes) + [f'{run.path}: same seed and setting as a run already in the group '
+                           f'({g.task}, {g.agent}, {g.label}); left out.' for g in used_groups for run in g.dropped]
+    parts += (['## Notes', ''] + [f'* {n}' for n in notes] + [''] if notes else []) + [unfinished_section(ctx.runs), '']
+    os.makedirs(ctx.out_dir, exist_ok=True)
     write_text_atomic(os.path.join(ctx.out_dir, f'{name}.md'), '\n'.join(parts))
     write_csv(ctx, f'{name}.csv', [caption], csv_header, csv_rows)
 
@@ -373,11 +318,10 @@ def save_figure(fig, path, dpi):
 def write_figure(ctx, fig, file_name, dpi):
     """Lay out ``fig``, write it to ``<out_dir>/<file_name>``, close it; returns the path."""
     fig.tight_layout()
-    path = os.path.join(ctx.out_dir, file_name)
     os.makedirs(ctx.out_dir, exist_ok=True)
-    save_figure(fig, path, dpi=dpi)
+    save_figure(fig, os.path.join(ctx.out_dir, file_name), dpi=dpi)
     pyplot().close(fig)
-    return path
+    return os.path.join(ctx.out_dir, file_name)
 
 
 # --- interval estimates over a table's columns (tools.stats, rliable) ---------------------------------
@@ -386,47 +330,36 @@ def common_seed_matrix(groups):
     """(runs x tasks score matrix over the seeds every group has, those seeds); (None, []) when none is shared."""
     per_group = [g.seed_scores() for g in groups]
     common = sorted(set.intersection(*(set(d) for d in per_group))) if per_group else []
-    if not common:
-        return None, []
-    return np.array([[d[s] for d in per_group] for s in common]), common
+    return (np.array([[d[s] for d in per_group] for s in common]), common) if common else (None, [])
 
 
-def suite(task):
-    """The task family an estimate over tasks stays within: 'pointmaze' for pointmaze-large-navigate-v0."""
-    return task.split('-', 1)[0]
+def in_scope(key, scope):
+    """Whether a (task, preset) key is in a (preset, suite) scope, e.g. ('cpu', 'pointmaze')."""
+    return (key[1], key[0].split('-', 1)[0]) == scope
 
 
 def scopes_of(columns):
     """(preset, suite) pairs with runs: estimates over tasks never mix presets or suites."""
-    return sorted({(p, suite(t)) for _, cells in columns for (t, p), g in cells.items() if g is not None})
-
-
-def in_scope(key, scope):
-    return (key[1], suite(key[0])) == scope
+    return sorted({(p, t.split('-', 1)[0]) for _, cells in columns for (t, p), g in cells.items() if g is not None})
 
 
 def scope_columns(columns, scope):
-    """The columns with a cell in ``scope`` (a group, or None for one still missing): a column with none there (a
-    switch run on one maze only) is not part of that suite's comparison and does not empty its shared tasks."""
+    """The columns with a cell in ``scope`` (a group, or None for one still missing): a column with none there is
+    not part of that suite's comparison and does not empty its shared tasks."""
     return [(label, cells) for label, cells in columns if any(in_scope(k, scope) for k in cells)]
 
 
 def shared_tasks(columns, scope):
     """(task, preset) keys of ``scope`` where every column of :func:`scope_columns` has a group, in table order."""
-    taking_part = scope_columns(columns, scope)
-    if not taking_part:
-        return []
-    keys = set.intersection(*({k for k, g in cells.items() if g is not None and in_scope(k, scope)}
-                              for _, cells in taking_part))
-    return sorted(keys, key=lambda k: task_sort_key(k[0]))
+    keys = [{k for k, g in cells.items() if g is not None and in_scope(k, scope)}
+            for _, cells in scope_columns(columns, scope)]
+    return sorted(set.intersection(*keys), key=lambda k: task_sort_key(k[0])) if keys else []
 
 
 def _per_task_rows(columns):
     rows = []
     for label, cells in columns:
-        for (task, preset), g in cells.items():
-            if g is None:
-                continue
+        for (task, preset), g in ((k, g) for k, g in cells.items() if g is not None):
             iqm = stats.interval(g.scores, 'iqm', **BOOTSTRAP) if g.n >= 4 else g.interval  # IQM = mean for n <= 3
             rows.append(['task', label, '', task, preset, seeds_text(sorted(g.seed_scores())), g.n, '',
                          *interval_csv_cells(g.interval, g.n), *interval_csv_cells(iqm, g.n), '', ''])
@@ -464,51 +397,38 @@ def _pairs(columns, x_label, y_label):
     return [p for p in pairs if p[1] is not None and p[2] is not None]
 
 
-def _in_table_order(pairs):
-    return sorted(pairs, key=lambda p: cell_order(p[0]))
-
-
 def _task_improvements(columns, comparisons):
     """{(X label, Y label, (task, preset)): P(X > Y)} for every task both arms have, computed once."""
-    cells = dict(columns)
-    return {(x, y, k): stats.improvement(gx.scores, cells[y][k].scores, **BOOTSTRAP)
-            for x, y in comparisons for k, gx in cells[x].items()
-            if gx is not None and cells[y].get(k) is not None}
-
-
-def seed_cell(group):
-    """``52.7 [45.6, 58.8] (53.6, 45.6, 58.8)``: the mean with its interval, then each seed's score in seed order."""
-    if group is None:
-        return '—'
-    per_seed = ', '.join(pct(v) for _, v in sorted(group.seed_scores().items()))
-    return f'{estimate_text(group.interval, group.n)} ({per_seed})'
+    return {(x, y, k): stats.improvement(gx.scores, gy.scores, **BOOTSTRAP)
+            for x, y in comparisons for k, gx, gy in _pairs(columns, x, y)}
 
 
 def per_seed_section(columns, comparisons, estimates):
     """One row per task: each column's mean, interval and per-seed scores, then P(X > Y) of each comparison."""
     cells = dict(columns)
+
+    def seed_cell(g):
+        if g is None:
+            return '—'
+        return f"{estimate_text(g.interval, g.n)} ({', '.join(pct(v) for _, v in sorted(g.seed_scores().items()))})"
     rows = []
     for key in sorted({k for _, c in columns for k, g in c.items() if g is not None}, key=cell_order):
-        row = [key[0], key[1]] + [seed_cell(c.get(key)) for _, c in columns]
-        for x_label, y_label in comparisons:
-            est = estimates.get((x_label, y_label, key))
-            row.append('—' if est is None else _improvement_cell(est, cells[x_label][key], cells[y_label][key]))
-        rows.append(row)
+        rows.append([key[0], key[1]] + [seed_cell(c.get(key)) for _, c in columns] + [
+            '—' if (x, y, key) not in estimates else _improvement_cell(estimates[(x, y, key)], cells[x][key],
+                                                                        cells[y][key]) for x, y in comparisons])
     header = (['task', 'preset'] + [label for label, _ in columns]
               + [f'{x} vs {y}: P(X > Y)' for x, y in comparisons])
     return ('Per seed', 'Cells: mean over seeds [95 % bootstrap interval] (each seed\'s score, in seed order); '
             'P(X > Y) as under "Probability of improvement".\n\n' + md_table(header, rows))
 
 
-def _improvement_rows(columns, comparisons, scopes, estimates=None):
-    estimates = _task_improvements(columns, comparisons) if estimates is None else estimates
+def _improvement_rows(columns, comparisons, scopes, estimates):
     md, out = [], []
     for x_label, y_label in comparisons:
         pairs = _pairs(columns, x_label, y_label)
-        for (task, preset), gx, gy in _in_table_order(pairs):
+        for (task, preset), gx, gy in sorted(pairs, key=lambda p: cell_order(p[0])):
             est = estimates[(x_label, y_label, (task, preset))]
-            need = stats.seeds_to_detect(gx.scores, gy.scores)
-            diff = gx.mean - gy.mean
+            need, diff = stats.seeds_to_detect(gx.scores, gy.scores), gx.mean - gy.mean
             md.append([f'{x_label} vs {y_label}', f'{task} ({preset})', f'{gx.n}, {gy.n}', f'{100 * diff:+.1f}',
                        _improvement_cell(est, gx, gy),
                        '—' if need is None else ('never (equal means)' if need == math.inf else f'{need}')])
@@ -524,8 +444,7 @@ def _improvement_rows(columns, comparisons, scopes, estimates=None):
             (mx, sx), (my, sy) = (common_seed_matrix([pair[i] for pair in chosen]) for i in (0, 1))
             if mx is None or my is None:
                 continue
-            est = stats.improvement(mx, my, **BOOTSTRAP)
-            diff = float(mx.mean() - my.mean())
+            est, diff = stats.improvement(mx, my, **BOOTSTRAP), float(mx.mean() - my.mean())
             md.append([f'{x_label} vs {y_label}', f'all {len(chosen)} {family} tasks ({preset})',
                        f'{len(sx)}, {len(sy)}', f'{100 * diff:+.1f}', stats.improvement_text(est), '—'])
             out.append(['improvement', x_label, y_label, f'{len(chosen)} {family} tasks', preset, '', len(sx), len(sy),
@@ -566,7 +485,7 @@ def _paired_rows(columns, comparisons):
     intervals, and the networks every seed's pair shares (:func:`identical_networks`)."""
     md, out = [], []
     for x_label, y_label in comparisons:
-        for (task, preset), gx, gy in _in_table_order(_pairs(columns, x_label, y_label)):
+        for (task, preset), gx, gy in sorted(_pairs(columns, x_label, y_label), key=lambda p: cell_order(p[0])):
             sx, sy = gx.seed_scores(), gy.seed_scores()
             seeds = sorted(set(sx) & set(sy))
             if not has_interval(len(seeds)):
@@ -608,6 +527,12 @@ PAIRED_TEXT = (
     'Evaluation noise: the standard error of one seed\'s difference from the evaluation episodes alone (binomial '
     'per task, `tools.runs.evaluation_se`), what evaluating the same two policies again would scatter it by: '
     'differences well inside it say the setting changed nothing the evaluation can see.')
+SECTION_HEADERS = dict(
+    aggregate=['column', 'suite', 'preset', 'tasks', 'seeds', 'mean [95 % CI]', 'IQM [95 % CI]'],
+    improvement=['comparison', 'task', 'n (X, Y)', 'mean difference (points)', 'P(X > Y) [95 % CI]',
+                 'seeds per arm to detect'],
+    paired=['comparison', 'task', 'seeds', 'X - Y per seed (points)', 'mean difference [95 % t interval]',
+            '[95 % bootstrap]', 'evaluation noise of a difference (points, 1 s.e.)', 'identical networks'])
 LINESTYLES = ('-', '--', ':')
 
 
@@ -652,45 +577,32 @@ def interval_sections(ctx, name, columns, comparisons=(), per_seed=False, paired
     comparisons seed by seed (:func:`_paired_rows`), for arms run at the same seeds."""
     scopes = scopes_of(columns)
     estimates = _task_improvements(columns, comparisons)
-    agg_md, agg_csv = _aggregate_rows(columns, scopes)
-    imp_md, imp_csv = _improvement_rows(columns, comparisons, scopes, estimates) if comparisons else ([], [])
     sections = [per_seed_section(columns, comparisons, estimates)] if per_seed else []
-    if agg_md:
-        sections.append(('Interval estimates over tasks', AGGREGATE_TEXT.format(reps=BOOTSTRAP['reps'], name=name)
-                         + '\n\n' + md_table(['column', 'suite', 'preset', 'tasks', 'seeds', 'mean [95 % CI]',
-                                              'IQM [95 % CI]'], agg_md)))
-    if imp_md:
-        sections.append(('Probability of improvement', IMPROVEMENT_TEXT + '\n\n' + md_table(
-            ['comparison', 'task', 'n (X, Y)', 'mean difference (points)', 'P(X > Y) [95 % CI]',
-             'seeds per arm to detect'], imp_md)))
-    paired_md, paired_csv = _paired_rows(columns, comparisons) if paired else ([], [])
-    if paired_md:
-        sections.append(('Paired by seed', PAIRED_TEXT + '\n\n' + md_table(
-            ['comparison', 'task', 'seeds', 'X - Y per seed (points)', 'mean difference [95 % t interval]',
-             '[95 % bootstrap]', 'evaluation noise of a difference (points, 1 s.e.)', 'identical networks'],
-            paired_md)))
+    csv_rows = _per_task_rows(columns)
+    for kind, heading, text, (md, rows) in (
+            ('aggregate', 'Interval estimates over tasks', AGGREGATE_TEXT.format(reps=BOOTSTRAP['reps'], name=name),
+             _aggregate_rows(columns, scopes)),
+            ('improvement', 'Probability of improvement', IMPROVEMENT_TEXT,
+             _improvement_rows(columns, comparisons, scopes, estimates)),
+            ('paired', 'Paired by seed', PAIRED_TEXT, _paired_rows(columns, comparisons) if paired else ([], []))):
+        if md:
+            sections.append((heading, text + '\n\n' + md_table(SECTION_HEADERS[kind], md)))
+        csv_rows += rows
     image = _profile_figure(ctx, name, columns, scopes)
     if image:
         sections.append(('Performance profile', f'![{os.path.basename(image)}]({os.path.basename(image)})'))
     comments = ['point/lo/hi: mean (kind task, all tasks) or P(X > Y) (kind improvement) with its 95 % bootstrap '
                 'interval, success in %; iqm: interquartile mean']
-    if paired_csv:
+    if any(row[0] == 'paired_t' for row in csv_rows):
         comments.append('kind paired_t / paired_bootstrap: the mean of the per-seed differences X - Y (points) with '
                         'its Student t / bootstrap 95 % interval')
-    write_csv(ctx, f'{name}_stats.csv', comments, STATS_CSV, _per_task_rows(columns) + agg_csv + imp_csv + paired_csv)
+    write_csv(ctx, f'{name}_stats.csv', comments, STATS_CSV, csv_rows)
     return sections
 
 
-# --- learning curves ----------------------------------------------------------------------------------
 def curve_values(group):
     """(steps every seed of the group evaluated at, overall success as a (seeds, steps) array)."""
     steps = sorted(set.intersection(*({int(r['step']) for r in run.evals} for run in group.runs)))
     values = np.array([[next(float(r[OVERALL]) for r in run.evals if int(r['step']) == s) for s in steps]
                        for run in group.runs])
     return steps, values
-
-
-def curve(group):
-    """(steps, mean, std) of overall success over the steps every seed of the group evaluated at."""
-    steps, values = curve_values(group)
-    return steps, values.mean(axis=0), values.std(axis=0)
