@@ -3,13 +3,10 @@
     python -m tools.aggregate exp/table1_paper exp/table3_paper --out_dir=results/paper --table=table1,table3
     python -m tools.aggregate exp --out_dir=results/all --table=all
 
-Every directory under the roots holding a ``flags.json`` is a run (``tools.runs``). Finished runs are grouped by
-task, agent and setting (everything but the seed that can change a result) and averaged over seeds, one run per
-seed (``tools.tables``); unfinished and missing runs are listed in every Markdown file. The tables (``--table``,
-comma-separated, or ``all``) are those of ``tools.paper_tables``. Outputs in ``--out_dir``: ``<name>.md``,
-``<name>.csv`` (``# `` comment lines first: :func:`tools.tables.read_table_csv`), the PNGs, ``<name>_stats.csv``
-(every interval estimate) and ``groups.csv`` (``--groups_csv``; empty leaves it out), each with the command and
-commit that made it.
+Every run directory under the roots (``tools.runs``) is read once; finished runs are grouped by task, agent and
+setting and averaged over seeds (``tools.tables``) into the tables of ``tools.paper_tables`` (``--table``,
+comma-separated, or ``all``). Each writes ``<name>.md``, ``<name>.csv``, its PNGs and ``<name>_stats.csv`` into
+``--out_dir``, with ``groups.csv`` (``--groups_csv``; empty leaves it out), each naming its command and commit.
 """
 
 import shlex

@@ -1,16 +1,10 @@
 """The paper's tables and figures: each one's rows, columns, captions and the published numbers beside them.
 
-One builder per ``--table`` of ``tools.aggregate`` (:data:`BUILDERS`), from the groups of ``tools.tables``:
-``table1`` (tasks x agents), ``table2`` (DreamHIQL's warm-up x D_low transitions), ``table3`` (HIQL merged / on
-D_high / DreamHIQL), ``fig3`` (success vs A_plus), ``figs45`` (DreamHIQL's gain over HIQL on D_high vs maze size),
-``fig6`` (success vs --suboptimal_ratio), ``curves``, and beyond the paper ``ablation`` (DreamHIQL's mechanism
-switches) and ``long`` (the ``--preset=cpu_long`` runs along training).
-
-Published numbers, in %, copied by hand: the paper's Tables 1-3 (no std printed) and OGBench's main table (mean,
-std over 8 seeds; transcribed without a check against its PDF: a sanity band). In the paper's Table 1 the
-benchmark columns (GCBC .. CRL, copied from OGBench) of the rows "ant-giant" and "ant-large" hold OGBench's
-antmaze-large and antmaze-giant numbers, so they are filed under the swapped tasks; the HIQL and "Ours" columns
-(the authors' runs) are filed as printed: they agree with Table 3's rows of the same label.
+One builder per ``--table`` of ``tools.aggregate`` (:data:`BUILDERS`); ``ablation`` (DreamHIQL's mechanism
+switches) and ``long`` (the ``--preset=cpu_long`` runs) go beyond the paper. Published numbers, in %, copied by
+hand: the paper's Tables 1-3 and OGBench's main table (mean, std over 8 seeds; not checked against its PDF). The
+paper's Table 1 swaps OGBench's antmaze-large and antmaze-giant numbers in its benchmark columns (GCBC .. CRL):
+they are filed under the right tasks, the HIQL and "Ours" columns (the authors' runs) as printed.
 """
 
 import collections
@@ -53,15 +47,11 @@ PAPER_TABLE1 = {(paper_task(label if agent in ('hiql', 'dream_hiql') else _BENCH
                 for label, (row, _) in _PAPER_ROWS.items() for agent, value in zip(AGENTS_T1, row)}
 PAPER_TABLE3 = {(paper_task(label), agent): value for label, (_, row) in _PAPER_ROWS.items()
                 for agent, value in zip(T3_AGENTS, row)}
-# Table 2, antmaze-teleport: suboptimal transitions -> (with warm-up, without warm-up).
-PAPER_TABLE2 = {
-    ('antmaze-teleport-navigate-v0', n * 100_000, warmup): value
-    for n, with_w, without_w in zip(
-        range(1, 11),
-        (50.95, 46.50, 48.40, 47.10, 49.50, 51.40, 47.90, 49.60, 49.10, 50.20),
-        (41.10, 36.15, 34.75, 36.30, 35.40, 36.55, 36.20, 38.55, 33.85, 33.35))
-    for warmup, value in (('on', with_w), ('off', without_w))
-}
+# Table 2, antmaze-teleport: with and without warm-up at 100k, 200k, .. 1M D_low transitions.
+_T2_ROWS = dict(on=(50.95, 46.50, 48.40, 47.10, 49.50, 51.40, 47.90, 49.60, 49.10, 50.20),
+                off=(41.10, 36.15, 34.75, 36.30, 35.40, 36.55, 36.20, 38.55, 33.85, 33.35))
+PAPER_TABLE2 = {('antmaze-teleport-navigate-v0', (i + 1) * 100_000, warmup): value
+                for warmup, row in _T2_ROWS.items() for i, value in enumerate(row)}
 # Figs. 4-5 print no numbers: Table 3's Ours - "All expert data" (HIQL on D_high) is what they plot.
 PAPER_IMPROVEMENT = {paper_task(label): PAPER_TABLE3[(paper_task(label), 'dream_hiql')]
                      - PAPER_TABLE3[(paper_task(label), 'hiql')] for label in _PAPER_ROWS}
@@ -100,6 +90,11 @@ def dream_default(**extra):
     return dict(DREAM_DEFAULTS, **DREAM_SWITCHES, warmup='on', **ALL_OF_D_LOW, **extra)
 
 
+def dream_groups(ctx, **conditions):
+    """DreamHIQL's groups whose settings match ``conditions`` (keys of :meth:`tools.tables.Group.get`)."""
+    return [g for g in ctx.groups if g.agent == 'dream_hiql' and all(g.get(k) == v for k, v in conditions.items())]
+
+
 def cell_of(agent):
     """The settings of an agent's cell in Tables 1 and 3: DreamHIQL's defaults, every agent on all of D_low."""
     return dream_default() if agent == 'dream_hiql' else ALL_OF_D_LOW
@@ -110,12 +105,13 @@ def rows_for(groups, agents):
     return sorted({(g.task, g.preset) for g in groups if g.agent in agents}, key=cell_order)
 
 
-def grid(used, rows, columns, find, paper, ogbench=None, keep=None):
+def grid(used, names, rows, columns, find, paper, ogbench=None, keep=None):
     """One group per (row, column), the published numbers beside it: ({column: {row: group}}, Markdown rows, CSV
-    rows). ``find``, ``paper``, ``ogbench``: (row, column) -> the group, the paper's number, OGBench's (mean, std);
-    ``keep(row, groups)``: whether a row is shown."""
+    header and rows; ``names``: the CSV's names of a row's keys). ``find``, ``paper``, ``ogbench``: (row, column) ->
+    the group, the paper's number, OGBench's (mean, std); ``keep(row, groups)``: whether a row is shown."""
     cells = {c: {} for c in columns}
     md_rows, csv_rows = [], []
+    fields = GROUP_CSV + ('paper',) + (('ogbench_mean', 'ogbench_std') if ogbench else ())  # of each column
     for row in rows:
         md, out = list(row), list(row)
         for c in columns:
@@ -129,12 +125,12 @@ def grid(used, rows, columns, find, paper, ogbench=None, keep=None):
         if keep is None or keep(row, [cells[c][row] for c in columns]):
             md_rows.append(md)
             csv_rows.append(out)
-    return cells, md_rows, csv_rows
+    return cells, md_rows, [*names, *(f'{c}_{f}' for c in columns for f in fields)], csv_rows
 
 
 def agent_grid(ctx, notes, used, agents, keys, conditions, paper, ogbench=None):
     """A tasks x agents :func:`grid`; ``conditions(agent)``: the settings of an agent's cell."""
-    return grid(used, keys, agents, lambda row, a: pick(ctx, notes, *row, a, **conditions(a)),
+    return grid(used, ('task', 'preset'), keys, agents, lambda row, a: pick(ctx, notes, *row, a, **conditions(a)),
                 lambda row, a: paper.get((row[0], a)), ogbench and (lambda row, a: ogbench.get((row[0], a))))
 
 
@@ -149,16 +145,14 @@ T1_CAPTION = (
 
 def table1(ctx):
     agents, notes, used = AGENTS_T1, [], []
-    columns, md_rows, csv_rows = agent_grid(ctx, notes, used, agents, rows_for(ctx.groups, agents),
-                                            lambda a: dream_default() if a == 'dream_hiql' else {}, PAPER_TABLE1,
-                                            OGBENCH)
+    columns, md_rows, csv_header, csv_rows = agent_grid(ctx, notes, used, agents, rows_for(ctx.groups, agents),
+                                                        lambda a: dream_default() if a == 'dream_hiql' else {},
+                                                        PAPER_TABLE1, OGBENCH)
     extra = interval_sections(ctx, 'table1', [(AGENT_TITLES[a], columns[a]) for a in agents],
                               [(AGENT_TITLES['dream_hiql'], AGENT_TITLES['hiql'])])
     write_outputs(ctx, 'table1', 'Table 1: success rate per task and agent', rule_caption(used) + T1_CAPTION,
-                  ['task', 'preset'] + [AGENT_TITLES[a] for a in agents], md_rows,
-                  ['task', 'preset'] + [f'{a}_{c}' for a in agents for c in GROUP_CSV + ('paper', 'ogbench_mean',
-                                                                                         'ogbench_std')],
-                  csv_rows, used, notes, sections=[(BY_AGENT, by_agent(md_rows, agents))] + extra)
+                  ['task', 'preset'] + [AGENT_TITLES[a] for a in agents], md_rows, csv_header, csv_rows, used, notes,
+                  sections=[(BY_AGENT, by_agent(md_rows, agents))] + extra)
 
 
 def by_agent(md_rows, agents):
@@ -185,8 +179,7 @@ T2_CAPTION = (
 
 def table2(ctx):
     cond = dict(DREAM_DEFAULTS, **DREAM_SWITCHES, suboptimal_ratio=None)
-    dream = [g for g in ctx.groups if g.agent == 'dream_hiql' and g.get('low_transitions') is not None
-             and all(g.get(k) == v for k, v in cond.items())]
+    dream = [g for g in dream_groups(ctx, **cond) if g.get('low_transitions') is not None]
     # A task is in the table when it ran a D_low cut or a warm-up other than the default; its DreamHIQL run
     # on all of D_low with the default warm-up (Table 1's) is then the all-of-D_low, warm-up-on cell.
     swept = {(g.task, g.preset) for g in dream if g.get('suboptimal_transitions') is not None or g.warmup != 'on'}
@@ -196,11 +189,11 @@ def table2(ctx):
                    | {n for (t, n, _) in PAPER_TABLE2 if any(t == k[0] for k in keys)})
     warmups = sorted({g.warmup for g in cands} | {'on', 'off'}, key=_warmup_order) if cands else []
     notes, used = [], []
-    cells, md_rows, csv_rows = grid(
-        used, [(t, p, w) for t, p in keys for w in warmups], sizes,
+    cells, md_rows, csv_header, csv_rows = grid(
+        used, ('task', 'preset', 'warmup'), [(t, p, w) for t, p in keys for w in warmups], sizes,
         lambda row, n: pick(ctx, notes, row[0], row[1], 'dream_hiql', warmup=row[2], low_transitions=n, **cond),
-        lambda row, n: PAPER_TABLE2.get((row[0], n, row[2])), keep=lambda row, found: row[2] in ('on', 'off')
-        or any(found))
+        lambda row, n: PAPER_TABLE2.get((row[0], n, row[2])),
+        keep=lambda row, found: row[2] in ('on', 'off') or any(found))  # another length: only where it ran
     label = lambda n, w: f'warm-up {w}, {n / 1e5:g} x 100k'  # noqa: E731
     titled = [(label(n, w), {(t, p): g for (t, p, w2), g in cells[n].items() if w2 == w})
               for n in sizes for w in warmups]
@@ -213,8 +206,7 @@ def table2(ctx):
     extra = interval_sections(ctx, 'table2', titled, [(x, y) for x, y in pairs if x in have and y in have],
                               paired=True)
     write_outputs(ctx, 'table2', 'Table 2: warm-up ablation', rule_caption(used) + T2_CAPTION,
-                  ['task', 'preset', 'warm-up'] + [f'{n / 1e5:g} x 100k' for n in sizes], md_rows,
-                  ['task', 'preset', 'warmup'] + [f'{n}_{c}' for n in sizes for c in GROUP_CSV + ('paper',)],
+                  ['task', 'preset', 'warm-up'] + [f'{n / 1e5:g} x 100k' for n in sizes], md_rows, csv_header,
                   csv_rows, used, notes, sections=extra)
 
 
@@ -224,16 +216,14 @@ T3_NAMES = dict(hiql_merged='HIQL merged', hiql='HIQL on D_high', dream_hiql='Dr
 
 def table3(ctx):
     notes, used = [], []
-    columns, md_rows, csv_rows = agent_grid(ctx, notes, used, T3_AGENTS, rows_for(ctx.groups, T3_AGENTS), cell_of,
-                                            PAPER_TABLE3)
+    columns, md_rows, csv_header, csv_rows = agent_grid(ctx, notes, used, T3_AGENTS,
+                                                        rows_for(ctx.groups, T3_AGENTS), cell_of, PAPER_TABLE3)
     caption = (rule_caption(used) + ' All three use the same D_high; "merged" and DreamHIQL use all of D_low '
                '(the paper: 1M + 1M transitions). Beside each cell: the paper\'s Table 3.')
     extra = interval_sections(ctx, 'table3', [(T3_NAMES[a], columns[a]) for a in T3_AGENTS],
                               [('DreamHIQL', 'HIQL on D_high'), ('DreamHIQL', 'HIQL merged')], per_seed=True)
     write_outputs(ctx, 'table3', 'Table 3: decoupled values vs merged data vs D_high only', caption,
-                  ['task', 'preset', *T3_TITLES], md_rows,
-                  ['task', 'preset'] + [f'{a}_{c}' for a in T3_AGENTS for c in GROUP_CSV + ('paper',)], csv_rows,
-                  used, notes, sections=extra)
+                  ['task', 'preset', *T3_TITLES], md_rows, csv_header, csv_rows, used, notes, sections=extra)
 
 
 # --- mechanism ablations (beyond the paper) ----------------------------------------------------------
@@ -264,19 +254,18 @@ def logged_metrics(group, steps=None):
 
 
 ABLATION_CAPTION = (
-    ' DreamHIQL with one mechanism switch of agents/dream_hiql.py changed (a_plus 0.5, '
-    'warm-up on, all of D_low), beside DreamHIQL with the paper\'s settings and HIQL on D_high. '
-    'mix=advantage: (1 - R(s_t)) A_exploit + R(s_t) A_explore, no cross term; novelty=constant: R(s) = '
-    'the shown constant in the mix (the network still trains, and its R is what the R columns show); '
-    'novelty_input=xy: R reads only the maze position; low_actor_data=both: the low-level policy also '
-    'trains on D_low transitions. R and explore share: mean ± std over seeds (ddof=0) of the logged '
-    'metrics (tools.mechanism) at the last step every seed logged; explore share: the part of the '
-    'low-level advantage that comes from V_explore\'s terms.')
+    ' DreamHIQL with one mechanism switch of agents/dream_hiql.py changed (a_plus 0.5, warm-up on, all of D_low), '
+    'beside DreamHIQL with the paper\'s settings and HIQL on D_high. mix=advantage: (1 - R(s_t)) A_exploit + R(s_t) '
+    'A_explore, no cross term; novelty=constant: R(s) = the shown constant in the mix (the network still trains, and '
+    'its R is what the R columns show); novelty_input=xy: R reads only the maze position; low_actor_data=both: the '
+    'low-level policy also trains on D_low transitions. R and explore share: mean ± std over seeds (ddof=0) of the '
+    'logged metrics (tools.mechanism) at the last step every seed logged; explore share: the part of the low-level '
+    'advantage that comes from V_explore\'s terms.')
 
 
 def ablation(ctx):
     cond = dict(DREAM_DEFAULTS, warmup='on', **ALL_OF_D_LOW)
-    dream = [g for g in ctx.groups if g.agent == 'dream_hiql' and all(g.get(k) == v for k, v in cond.items())]
+    dream = dream_groups(ctx, **cond)
     varied = lambda g: any(g.get(k) != v for k, v in DREAM_SWITCHES.items())  # noqa: E731
     keys = sorted({(g.task, g.preset) for g in dream if varied(g)}, key=cell_order)
     notes, used, md_rows, csv_rows = [], [], [], []
@@ -290,11 +279,11 @@ def ablation(ctx):
             columns[label][(task, preset)] = g
             used += [g] if g else []
             metrics = next(iter(logged_metrics(g).values()), {}) if g else {}
-            diff = '' if g is None or ours is None or g is ours else f'{100 * (g.mean - ours.mean):+.1f}'
-            md_rows.append([task, preset, label, cell_text(g), diff or '—']
+            diff = None if g is None or ours is None or g is ours else g.mean - ours.mean
+            md_rows.append([task, preset, label, cell_text(g), '—' if diff is None else f'{100 * diff:+.1f}']
                            + [f'{metrics[c][0]:.3g} ± {metrics[c][1]:.2g}' if c in metrics else '—'
                               for c, _ in ABLATION_METRICS])
-            csv_rows.append([task, preset, label, *group_csv_cells(g), csv_num(g.mean - ours.mean) if diff else '']
+            csv_rows.append([task, preset, label, *group_csv_cells(g), csv_num(diff)]
                             + [f'{x:.6g}' if c in metrics else '' for c, _ in ABLATION_METRICS
                                for x in metrics.get(c, (0, 0))])
     header = ['task', 'preset', 'setting', 'success (%)', 'vs DreamHIQL (points)'] + [
@@ -361,12 +350,7 @@ def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, re
 
 def hiql_on_d_high(ctx, task, preset):
     """The dashed reference of the sweep figures: HIQL on D_high only (without a note when several match)."""
-    found = select(ctx.groups, task, preset, 'hiql', **ALL_OF_D_LOW)
-    return found[0] if found else None
-
-
-def dream_groups(ctx, **conditions):
-    return [g for g in ctx.groups if g.agent == 'dream_hiql' and all(g.get(k) == v for k, v in conditions.items())]
+    return next(iter(select(ctx.groups, task, preset, 'hiql', **ALL_OF_D_LOW)), None)
 
 
 def fig3(ctx):
@@ -392,11 +376,10 @@ def fig6(ctx):
 
 
 FIGS45_CAPTION = (
-    ' Improvement = mean of DreamHIQL (defaults) - mean of HIQL on D_high; its '
-    'std combines the two std in quadrature (independent seeds). x: free cells (medium 26, large 46, '
-    'giant 86, teleport 45; teleport drawn apart, its layout differs). Paper reference: the paper\'s '
-    'Table 3, Ours - Ablations (its HIQL on all expert data, D_high) (Figs. 4-5 print no numbers). '
-    'Fig. 4 = antmaze, Fig. 5 = humanoidmaze.')
+    ' Improvement = mean of DreamHIQL (defaults) - mean of HIQL on D_high; its std combines the two std in '
+    'quadrature (independent seeds). x: free cells (medium 26, large 46, giant 86, teleport 45; teleport drawn '
+    'apart, its layout differs). Paper reference: the paper\'s Table 3, Ours - Ablations (its HIQL on all expert '
+    'data, D_high) (Figs. 4-5 print no numbers). Fig. 4 = antmaze, Fig. 5 = humanoidmaze.')
 
 
 def _improvement_figure(ctx, body, points):
@@ -419,9 +402,8 @@ def _improvement_figure(ctx, body, points):
     for p in points:
         ax.annotate(p[2], (FREE_CELLS[p[2]], 100 * p[3]), fontsize=7, xytext=(3, 3), textcoords='offset points')
     ax.axhline(0, color='grey', lw=0.8)
-    ax.set_xlabel('free cells of the maze')
-    ax.set_ylabel('DreamHIQL - HIQL on D_high (points of %)')
-    ax.set_title(f'{body}: improvement vs maze size')
+    ax.set(xlabel='free cells of the maze', ylabel='DreamHIQL - HIQL on D_high (points of %)',
+           title=f'{body}: improvement vs maze size')
     ax.legend(fontsize=7)
     return write_figure(ctx, fig, f'figs45_{body}.png', dpi=120)
 
@@ -546,7 +528,7 @@ def long(ctx):
     tasks = {g.task for g in ctx.groups if g.preset == LONG_PRESET}
     keys = [k for k in rows_for(ctx.groups, LONG_AGENTS) if k[0] in tasks]
     notes, used, csv_rows, curve_md, mech_md = [], [], [], [], []
-    columns, md_rows, _ = agent_grid(ctx, notes, used, LONG_AGENTS, keys, cell_of, PAPER_TABLE3)
+    columns, md_rows, _, _ = agent_grid(ctx, notes, used, LONG_AGENTS, keys, cell_of, PAPER_TABLE3)
     images = [_long_figure(ctx, task, preset, {a: columns[a][(task, preset)] for a in LONG_AGENTS}, csv_rows,
                            curve_md, mech_md) for task, preset in keys if preset == LONG_PRESET]
     sections = interval_sections(ctx, 'long', [(LONG_TITLES[a], columns[a]) for a in LONG_AGENTS],

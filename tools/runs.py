@@ -102,15 +102,13 @@ def find_run_dirs(roots):
 
 
 def _scored_rows(evals):
-    """(the evaluations a run's score averages, the rule): the last three after step 1 (the untrained evaluation)
-    when there are three, else the final one."""
+    """(the evaluations a score averages, its rule): the last three after step 1 (untrained) if three, else the last."""
     trained = [r for r in evals if r['step'] > 1]
     return (trained[-LAST_K:], 'last3') if len(trained) >= LAST_K else (evals[-1:], 'final')
 
 
 def seed_score(evals):
-    """(score in [0, 1], rule 'last3' or 'final') of one finished run: the mean overall success of
-    :func:`_scored_rows`."""
+    """(score in [0, 1], rule 'last3' or 'final') of one finished run: its mean overall success (OGBench's)."""
     rows, rule = _scored_rows(evals)
     return sum(float(r[OVERALL]) for r in rows) / len(rows), rule
 

@@ -1,10 +1,7 @@
 """Run directories as one pandas DataFrame, grouped into cells with their intervals, written as Markdown, CSV, PNG.
 
-:func:`load_frame` reads every run once (status, flattened ``flags.json``, task, agent, seed, per-seed score and
-rule, setting, ``train.csv``); :func:`build_groups` groups the finished runs by (task, agent, setting), one run per
-seed; :func:`interval_sections` adds rliable's estimates over tasks, probabilities of improvement, paired
-comparisons and profiles (``tools.stats``, :data:`BOOTSTRAP`); :func:`write_outputs` writes ``<name>.md`` and
-``<name>.csv`` with the command and commit that made them.
+:func:`load_frame` reads every run once; :func:`build_groups` groups the finished runs by (task, agent, setting);
+:func:`interval_sections` adds rliable's estimates (``tools.stats``); :func:`write_outputs` writes the files.
 """
 
 import collections
@@ -69,24 +66,23 @@ def signature(run):
     return sig
 
 
-def _record(run):
-    """One run's row of :func:`load_frame`."""
-    row = dict(path=run.path, status=run.status, run=run, seed=run.flags.get('seed'), task=run.flags.get('env_name'))
-    row.update({f'{part}.{k}': v for part in ('flags', 'agent', 'data') for k, v in run.meta.get(part, {}).items()})
-    if run.status == 'finished':
-        sig = signature(run)
-        row.update(agent=agent_label(run), sig=sig, setting=json.dumps(sig, sort_keys=True, default=str),
-                   train=read_train_log(run.path))
-        row['score'], row['rule'] = seed_score(run.evals)
-    return row
-
-
 FRAME_COLUMNS = ['path', 'status', 'run', 'seed', 'task', 'agent', 'sig', 'setting', 'score', 'rule', 'train']
 
 
 def load_frame(run_dirs, seeds=None):
-    """Every run directory read once into a DataFrame; ``seeds``: keep only those (and the broken runs)."""
-    frame = pd.DataFrame([_record(load_run(p)) for p in run_dirs])
+    """Every run directory read once into a DataFrame: a row a run with its status, flattened ``flags.json``
+    (``flags.*``, ``agent.*``, ``data.*``), per-seed score and setting; ``seeds``: keep those (and broken runs)."""
+    records = []
+    for run in map(load_run, run_dirs):
+        row = dict(path=run.path, status=run.status, run=run, seed=run.flags.get('seed'),
+                   task=run.flags.get('env_name'))
+        row.update({f'{part}.{k}': v for part in ('flags', 'agent', 'data') for k, v in run.meta.get(part, {}).items()})
+        if run.status == 'finished':
+            sig = signature(run)
+            row.update(agent=agent_label(run), sig=sig, setting=json.dumps(sig, sort_keys=True, default=str),
+                       train=read_train_log(run.path), **dict(zip(('score', 'rule'), seed_score(run.evals))))
+        records.append(row)
+    frame = pd.DataFrame(records)
     frame = frame.reindex(columns=list(dict.fromkeys(FRAME_COLUMNS + list(frame.columns))))
     if seeds is not None:
         frame = frame[(frame.status == 'broken') | frame.seed.isin(seeds)]
@@ -225,17 +221,11 @@ def group_csv_cells(g):
 
 
 def seeds_text(seeds):
-    return ','.join(str(s) for s in seeds)
+    return ','.join(map(str, seeds))
 
 
 # --- files --------------------------------------------------------------------------------------------
-@dataclasses.dataclass
-class Context:
-    command: str
-    commit: str
-    runs: list
-    groups: list
-    out_dir: str
+Context = collections.namedtuple('Context', 'command commit runs groups out_dir')  # what every builder reads
 
 
 def rule_caption(groups):
@@ -278,7 +268,9 @@ def write_outputs(ctx, name, title, caption, header, md_rows, csv_header, csv_ro
         parts += [f'## {heading}', '', body, '']
     notes = list(notes) + [f'{run.path}: same seed and setting as a run already in the group '
                            f'({g.task}, {g.agent}, {g.label}); left out.' for g in used_groups for run in g.dropped]
-    parts += (['## Notes', ''] + [f'* {n}' for n in notes] + [''] if notes else []) + [unfinished_section(ctx.runs), '']
+    if notes:
+        parts += ['## Notes', ''] + [f'* {n}' for n in notes] + ['']
+    parts += [unfinished_section(ctx.runs), '']
     os.makedirs(ctx.out_dir, exist_ok=True)
     write_text_atomic(os.path.join(ctx.out_dir, f'{name}.md'), '\n'.join(parts))
     write_csv(ctx, f'{name}.csv', [caption], csv_header, csv_rows)
@@ -334,7 +326,7 @@ def common_seed_matrix(groups):
 
 
 def in_scope(key, scope):
-    """Whether a (task, preset) key is in a (preset, suite) scope, e.g. ('cpu', 'pointmaze')."""
+    """Whether a (task, preset) key is in a (preset, suite) scope such as ('cpu', 'pointmaze')."""
     return (key[1], key[0].split('-', 1)[0]) == scope
 
 
@@ -344,8 +336,7 @@ def scopes_of(columns):
 
 
 def scope_columns(columns, scope):
-    """The columns with a cell in ``scope`` (a group, or None for one still missing): a column with none there is
-    not part of that suite's comparison and does not empty its shared tasks."""
+    """The columns with a cell (a group, or None for one still missing) in ``scope``; the others take no part."""
     return [(label, cells) for label, cells in columns if any(in_scope(k, scope) for k in cells)]
 
 
@@ -356,14 +347,12 @@ def shared_tasks(columns, scope):
     return sorted(set.intersection(*keys), key=lambda k: task_sort_key(k[0])) if keys else []
 
 
-def _per_task_rows(columns):
-    rows = []
-    for label, cells in columns:
-        for (task, preset), g in ((k, g) for k, g in cells.items() if g is not None):
-            iqm = stats.interval(g.scores, 'iqm', **BOOTSTRAP) if g.n >= 4 else g.interval  # IQM = mean for n <= 3
-            rows.append(['task', label, '', task, preset, seeds_text(sorted(g.seed_scores())), g.n, '',
-                         *interval_csv_cells(g.interval, g.n), *interval_csv_cells(iqm, g.n), '', ''])
-    return rows
+def _pairs(columns, x_label, y_label):
+    """[((task, preset), group X, group Y)] where both columns have a group, in column X's order (which fixes the
+    task order of an estimate over tasks, and so which resample each task gets)."""
+    cells = dict(columns)
+    pairs = [(k, gx, cells[y_label].get(k)) for k, gx in cells[x_label].items()]
+    return [p for p in pairs if p[1] is not None and p[2] is not None]
 
 
 def _aggregate_rows(columns, scopes):
@@ -384,84 +373,66 @@ def _aggregate_rows(columns, scopes):
     return md, out
 
 
-def _improvement_cell(est, gx, gy):
-    return (stats.improvement_text(est) if has_interval(min(gx.n, gy.n))
-            else f'{est.point:.2f} (one seed in an arm: no interval, no verdict)')
-
-
-def _pairs(columns, x_label, y_label):
-    """[((task, preset), group X, group Y)] where both columns have a group, in column X's order (which fixes the
-    task order of an estimate over tasks, and so which resample each task gets)."""
-    cells = dict(columns)
-    pairs = [(k, gx, cells[y_label].get(k)) for k, gx in cells[x_label].items()]
-    return [p for p in pairs if p[1] is not None and p[2] is not None]
-
-
 def _task_improvements(columns, comparisons):
     """{(X label, Y label, (task, preset)): P(X > Y)} for every task both arms have, computed once."""
     return {(x, y, k): stats.improvement(gx.scores, gy.scores, **BOOTSTRAP)
             for x, y in comparisons for k, gx, gy in _pairs(columns, x, y)}
 
 
-def per_seed_section(columns, comparisons, estimates):
-    """One row per task: each column's mean, interval and per-seed scores, then P(X > Y) of each comparison."""
-    cells = dict(columns)
-
-    def seed_cell(g):
-        if g is None:
-            return '—'
-        return f"{estimate_text(g.interval, g.n)} ({', '.join(pct(v) for _, v in sorted(g.seed_scores().items()))})"
-    rows = []
-    for key in sorted({k for _, c in columns for k, g in c.items() if g is not None}, key=cell_order):
-        rows.append([key[0], key[1]] + [seed_cell(c.get(key)) for _, c in columns] + [
-            '—' if (x, y, key) not in estimates else _improvement_cell(estimates[(x, y, key)], cells[x][key],
-                                                                        cells[y][key]) for x, y in comparisons])
-    header = (['task', 'preset'] + [label for label, _ in columns]
-              + [f'{x} vs {y}: P(X > Y)' for x, y in comparisons])
-    return ('Per seed', 'Cells: mean over seeds [95 % bootstrap interval] (each seed\'s score, in seed order); '
-            'P(X > Y) as under "Probability of improvement".\n\n' + md_table(header, rows))
+def _improvement_cell(est, n):
+    """P(X > Y) with its interval and verdict; from one seed in an arm (``n``: the fewer seeds) the point alone."""
+    return (stats.improvement_text(est) if has_interval(n)
+            else f'{est.point:.2f} (one seed in an arm: no interval, no verdict)')
 
 
 def _improvement_rows(columns, comparisons, scopes, estimates):
+    """P(X > Y) per task (``estimates``: {(X, Y, (task, preset)): estimate}), then over the tasks of each suite."""
     md, out = [], []
-    for x_label, y_label in comparisons:
-        pairs = _pairs(columns, x_label, y_label)
-        for (task, preset), gx, gy in sorted(pairs, key=lambda p: cell_order(p[0])):
-            est = estimates[(x_label, y_label, (task, preset))]
-            need, diff = stats.seeds_to_detect(gx.scores, gy.scores), gx.mean - gy.mean
-            md.append([f'{x_label} vs {y_label}', f'{task} ({preset})', f'{gx.n}, {gy.n}', f'{100 * diff:+.1f}',
-                       _improvement_cell(est, gx, gy),
-                       '—' if need is None else ('never (equal means)' if need == math.inf else f'{need}')])
-            out.append(['improvement', x_label, y_label, task, preset, '', gx.n, gy.n,
-                        *interval_csv_cells(est, min(gx.n, gy.n), scale=1), '', '', '', csv_num(diff),
-                        '' if need is None else need])
+    for x, y in comparisons:
+        pairs = _pairs(columns, x, y)
+        rows = [(f'{t} ({p})', t, p, gx.n, gy.n, gx.mean - gy.mean, estimates[(x, y, (t, p))],
+                 stats.seeds_to_detect(gx.scores, gy.scores))
+                for (t, p), gx, gy in sorted(pairs, key=lambda q: cell_order(q[0]))]
         for preset, family in scopes:
             # Over the tasks where both arms have at least two seeds (one-seed tasks would cut every task to one).
             chosen = [(gx, gy) for k, gx, gy in pairs
                       if in_scope(k, (preset, family)) and has_interval(min(gx.n, gy.n))]
-            if len(chosen) < 2:
-                continue
             (mx, sx), (my, sy) = (common_seed_matrix([pair[i] for pair in chosen]) for i in (0, 1))
-            if mx is None or my is None:
-                continue
-            est, diff = stats.improvement(mx, my, **BOOTSTRAP), float(mx.mean() - my.mean())
-            md.append([f'{x_label} vs {y_label}', f'all {len(chosen)} {family} tasks ({preset})',
-                       f'{len(sx)}, {len(sy)}', f'{100 * diff:+.1f}', stats.improvement_text(est), '—'])
-            out.append(['improvement', x_label, y_label, f'{len(chosen)} {family} tasks', preset, '', len(sx), len(sy),
-                        *interval_csv_cells(est, min(len(sx), len(sy)), scale=1), '', '', '', csv_num(diff), ''])
+            if len(chosen) >= 2 and mx is not None and my is not None:
+                rows.append((f'all {len(chosen)} {family} tasks ({preset})', f'{len(chosen)} {family} tasks', preset,
+                             len(sx), len(sy), float(mx.mean() - my.mean()), stats.improvement(mx, my, **BOOTSTRAP),
+                             None))
+        for where, task, preset, nx, ny, diff, est, need in rows:
+            md.append([f'{x} vs {y}', where, f'{nx}, {ny}', f'{100 * diff:+.1f}', _improvement_cell(est, min(nx, ny)),
+                       '—' if need is None else ('never (equal means)' if need == math.inf else f'{need}')])
+            out.append(['improvement', x, y, task, preset, '', nx, ny, *interval_csv_cells(est, min(nx, ny), scale=1),
+                        '', '', '', csv_num(diff), '' if need is None else need])
     return md, out
+
+
+def per_seed_section(columns, comparisons, estimates):
+    """One row per task: each column's mean, interval and per-seed scores, then P(X > Y) of each comparison."""
+    def seed_cell(g):
+        if g is None:
+            return '—'
+        return f"{estimate_text(g.interval, g.n)} ({', '.join(pct(v) for _, v in sorted(g.seed_scores().items()))})"
+    cells, rows = dict(columns), []
+    for key in sorted({k for _, c in columns for k, g in c.items() if g is not None}, key=cell_order):
+        rows.append([key[0], key[1]] + [seed_cell(c.get(key)) for _, c in columns] + [
+            _improvement_cell(estimates[(x, y, key)], min(cells[x][key].n, cells[y][key].n))
+            if (x, y, key) in estimates else '—' for x, y in comparisons])
+    header = ['task', 'preset'] + [label for label, _ in columns] + [f'{x} vs {y}: P(X > Y)' for x, y in comparisons]
+    return ('Per seed', 'Cells: mean over seeds [95 % bootstrap interval] (each seed\'s score, in seed order); '
+            'P(X > Y) as under "Probability of improvement".\n\n' + md_table(header, rows))
 
 
 def identical_networks(log_x, log_y):
     """The networks (``training/<net>/...``, ``validation/<net>/...`` columns) two runs' ``train.csv`` logs hold the
     same, to the last digit, at every step both have: the warm-up changes only the low actor, measured, not assumed."""
     steps = [s for s in log_x if s in log_y]
-    if not steps:
-        return set()
     nets = collections.defaultdict(list)
-    for column in log_x[steps[0]]:
-        if column in log_y[steps[0]] and column.count('/') >= 2:
-            nets[column.split('/')[1]].append(column)
+    for column in (c for c in (log_x[steps[0]] if steps else ()) if c in log_y[steps[0]] and c.count('/') >= 2):
+        nets[column.split('/')[1]].append(column)
     return {net for net, cols in nets.items() if all(log_x[s][c] == log_y[s][c] for s in steps for c in cols)
             and any(log_x[s][c] != '' for s in steps for c in cols)}
 
@@ -484,8 +455,8 @@ def _paired_rows(columns, comparisons):
     """Per comparison and task, over the seeds both arms ran: each seed's X - Y, their mean with its t and bootstrap
     intervals, and the networks every seed's pair shares (:func:`identical_networks`)."""
     md, out = [], []
-    for x_label, y_label in comparisons:
-        for (task, preset), gx, gy in sorted(_pairs(columns, x_label, y_label), key=lambda p: cell_order(p[0])):
+    for x, y in comparisons:
+        for (task, preset), gx, gy in sorted(_pairs(columns, x, y), key=lambda p: cell_order(p[0])):
             sx, sy = gx.seed_scores(), gy.seed_scores()
             seeds = sorted(set(sx) & set(sy))
             if not has_interval(len(seeds)):
@@ -495,38 +466,37 @@ def _paired_rows(columns, comparisons):
             rx, ry = (dict(zip((r.flags.get('seed') for r in g.runs), zip(g.runs, g.logs))) for g in (gx, gy))
             shared = set.intersection(*(identical_networks(rx[s][1], ry[s][1]) for s in seeds))
             noise = _difference_se([rx[s][0] for s in seeds], [ry[s][0] for s in seeds])
-            md.append([f'{x_label} vs {y_label}', f'{task} ({preset})', seeds_text(seeds),
+            md.append([f'{x} vs {y}', f'{task} ({preset})', seeds_text(seeds),
                        ', '.join(f'{100 * d:+.1f}' for d in diffs), f'{t_est.text()} ({_paired_verdict(t_est)})',
                        boot.text(), '—' if noise is None else pct(noise), ', '.join(sorted(shared)) or 'none'])
-            for kind, est in (('paired_t', t_est), ('paired_bootstrap', boot)):
-                out.append([kind, x_label, y_label, task, preset, seeds_text(seeds), len(seeds), len(seeds),
-                            *interval_csv_cells(est, len(seeds)), '', '', '', csv_num(t_est.point), ''])
+            out += [[kind, x, y, task, preset, seeds_text(seeds), len(seeds), len(seeds),
+                     *interval_csv_cells(est, len(seeds)), '', '', '', csv_num(t_est.point), '']
+                    for kind, est in (('paired_t', t_est), ('paired_bootstrap', boot))]
     return md, out
 
 
 AGGREGATE_TEXT = (
-    'Mean and interquartile mean (IQM: the 25 % trimmed mean) over runs x tasks, with 95 % percentile '
-    'intervals of rliable\'s stratified bootstrap ({reps} resamples, runs resampled within '
-    'each task; seed fixed, so a rebuild gives the same digits), within each suite (pointmaze, antmaze, ...) '
-    'over the tasks where every column has runs, and the seeds every one of those tasks has. Per-task estimates '
-    'are in the cells above and in `{name}_stats.csv`.')
+    'Mean and interquartile mean (IQM: the 25 % trimmed mean) over runs x tasks, with 95 % percentile intervals of '
+    'rliable\'s stratified bootstrap ({reps} resamples, runs resampled within each task; seed fixed, so a rebuild '
+    'gives the same digits), within each suite (pointmaze, antmaze, ...) over the tasks where every column has runs, '
+    'and the seeds every one of those tasks has. Per-task estimates are in the cells above and in `{name}_stats.csv`.')
 IMPROVEMENT_TEXT = (
-    'P(X > Y): the chance that a run of X scores above a run of Y on the same task (Mann-Whitney U / '
-    '(n_X n_Y), ties one half), averaged over tasks, with its 95 % bootstrap interval (runs of X and of Y '
-    'resampled independently). 0.5 is no difference; "no detectable difference" when the interval holds '
-    '0.5. Seeds to detect: per arm, for a two-sided t-test at 5 % with 80 % power to detect the measured '
-    'mean difference (normal approximation with the pooled variance; a planning figure).')
+    'P(X > Y): the chance that a run of X scores above a run of Y on the same task (Mann-Whitney U / (n_X n_Y), ties '
+    'one half), averaged over tasks, with its 95 % bootstrap interval (runs of X and of Y resampled independently). '
+    '0.5 is no difference; "no detectable difference" when the interval holds 0.5. Seeds to detect: per arm, for a '
+    'two-sided t-test at 5 % with 80 % power to detect the measured mean difference (normal approximation with the '
+    'pooled variance; a planning figure).')
 PAIRED_TEXT = (
     'X - Y seed by seed, over the seeds both arms ran: a seed fixes the data subsets, initial networks and '
-    'minibatches a setting leaves alone, so where a setting changes only part of the agent the rest trains the '
-    'same (identical networks: those whose every logged training and validation column is equal, to the last '
-    'digit, in both runs of every seed, from `train.csv`), and the per-seed differences are free of the '
-    'seed-to-seed spread of what is shared. Mean difference with its Student t 95 % interval (ddof = 1; '
-    't = 4.30 at three seeds) and rliable\'s percentile bootstrap of it (at three seeds, the range of the '
-    'differences: too narrow to lean on at so few seeds); "no detectable difference" when the t interval holds 0. '
-    'Evaluation noise: the standard error of one seed\'s difference from the evaluation episodes alone (binomial '
-    'per task, `tools.runs.evaluation_se`), what evaluating the same two policies again would scatter it by: '
-    'differences well inside it say the setting changed nothing the evaluation can see.')
+    'minibatches a setting leaves alone, so where a setting changes only part of the agent the rest trains the same '
+    '(identical networks: those whose every logged training and validation column is equal, to the last digit, in '
+    'both runs of every seed, from `train.csv`), and the per-seed differences are free of the seed-to-seed spread of '
+    'what is shared. Mean difference with its Student t 95 % interval (ddof = 1; t = 4.30 at three seeds) and '
+    'rliable\'s percentile bootstrap of it (at three seeds, the range of the differences: too narrow to lean on at '
+    'so few seeds); "no detectable difference" when the t interval holds 0. Evaluation noise: the standard error of '
+    'one seed\'s difference from the evaluation episodes alone (binomial per task, `tools.runs.evaluation_se`), what '
+    'evaluating the same two policies again would scatter it by: differences well inside it say the setting changed '
+    'nothing the evaluation can see.')
 SECTION_HEADERS = dict(
     aggregate=['column', 'suite', 'preset', 'tasks', 'seeds', 'mean [95 % CI]', 'IQM [95 % CI]'],
     improvement=['comparison', 'task', 'n (X, Y)', 'mean difference (points)', 'P(X > Y) [95 % CI]',
@@ -577,8 +547,12 @@ def interval_sections(ctx, name, columns, comparisons=(), per_seed=False, paired
     comparisons seed by seed (:func:`_paired_rows`), for arms run at the same seeds."""
     scopes = scopes_of(columns)
     estimates = _task_improvements(columns, comparisons)
+    # the IQM of three runs or fewer trims none: the mean
+    iqm = lambda g: stats.interval(g.scores, 'iqm', **BOOTSTRAP) if g.n >= 4 else g.interval  # noqa: E731
     sections = [per_seed_section(columns, comparisons, estimates)] if per_seed else []
-    csv_rows = _per_task_rows(columns)
+    csv_rows = [['task', label, '', task, preset, seeds_text(sorted(g.seed_scores())), g.n, '',
+                 *interval_csv_cells(g.interval, g.n), *interval_csv_cells(iqm(g), g.n), '', '']
+                for label, cells in columns for (task, preset), g in cells.items() if g is not None]
     for kind, heading, text, (md, rows) in (
             ('aggregate', 'Interval estimates over tasks', AGGREGATE_TEXT.format(reps=BOOTSTRAP['reps'], name=name),
              _aggregate_rows(columns, scopes)),
