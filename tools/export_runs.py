@@ -20,8 +20,7 @@ RUN_FILES = ('flags.json', 'train.csv', 'eval.csv', 'environment.json')  # the l
 
 
 def export_runs(roots, dest, match=None, finished_only=False, keep_existing=False):
-    """Copy RUN_FILES of every run dir under ``roots`` (whose path contains ``match``) into ``dest``; returns the
-    destination run directories written, sorted."""
+    """Copy RUN_FILES of every run dir under ``roots`` whose path contains ``match``; returns the copies, sorted."""
     written = []
     for root in roots:
         base = os.path.dirname(os.path.normpath(os.path.abspath(root)))

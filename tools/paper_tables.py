@@ -298,9 +298,8 @@ def ablation(ctx):
 
 # --- figures --------------------------------------------------------------------------------------
 def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, reference=None):
-    """Success vs the signature ``key`` (Figs. 3 and 6): one line per (task, preset), bars the 95 % interval, HIQL
-    on D_high dashed; its table, CSV and interval sections. ``groups``: the one with most seeds per (task, preset,
-    x); ``reference``: an x (the agent's default) every other x is also compared against."""
+    """Success vs the signature ``key`` (Figs. 3 and 6) with its table and interval sections: a line per (task,
+    preset) of the group with most seeds at each x, HIQL on D_high dashed; ``reference``: an x compared with all."""
     best = {}
     for g in sorted(groups, key=lambda g: -g.n):
         best.setdefault((g.task, g.preset, json.dumps(g.get(key))), g)

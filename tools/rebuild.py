@@ -31,8 +31,7 @@ def recorded_commit(name):
 
 
 def rebuild(out_dir, only=None):
-    """Every aggregate call and mechanism table into ``out_dir``; ``only``: just these (``--table`` names and
-    'mechanism')."""
+    """Every aggregate call and mechanism table into ``out_dir``; ``only``: these ``--table`` names, 'mechanism'."""
     out_dir = os.path.abspath(out_dir)
     with contextlib.chdir(REPO_ROOT):  # the recorded commands name the runs from the repository root
         for roots, names, flags in ((c[:2], c[2].removeprefix('--table=').split(','), c[3:]) for c in CALLS):

@@ -132,7 +132,7 @@ class Group:
 
 
 def build_groups(frame):
-    """The finished runs of ``frame`` -> groups (one run per seed, the first by path), each with its label: the
+    """The finished runs of ``frame`` -> groups (one run per seed, the first by path), each labelled by the
     signature keys that differ between the groups of its (task, agent, preset)."""
     groups = []
     for (task, agent, _), rows in frame[frame.status == 'finished'].groupby(['task', 'agent', 'setting'],
@@ -259,8 +259,7 @@ def write_csv(ctx, file_name, comments, header, rows):
 
 def write_outputs(ctx, name, title, caption, header, md_rows, csv_header, csv_rows, used_groups, notes=(),
                   images=(), sections=()):
-    """``<name>.md`` (the table, then ``sections``: (heading, Markdown) pairs, notes, unfinished runs) and
-    ``<name>.csv``."""
+    """``<name>.md`` (table, ``sections``: (heading, Markdown) pairs, notes, unfinished runs) and ``<name>.csv``."""
     parts = [f'# {title}', '', f'Command: `{ctx.command}`', '', f'Commit: `{ctx.commit}`', '', caption, '']
     parts += [f'![{os.path.basename(p)}]({os.path.basename(p)})' for p in images] + ([''] if images else [])
     parts += [md_table(header, md_rows) if md_rows else NO_RUNS, '']
@@ -452,8 +451,8 @@ def _difference_se(runs_x, runs_y):
 
 
 def _paired_rows(columns, comparisons):
-    """Per comparison and task, over the seeds both arms ran: each seed's X - Y, their mean with its t and bootstrap
-    intervals, and the networks every seed's pair shares (:func:`identical_networks`)."""
+    """Per comparison and task, over the seeds both arms ran: X - Y per seed, its t and bootstrap intervals, shared
+    networks (:func:`identical_networks`) and the evaluation noise of a difference."""
     md, out = [], []
     for x, y in comparisons:
         for (task, preset), gx, gy in sorted(_pairs(columns, x, y), key=lambda p: cell_order(p[0])):
@@ -507,8 +506,7 @@ LINESTYLES = ('-', '--', ':')
 
 
 def _profile_figure(ctx, name, columns, scopes):
-    """Performance profiles (share of runs x tasks above each success threshold) over the tasks every column has,
-    one panel per (preset, suite)."""
+    """Performance profiles (share of runs x tasks above each threshold), a panel per (preset, suite)."""
     scopes = [scope for scope in scopes if shared_tasks(columns, scope)]  # a panel only where the columns meet
     if not scopes:
         return None
@@ -542,9 +540,8 @@ def _profile_figure(ctx, name, columns, scopes):
 
 
 def interval_sections(ctx, name, columns, comparisons=(), per_seed=False, paired=False):
-    """The interval sections of a table (for :func:`write_outputs`; the profile figure among them, as a link), and
-    ``<name>_stats.csv`` with every estimate. ``per_seed``: :func:`per_seed_section` first; ``paired``: the
-    comparisons seed by seed (:func:`_paired_rows`), for arms run at the same seeds."""
+    """A table's interval sections (for :func:`write_outputs`, with the profile figure) and ``<name>_stats.csv``;
+    ``per_seed``: :func:`per_seed_section` first; ``paired``: seed by seed (:func:`_paired_rows`) as well."""
     scopes = scopes_of(columns)
     estimates = _task_improvements(columns, comparisons)
     # the IQM of three runs or fewer trims none: the mean
