@@ -102,7 +102,6 @@ CUSTOM = {
         v.split('-')[0] in ('pointmaze', 'antmaze', 'humanoidmaze') and v in registered_env_ids()),
     ('data_gen/report.py', 'dataset_paths'): lambda v: 1 <= len(v) <= 2 and all(
         os.path.isfile(os.path.expanduser(p)) for p in v),
-    ('tools/aggregate.py', 'roots'): lambda v: len(v) > 0 and all(type(p) is str and os.path.isdir(p) for p in v),
 }
 
 
@@ -183,14 +182,6 @@ def argparse_refusal(script, prefix, name, v):
     import io
 
     module = flag_docs.importlib.import_module(script[:-3].replace('/', '.'))
-    if not hasattr(module, 'make_parser'):  # tools/aggregate.py: still a table (utils/flag_rules.py)
-        from utils import flag_rules
-        from utils.validation import check_args
-        try:
-            check_args({name: v}, *flag_rules.ENTRY_POINTS[script][1])
-        except SystemExit as e:
-            return str(e.code)
-        return None
     args = [*map(as_text, v)] if prefix == '' else [f'--{name}={as_text(v)}']  # a positional list: one per item
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
@@ -263,8 +254,6 @@ def judge(entry, v):
         if prefix == '':
             require(isinstance(v, list))  # argparse hands positional arguments over as a list
         refusal = argparse_refusal(script, prefix, name, v)
-        if not hasattr(flag_docs.importlib.import_module(script[:-3].replace('/', '.')), 'make_parser'):
-            return declared_verdict(script, name, b, v), refusal  # the table judges the values argparse made
         if prefix == '':  # a positional list, each item judged by the bounds (argparse: at least one)
             items = [as_parsed(b, as_text(x)) for x in v]
             return (len(items) > 0 and all(declared_verdict(script, name, b, x) for x in items)

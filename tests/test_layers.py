@@ -81,9 +81,8 @@ def imported_modules(path):
 
 def test_the_flag_helpers_and_the_one_line_errors_import_in_one_direction():
     """utils/flag_defs.py (flags with their bounds) imports nothing of the project; utils/validation.py (the
-    one-line errors) and utils/flag_rules.py (tools/aggregate.py's remaining table) build on it: no circle."""
+    one-line errors) builds on it: no circle."""
     project = ('agents', 'envs', 'utils', 'data_gen', 'tools', 'bench', 'main')
     assert not {m for m in imported_modules(os.path.join(ROOT, 'utils', 'flag_defs.py')) if m.startswith(project)}
-    for name in ('validation', 'flag_rules'):
-        assert not {m for m in imported_modules(os.path.join(ROOT, 'utils', f'{name}.py'))
-                    if m.startswith(project) and not m.startswith('utils.flag_defs')}, name
+    assert not {m for m in imported_modules(os.path.join(ROOT, 'utils', 'validation.py'))
+                if m.startswith(project) and not m.startswith('utils.flag_defs')}

@@ -152,7 +152,7 @@ OTHER_ENTRY_POINTS = {
     'bench_scale': ([os.path.join(ROOT, 'bench', 'bench.py'), '--scales=huge'], 2,
                     "error: flag --scales=['huge']: must be a comma-separated list of cpu, paper, tiny (see --help)."),
     'aggregate_reps': (['-m', 'tools.aggregate', '{tmp}', '--out_dir={tmp}/out', '--reps=10'], 2,
-                       'error: --reps must be >= 100 (got 10); the default is 10000.'),
+                       'error: python -m tools.aggregate: argument --reps: must be >= 100; the default is 10000 (got 10) (see --help).'),
 }
 
 

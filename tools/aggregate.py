@@ -15,9 +15,9 @@ import sys
 from tools import stats, tables
 from tools.paper_tables import BUILDERS, TABLES
 from tools.runs import find_run_dirs
-from utils import flag_rules
 from utils.environment import checkout_commit
-from utils.validation import OneLineArgumentParser, check_args, run_cli
+from utils.flag_defs import SEED_MAX, arg_type
+from utils.validation import OneLineArgumentParser, run_cli
 
 
 def parse_tables(values):
@@ -38,12 +38,14 @@ def parse_seeds(text):
         raise SystemExit(f'error: --seeds must be comma-separated integers, e.g. --seeds=0,1 (got {text!r})')
 
 
-def main(argv=None, recorded=None):
-    """``recorded``: (command, commit) for the files' headers in place of this call's own (``tools.rebuild``)."""
-    argv = sys.argv[1:] if argv is None else list(argv)
+def make_parser():
+    """The command line, each checked argument with its bounds (``arg_type``: argparse refuses a value outside)."""
     parser = OneLineArgumentParser(prog='python -m tools.aggregate', description=__doc__.split('\n\n')[0])
-    parser.add_argument('roots', nargs='+', help='directories searched recursively for run directories')
-    parser.add_argument('--out_dir', required=True, help='where the tables and figures go (e.g. results/NAME)')
+    parser.add_argument('roots', nargs='+', help='directories searched recursively for run directories',
+                        type=arg_type('existing_dir', fix='directories that hold run directories, e.g. '
+                                      'results/cpu/runs/table1_cpu'))
+    parser.add_argument('--out_dir', required=True, type=arg_type('writable_dir'),
+                        help='where the tables and figures go (e.g. results/NAME)')
     parser.add_argument('--table', action='append', default=[],
                         help=f'comma-separated, from {", ".join(TABLES)}, or all (default: all)')
     parser.add_argument('--groups_csv', default='groups.csv',
@@ -51,12 +53,18 @@ def main(argv=None, recorded=None):
     parser.add_argument('--seeds', default='',
                         help='comma-separated seeds to keep (default: all), e.g. 0 to compare a sweep still in '
                              'progress at equal seeds')
-    parser.add_argument('--reps', type=int, default=stats.REPS,
+    parser.add_argument('--reps', type=arg_type('integer', low=100, fix='the default is 10000'), default=stats.REPS,
                         help=f'bootstrap resamples per interval (default {stats.REPS}; rliable\'s own default '
                              'is 50000)')
-    parser.add_argument('--bootstrap_seed', type=int, default=0, help='seed of the bootstrap resamples')
-    args = parser.parse_args(argv)
-    check_args(vars(args), *flag_rules.ENTRY_POINTS['tools/aggregate.py'][1])
+    parser.add_argument('--bootstrap_seed', type=arg_type('integer', low=0, high=SEED_MAX), default=0,
+                        help='seed of the bootstrap resamples')
+    return parser
+
+
+def main(argv=None, recorded=None):
+    """``recorded``: (command, commit) for the files' headers in place of this call's own (``tools.rebuild``)."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = make_parser().parse_args(argv)
     tables.BOOTSTRAP.update(reps=args.reps, seed=args.bootstrap_seed)
     names = parse_tables(args.table)
     seeds = parse_seeds(args.seeds)

@@ -34,7 +34,8 @@ ARGPARSE_SCRIPTS = {'tools/sweep.py': 'python -m tools.sweep', 'tools/aggregate.
 @contextlib.contextmanager
 def _flags_set_aside():
     """absl's global flags without the ones this project's modules defined; those are put back after."""
-    from absl import flags
+    from absl import app, flags, logging  # noqa: F401  (absl's own flags exist before a script's are told apart:
+    # a script importing absl.logging here first would otherwise take --verbosity & co. away with its own)
 
     fv = flags.FLAGS
     kept = {n for n in fv if fv.find_module_defining_flag(fv[n].name, default='').startswith('absl.')}
@@ -76,9 +77,6 @@ def script_flags(script):
 def argparse_bounds(script):
     """{(prefix, name): Bounds} of an argparse script's checked arguments ('' for a positional one)."""
     module = importlib.import_module(script[:-3].replace('/', '.'))
-    if not hasattr(module, 'make_parser'):  # tools/aggregate.py until its bounds move into argparse types
-        from utils import flag_rules
-        return {(p, n): b for p, table in flag_rules.ENTRY_POINTS[script][1] for n, b in table.items()}
     return {('--' if a.option_strings else '', a.dest): a.type.bounds
             for a in module.make_parser()._actions if hasattr(a.type, 'bounds')}
 

@@ -66,15 +66,3 @@ class OneLineArgumentParser(argparse.ArgumentParser):
 
     def error(self, message):
         fail(f'{self.prog}: {_one_line(message)} (see --help).')
-
-
-def check_args(values, *tables):
-    """tools/aggregate.py's check of its ``(prefix, {name: Bounds})`` tables (utils/flag_rules.py), as the
-    ``SystemExit('error: ...')`` of its other input errors; goes when its bounds move into argparse types."""
-    from utils.flag_defs import check_entries
-
-    try:
-        for prefix, table in tables:
-            check_entries(values, table, prefix)
-    except ValueError as e:
-        raise SystemExit(f'error: {e}') from None
