@@ -20,7 +20,7 @@ import numpy as np
 
 from agents.sac import SACAgent, get_config as sac_default_config
 from data_gen import ogbench_layout
-from data_gen.online_envs import FELL_HEIGHT, head_height, make_online_env
+from data_gen.online_envs import FELL_HEIGHT, head_height, is_humanoid, make_online_env
 from utils.flax_utils import CheckpointError, restore_agent
 
 # Maze env prefix -> the online task its expert is trained on.
@@ -174,7 +174,7 @@ def evaluate_expert(agent, env_name, num_episodes, seed, max_episode_steps=1000,
     active = np.ones(len(envs), bool)
     returns, lengths, displacement = (np.zeros(len(envs)) for _ in range(3))
     terminated_any = np.zeros(len(envs), bool)
-    humanoid = 'humanoid' in env_name
+    humanoid = is_humanoid(env_name)
     fell = np.zeros(len(envs), bool)
     key = jax.random.PRNGKey(0)  # unused at temperature 0
     while active.any():

@@ -56,6 +56,11 @@ def _tolerance_linear(x, lower, margin):
 FELL_HEIGHT = 1.0  # head height (m) below which an evaluation counts the humanoid as fallen (standing: ~1.5)
 
 
+def is_humanoid(env_name):
+    """Whether the online task ``env_name`` is the humanoid's (the body whose episodes never end on their own)."""
+    return ONLINE_ENVS[env_name][2] == 'humanoid'
+
+
 def head_height(env):
     """The humanoid's head height (m): about 1.5 standing, below 1 once it has fallen."""
     return float(env.unwrapped.data.xpos[2, 2])
@@ -63,10 +68,8 @@ def head_height(env):
 
 def humanoid_stand_reward(env):
     """standing * upright of the DMC humanoid (head height ``xpos[head, z]``, torso ``xmat[torso, zz]``)."""
-    data = env.unwrapped.data
-    head_height = data.xpos[2, 2]
-    torso_upright = data.xmat[1, 8]
-    standing = _tolerance_gaussian(head_height, 1.4, 1.4 / 4)
+    torso_upright = env.unwrapped.data.xmat[1, 8]
+    standing = _tolerance_gaussian(head_height(env), 1.4, 1.4 / 4)
     upright = _tolerance_linear(torso_upright, 0.9, 1.9)
     return standing * upright
 
@@ -124,7 +127,7 @@ def make_online_env(env_name, seed=0, max_episode_steps=1000, fall_height=0.0):
     import ogbench.online_locomotion  # noqa: F401  (registers online-ant-v0 and online-humanoid-v0)
 
     base_id, interval, reward_type = ONLINE_ENVS[env_name]
-    if fall_height > 0 and reward_type != 'humanoid':
+    if fall_height > 0 and not is_humanoid(env_name):
         raise ValueError(f'fall_height is a humanoid option; {env_name} terminates on its own when the ant falls.')
     seeds = np.random.SeedSequence(seed).generate_state(3)
     env = DirectionWrapper(gymnasium.make(base_id, max_episode_steps=max_episode_steps), interval, reward_type,

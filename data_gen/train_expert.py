@@ -41,7 +41,7 @@ from ml_collections import config_flags
 
 from agents.sac import SACAgent
 from data_gen.expert_training import RUN_SETTINGS, ExpertTrainingError, train
-from data_gen.online_envs import ONLINE_ENVS
+from data_gen.online_envs import ONLINE_ENVS, is_humanoid
 from utils import flag_defs as fd
 from utils.validation import run_absl
 
@@ -71,7 +71,7 @@ flags.register_multi_flags_validator(['buffer_size', 'start_training'],
                                      '--buffer_size must be >= --start_training (updates start once the buffer holds '
                                      '--start_training transitions)')
 flags.register_multi_flags_validator(['fall_height', 'env_name'],
-                                     lambda f: f['fall_height'] == 0 or 'humanoid' in f['env_name'],
+                                     lambda f: f['fall_height'] == 0 or is_humanoid(f['env_name']),
                                      '--fall_height is a humanoid option (the ant terminates on its own when it '
                                      'falls); leave it at 0')
 config_flags.DEFINE_config_file('agent', os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),

@@ -192,8 +192,6 @@ def assemble(config, high, low=None, val=None, low_val=None, summary=None, compl
 def available_device_bytes():
     """(bytes free on JAX's default device, its name): the accelerator's free memory, or the host's
     available memory on CPU; (None, name) when it cannot be told."""
-    import jax
-
     device = jax.devices()[0]
     try:
         stats = device.memory_stats() or {}
@@ -216,5 +214,3 @@ def check_fits(needed, what, fix):
         raise UserError(f'{what} need about {needed / 2**30:.2f} GiB on the {platform} device but only '
                         f'{free / 2**30:.2f} GiB is free; {fix}.')
 
-
-# --- parse errors as one line -------------------------------------------------------------------
