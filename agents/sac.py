@@ -32,6 +32,15 @@ Differences from the paper (Haarnoja et al. 2018b; all inherited from OGBench, k
     clipped double-Q minimum by the mean of the two critics.
   * The target critic lags one step (Polyak towards the pre-step online critic).
 
+SimBa switches (not OGBench's; off by default, so OGBench's parameter tree and numbers are unchanged)
+  * ``critic_blocks`` / ``actor_blocks`` > 0 replace the critic's / actor's MLP by SimBa's residual
+    network (Lee et al., 2025, ``utils.networks.ResidualMLP``) of width ``value_hidden_dims[0]`` /
+    ``actor_hidden_dims[0]``: embedding, pre-LayerNorm blocks with a 4x inner width, final LayerNorm.
+  * ``obs_norm``: every network sees (s - mean) / std, clipped to +-10, with mean and std of the
+    random-action warm-up buffer (set once by ``with_obs_stats`` when updates start, then frozen; kept in
+    the parameters as ``modules_obs_norm``). SimBa keeps running statistics instead; frozen ones keep
+    a checkpoint's actions independent of the buffer it was trained on.
+
 Interface note: ``alpha_loss`` takes the actor loss's (stop-gradient) log-probabilities instead of
 ``(batch, grad_params, rng)``, so the actor is evaluated once per update rather than twice.
 
@@ -54,7 +63,9 @@ import optax
 from agents.config_bounds import SHARED, check_config
 from utils.flag_defs import Bounds
 from utils.flax_utils import ModuleDict, TrainState, gradient_step, nonpytree_field
-from utils.networks import GCActor, GCValue, LogParam
+from utils.networks import GCActor, GCValue, LogParam, ObsNorm
+
+OBS_CLIP = 10.0  # normalised inputs are clipped to +-10 std (states far outside the warm-up buffer's)
 
 
 def resolve_target_entropy(config, action_dim):
@@ -74,7 +85,8 @@ class SACAgent(flax.struct.PyTreeNode):
     CONFIG_BOUNDS = dict(SHARED, discount=Bounds('number', 0, 1), tau=Bounds('number', 0, 1, low_open=True),
                          actor_fc_scale=Bounds('number', 0, low_open=True), log_std_min=Bounds('number'),
                          log_std_max=Bounds('number'), target_entropy=Bounds('number', optional=True),
-                         target_entropy_multiplier=Bounds('number'))
+                         target_entropy_multiplier=Bounds('number'), critic_blocks=Bounds('integer', 0, 16),
+                         actor_blocks=Bounds('integer', 0, 16))
 
     @classmethod
     def check_config(cls, config):
@@ -82,6 +94,21 @@ class SACAgent(flax.struct.PyTreeNode):
         if not config['log_std_min'] < config['log_std_max']:
             raise ValueError(f"--agent.log_std_min ({config['log_std_min']}) must be below --agent.log_std_max "
                              f"({config['log_std_max']}).")
+
+    def _inputs(self, observations):
+        """The networks' input: the observation, normalised by the frozen buffer statistics with ``obs_norm``."""
+        if not self.config['obs_norm']:
+            return observations
+        return jnp.clip(self.network.select('obs_norm')(observations), -OBS_CLIP, OBS_CLIP)
+
+    def with_obs_stats(self, observations):
+        """The agent with ``obs_norm``'s mean and std set from ``observations`` (N, obs_dim), e.g. the random-action
+        warm-up buffer; the std is floored at 1e-2 so near-constant inputs are not blown up."""
+        observations = jnp.asarray(observations, jnp.float32)
+        stats = {'mean': observations.mean(axis=0), 'std': jnp.maximum(observations.std(axis=0), 1e-2)}
+        params = dict(self.network.params)
+        params['modules_obs_norm'] = stats
+        return self.replace(network=self.network.replace(params=params))
 
     def _reduce_q(self, qs):
         """min over the two members (``min_q``) or their mean; ``qs`` has the members on axis 0."""
@@ -91,14 +118,15 @@ class SACAgent(flax.struct.PyTreeNode):
 
     def critic_loss(self, batch, grad_params, rng):
         """Soft Bellman regression of both members towards the target-critic backup."""
-        next_dist = self.network.select('actor')(batch['next_observations'])
+        observations, next_observations = self._inputs(batch['observations']), self._inputs(batch['next_observations'])
+        next_dist = self.network.select('actor')(next_observations)
         next_actions, next_log_probs = next_dist.sample_and_log_prob(seed=rng)
-        next_q = self._reduce_q(self.network.select('target_critic')(batch['next_observations'], None, next_actions))
+        next_q = self._reduce_q(self.network.select('target_critic')(next_observations, None, next_actions))
         alpha = self.network.select('alpha')()  # frozen here
         target = batch['rewards'] + self.config['discount'] * batch['masks'] * next_q
         if self.config['backup_entropy']:
             target = target - self.config['discount'] * batch['masks'] * alpha * next_log_probs
-        qs = self.network.select('critic')(batch['observations'], None, batch['actions'], params=grad_params)
+        qs = self.network.select('critic')(observations, None, batch['actions'], params=grad_params)
         loss = jnp.mean((qs - target[None]) ** 2)  # mean over members and batch
         q = qs.mean(axis=0)
         return loss, {'critic_loss': loss, 'q_mean': q.mean(), 'q_max': q.max(), 'q_min': q.min()}
@@ -107,9 +135,10 @@ class SACAgent(flax.struct.PyTreeNode):
 
     def actor_loss(self, batch, grad_params, rng):
         """Reparameterised soft policy improvement through the frozen critic; alpha frozen."""
-        dist = self.network.select('actor')(batch['observations'], params=grad_params)
+        observations = self._inputs(batch['observations'])
+        dist = self.network.select('actor')(observations, params=grad_params)
         actions, log_probs = dist.sample_and_log_prob(seed=rng)
-        q = self._reduce_q(self.network.select('critic')(batch['observations'], None, actions))
+        q = self._reduce_q(self.network.select('critic')(observations, None, actions))
         alpha = self.network.select('alpha')()
         loss = jnp.mean(alpha * log_probs - q)
         return loss, {'actor_loss': loss, 'entropy': -log_probs.mean(), 'q': q.mean(), 'std': dist.scale.mean(),
@@ -148,7 +177,7 @@ class SACAgent(flax.struct.PyTreeNode):
     @jax.jit
     def sample_actions(self, observations, goals=None, seed=None, temperature=1.0):
         """tanh(mean + temperature * std * noise), clipped to [-1, 1]; temperature 0 gives tanh(mean)."""
-        dist = self.network.select('actor')(observations, temperature=temperature)
+        dist = self.network.select('actor')(self._inputs(observations), temperature=temperature)
         return jnp.clip(dist.sample(seed=seed), -1, 1)
 
     # --- construction ------------------------------------------------------------------------
@@ -163,8 +192,10 @@ class SACAgent(flax.struct.PyTreeNode):
         config['target_entropy'] = resolve_target_entropy(config, action_dim)
         network_def, tx = _network_and_optimizer(tuple(sorted(config.items())), action_dim)
         ex_sa = (ex_observations, None, ex_actions)
-        params = network_def.init(init_rng, critic=ex_sa, target_critic=ex_sa, actor=(ex_observations,),
-                                  alpha=())['params']
+        examples = dict(critic=ex_sa, target_critic=ex_sa, actor=(ex_observations,), alpha=())
+        if config['obs_norm']:
+            examples['obs_norm'] = (ex_observations,)
+        params = network_def.init(init_rng, **examples)['params']
         params['modules_target_critic'] = params['modules_critic']  # the target starts as an exact copy
         network = TrainState.create(network_def, params, tx)
         return cls(rng, network=network, config=flax.core.FrozenDict(**config))
@@ -179,13 +210,17 @@ def _network_and_optimizer(config_items, action_dim):
     agents per process: resumed runs, tests, loading an expert next to a training run).
     """
     config = dict(config_items)
-    critic = GCValue(hidden_dims=config['value_hidden_dims'], layer_norm=config['layer_norm'], ensemble=True)
+    critic = GCValue(hidden_dims=config['value_hidden_dims'], layer_norm=config['layer_norm'], ensemble=True,
+                     residual_blocks=config['critic_blocks'])
     actor = GCActor(hidden_dims=config['actor_hidden_dims'], action_dim=action_dim,
                     log_std_min=config['log_std_min'], log_std_max=config['log_std_max'],
                     tanh_squash=config['tanh_squash'], state_dependent_std=config['state_dependent_std'],
-                    const_std=False, final_fc_init_scale=config['actor_fc_scale'], layer_norm=False)
-    network_def = ModuleDict(dict(critic=critic, target_critic=critic.clone(), actor=actor,
-                                  alpha=LogParam(init_value=1.0)))
+                    const_std=False, final_fc_init_scale=config['actor_fc_scale'], layer_norm=False,
+                    residual_blocks=config['actor_blocks'])
+    modules = dict(critic=critic, target_critic=critic.clone(), actor=actor, alpha=LogParam(init_value=1.0))
+    if config['obs_norm']:
+        modules['obs_norm'] = ObsNorm()
+    network_def = ModuleDict(modules)
     return network_def, optax.adam(learning_rate=config['lr'])
 
 
@@ -209,6 +244,11 @@ def get_config():
             backup_entropy=True,  # Subtract gamma * m * alpha * log pi(a'|s') in the critic target.
             target_entropy=ml_collections.config_dict.placeholder(float),  # Entropy target; None: set by create.
             target_entropy_multiplier=0.5,  # target_entropy = -multiplier * action_dim when unset.
+            # SimBa switches (not OGBench's; 0 / False is OGBench's SAC). Blocks > 0: a residual network of width
+            # value_hidden_dims[0] (actor: actor_hidden_dims[0]) with that many pre-LayerNorm blocks.
+            critic_blocks=0,  # Residual blocks of the critic (0: the MLP of value_hidden_dims).
+            actor_blocks=0,  # Residual blocks of the actor (0: the MLP of actor_hidden_dims).
+            obs_norm=False,  # Normalise inputs by mean/std of the random-action warm-up buffer, frozen after it.
         )
     )
     return config

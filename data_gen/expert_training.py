@@ -138,6 +138,8 @@ def train(args, agent_config):
         else:
             run.ob = next_ob
 
+        if step == args.start_training and run.agent.config['obs_norm']:  # frozen from here on (saved in params)
+            run.agent = run.agent.with_obs_stats(run.buffer.data['observations'][:run.buffer.size])
         if run.buffer.size >= args.start_training and step % args.train_interval == 0:
             run.agent, info = run.agent.update(run.buffer.sample(run.rng, batch_size))
             updates_since_log += 1

@@ -85,6 +85,35 @@ def test_target_entropy_and_layer_norm_only_in_critic():
     assert float(agent.network.select('alpha')()) == 1.0  # log alpha starts at 0
 
 
+def test_simba_switches_build_residual_networks_and_freeze_observation_statistics():
+    """critic_blocks / actor_blocks give SimBa's residual networks; obs_norm's statistics never move with updates."""
+    default = create_expert(tiny_config(), 29, 8)
+    assert 'modules_obs_norm' not in default.network.params  # OGBench's parameter tree when the switches are off
+    agent = create_expert(tiny_config(critic_blocks=2, actor_blocks=1, obs_norm=True, value_hidden_dims=(16,),
+                                      actor_hidden_dims=(12,)), 29, 8)
+    critic = agent.network.params['modules_critic']['value_net']
+    assert critic['Dense_0']['kernel'].shape == (2, 29 + 8, 16)  # embedding, both ensemble members
+    assert critic['Dense_1']['kernel'].shape == (2, 16, 64) and critic['Dense_4']['kernel'].shape == (2, 64, 16)
+    assert critic['Dense_5']['kernel'].shape == (2, 16, 1)  # two blocks, then the output layer
+    assert sorted(k for k in critic if k.startswith('LayerNorm')) == ['LayerNorm_0', 'LayerNorm_1', 'LayerNorm_2']
+    assert agent.network.params['modules_actor']['actor_net']['Dense_1']['kernel'].shape == (12, 48)
+    rng = np.random.default_rng(0)
+    buffer_obs = rng.normal(3.0, 5.0, size=(500, 29)).astype(np.float32)
+    agent = agent.with_obs_stats(buffer_obs)
+    stats = jax.device_get(agent.network.params['modules_obs_norm'])
+    np.testing.assert_allclose(stats['mean'], buffer_obs.mean(0), rtol=1e-5)
+    for _ in range(3):
+        agent, info = agent.update(random_batch(rng, 8, 29, 8))
+    assert all(np.isfinite(float(v)) for v in info.values())
+    after = jax.device_get(agent.network.params['modules_obs_norm'])
+    for key in ('mean', 'std'):
+        np.testing.assert_array_equal(after[key], stats[key])
+    obs = buffer_obs[:4]
+    normalised = np.clip((obs - stats['mean']) / stats['std'], -10, 10)
+    np.testing.assert_allclose(agent.sample_actions(obs, seed=jax.random.PRNGKey(0), temperature=0.0),
+                               np.tanh(agent.network.select('actor')(normalised).loc), atol=1e-6)
+
+
 def test_tanh_log_prob_by_hand():
     loc, scale = jnp.array([0.5, -0.3]), jnp.array([2.0, 0.5])
     key = jax.random.PRNGKey(3)
@@ -281,6 +310,20 @@ def test_resume_continues_bit_for_bit(expert_runs):
         train(run_args(root / 'empty', resume=True), tiny_config())
     with pytest.raises(ExpertTrainingError, match='already holds a run'):
         train(run_args(root / 'a'), tiny_config())
+
+
+def test_obs_norm_statistics_come_from_the_warm_up_buffer(tmp_path):
+    config = tiny_config(obs_norm=True, critic_blocks=1, actor_blocks=1, value_hidden_dims=(16,),
+                         actor_hidden_dims=(16,))
+    run = train(run_args(tmp_path / 'norm', train_steps=60), config)
+    warm_up = run.buffer.data['observations'][:40]  # start_training = 40 random-action steps
+    stats = jax.device_get(run.agent.network.params['modules_obs_norm'])
+    np.testing.assert_allclose(stats['mean'], warm_up.mean(0), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(stats['std'], np.maximum(warm_up.std(0), 1e-2), rtol=1e-5)
+    loaded, _ = load_expert(str(tmp_path / 'norm'), 60)
+    obs = warm_up[:3]
+    np.testing.assert_array_equal(loaded.sample_actions(obs, seed=jax.random.PRNGKey(0), temperature=0.0),
+                                  run.agent.sample_actions(obs, seed=jax.random.PRNGKey(0), temperature=0.0))
 
 
 def test_checkpoint_round_trip_gives_identical_actions(expert_runs):

@@ -56,6 +56,39 @@ class MLP(nn.Module):
         return x
 
 
+class ResidualMLP(nn.Module):
+    """SimBa's network (Lee et al., 2025, arXiv:2410.09754): a Dense embedding to ``width``, then
+    ``num_blocks`` pre-LayerNorm residual blocks x + W2 relu(W1 LN(x)) with a 4x inner width, then a
+    final LayerNorm; with ``out_dim`` an output Dense on top. The residual path keeps a linear route
+    from input to output, and the norms keep deep critics trainable at one update per step."""
+
+    width: int
+    num_blocks: int
+    out_dim: Optional[int] = None
+
+    @nn.compact
+    def __call__(self, x):
+        x = nn.Dense(self.width, kernel_init=nn.initializers.orthogonal(1.0))(x)
+        for _ in range(self.num_blocks):
+            h = nn.relu(nn.Dense(4 * self.width, kernel_init=nn.initializers.he_normal())(nn.LayerNorm()(x)))
+            x = x + nn.Dense(self.width, kernel_init=nn.initializers.he_normal())(h)
+        x = nn.LayerNorm()(x)
+        if self.out_dim is not None:
+            x = nn.Dense(self.out_dim, kernel_init=default_init())(x)
+        return x
+
+
+class ObsNorm(nn.Module):
+    """(x - mean) / std with ``mean`` and ``std`` stored as parameters behind a stop-gradient: their
+    gradients are zero, so Adam never moves them and only :meth:`SACAgent.with_obs_stats` sets them."""
+
+    @nn.compact
+    def __call__(self, x):
+        mean = self.param('mean', nn.initializers.zeros, (x.shape[-1],))
+        std = self.param('std', nn.initializers.ones, (x.shape[-1],))
+        return (x - jax.lax.stop_gradient(mean)) / jax.lax.stop_gradient(std)
+
+
 class LengthNormalize(nn.Module):
     """Project onto the sphere of radius sqrt(dim) (HIQL's goal representation)."""
 
@@ -127,9 +160,13 @@ class GCActor(nn.Module):
     final_fc_init_scale: float = 1e-2
     layer_norm: bool = False
     gc_encoder: nn.Module = None
+    residual_blocks: int = 0  # > 0: a ResidualMLP of width hidden_dims[0] instead of the MLP (SimBa)
 
     def setup(self):
-        self.actor_net = MLP(self.hidden_dims, activate_final=True, layer_norm=self.layer_norm)
+        if self.residual_blocks:
+            self.actor_net = ResidualMLP(self.hidden_dims[0], self.residual_blocks)
+        else:
+            self.actor_net = MLP(self.hidden_dims, activate_final=True, layer_norm=self.layer_norm)
         self.mean_net = nn.Dense(self.action_dim, kernel_init=default_init(self.final_fc_init_scale))
         if self.state_dependent_std:
             self.log_std_net = nn.Dense(self.action_dim, kernel_init=default_init(self.final_fc_init_scale))
@@ -162,8 +199,13 @@ class GCValue(nn.Module):
     layer_norm: bool = True
     ensemble: bool = True
     gc_encoder: nn.Module = None
+    residual_blocks: int = 0  # > 0: a ResidualMLP of width hidden_dims[0] instead of the MLP (SimBa)
 
     def setup(self):
+        if self.residual_blocks:
+            net_class = ensemblize(ResidualMLP, 2) if self.ensemble else ResidualMLP
+            self.value_net = net_class(self.hidden_dims[0], self.residual_blocks, out_dim=1)
+            return
         mlp_class = ensemblize(MLP, 2) if self.ensemble else MLP
         self.value_net = mlp_class((*self.hidden_dims, 1), activate_final=False, layer_norm=self.layer_norm)
 
