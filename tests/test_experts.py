@@ -353,6 +353,20 @@ def test_ant_collection_with_a_tiny_expert(expert_runs, tmp_path):
                  restore_path=str(root / 'a'), restore_epoch=100, progress=False)
 
 
+@pytest.mark.e2e
+def test_humanoid_collection_with_a_tiny_simba_expert(tmp_path):
+    """The humanoid chain with the SimBa switches on: train (fall_height), save, load by flags.json, collect."""
+    config = tiny_config(obs_norm=True, critic_blocks=1, actor_blocks=1, value_hidden_dims=(16,),
+                         actor_hidden_dims=(16,))
+    train(run_args(tmp_path / 'humanoid', env_name='online-humanoid-xy-v0', train_steps=60, fall_height=1.0), config)
+    path = str(tmp_path / 'humanoidmaze-medium-navigate-v0.npz')
+    summary = generate('humanoidmaze-medium-v0', 'navigate', 0.2, 2, 21, seed=0, save_path=path,
+                       restore_path=str(tmp_path / 'humanoid'), restore_epoch=60, progress=False)
+    train_set = ogbench.load_dataset(path)
+    assert train_set['observations'].shape == (40, 69) and train_set['actions'].shape == (40, 21)
+    assert np.all(np.abs(train_set['actions']) <= 1) and summary['transitions'] == 40
+
+
 def reference_inputs():
     """The 32 expert inputs of ``experts/ant/reference_actions_400000.npz``, as they were drawn.
 
