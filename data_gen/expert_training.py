@@ -26,7 +26,7 @@ RESUME_FILE = 'resume.msgpack'
 RESUME_FORMAT = 'expert-training-state'
 RUN_SETTINGS = ('env_name', 'save_dir', 'seed', 'train_steps', 'max_episode_steps', 'train_interval',
                 'start_training', 'buffer_size', 'log_interval', 'eval_interval', 'eval_episodes', 'save_interval',
-                'checkpoint_interval', 'resume', 'overwrite', 'progress')
+                'checkpoint_interval', 'resume', 'overwrite', 'progress', 'fall_height')
 
 
 class ExpertTrainingError(ValueError):
@@ -88,7 +88,8 @@ def train(args, agent_config):
     os.makedirs(save_dir, exist_ok=True)
 
     # --- setup (do not change: seeding) ---
-    env = make_online_env(args.env_name, seed=args.seed, max_episode_steps=args.max_episode_steps)
+    env = make_online_env(args.env_name, seed=args.seed, max_episode_steps=args.max_episode_steps,
+                          fall_height=args.fall_height)
     obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
     agent_seed, host_seed, eval_seed = (int(s) for s in np.random.SeedSequence(args.seed).generate_state(3))
     agent = create_expert(agent_config, obs_dim, act_dim, seed=agent_seed)
@@ -96,7 +97,8 @@ def train(args, agent_config):
     explore_key = jax.random.PRNGKey(host_seed)
     if args.resume:
         stored = read_flags_json(save_dir)
-        changed = {k: stored['flags'].get(k) for k in ('env_name', 'seed', 'max_episode_steps')
+        stored['flags'].setdefault('fall_height', 0.0)  # runs from before the option never terminated on a fall
+        changed = {k: stored['flags'].get(k) for k in ('env_name', 'seed', 'max_episode_steps', 'fall_height')
                    if stored['flags'].get(k) != getattr(args, k)}
         if stored['agent'] != stored_config:
             changed['agent'] = stored['agent']
@@ -154,6 +156,7 @@ def train(args, agent_config):
                 metrics['training/episode_return'] = float(episodes[:, 0].mean())
                 metrics['training/episode_length'] = float(episodes[:, 1].mean())
                 metrics['training/displacement_per_step'] = float((episodes[:, 2] / episodes[:, 1]).mean())
+                metrics['training/episodes'] = len(episodes)
             metrics['training/buffer_size'] = run.buffer.size
             metrics['time/env_steps_per_sec'] = steps_since_log / max(elapsed, 1e-9)
             metrics['time/updates_per_sec'] = updates_since_log / max(elapsed, 1e-9)

@@ -359,6 +359,12 @@ def test_humanoid_collection_with_a_tiny_simba_expert(tmp_path):
     config = tiny_config(obs_norm=True, critic_blocks=1, actor_blocks=1, value_hidden_dims=(16,),
                          actor_hidden_dims=(16,))
     train(run_args(tmp_path / 'humanoid', env_name='online-humanoid-xy-v0', train_steps=60, fall_height=1.0), config)
+    logged = read_csv(str(tmp_path / 'humanoid' / 'train.csv'))
+    # --fall_height reaches the training env: episodes end at the fall (12-16 steps), not at the 30-step limit
+    lengths = [r['training/episode_length'] for r in logged if r['training/episodes'] != '']
+    assert len(lengths) >= 2 and all(length < 20 for length in lengths)
+    with pytest.raises(ExpertTrainingError, match='fall_height'):
+        train(run_args(tmp_path / 'humanoid', env_name='online-humanoid-xy-v0', train_steps=80, resume=True), config)
     path = str(tmp_path / 'humanoidmaze-medium-navigate-v0.npz')
     summary = generate('humanoidmaze-medium-v0', 'navigate', 0.2, 2, 21, seed=0, save_path=path,
                        restore_path=str(tmp_path / 'humanoid'), restore_epoch=60, progress=False)
