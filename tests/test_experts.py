@@ -337,14 +337,20 @@ def test_checkpoint_round_trip_gives_identical_actions(expert_runs):
                                                                  temperature=temperature))
 
 
+def collect_two_episodes(maze, expert_dir, step, tmp_path, obs_dim, act_dim):
+    """Two 20-step navigate episodes of ``maze`` (e.g. antmaze-medium-v0) with the expert at ``step``; its path."""
+    path = str(tmp_path / maze.replace('-v0', '-navigate-v0.npz'))
+    summary = generate(maze, 'navigate', 0.2, 2, 21, seed=0, save_path=path, restore_path=str(expert_dir),
+                       restore_epoch=step, progress=False)
+    train_set = ogbench.load_dataset(path)
+    assert train_set['observations'].shape == (40, obs_dim) and train_set['actions'].shape == (40, act_dim)
+    assert np.all(np.abs(train_set['actions']) <= 1) and summary['transitions'] == 40
+    return path
+
+
 def test_ant_collection_with_a_tiny_expert(expert_runs, tmp_path):
     root, _ = expert_runs
-    path = str(tmp_path / 'antmaze-medium-navigate-v0.npz')
-    summary = generate('antmaze-medium-v0', 'navigate', 0.2, 2, 21, seed=0, save_path=path,
-                       restore_path=str(root / 'a'), restore_epoch=100, progress=False)
-    train_set = ogbench.load_dataset(path)
-    assert train_set['observations'].shape == (40, 29) and train_set['actions'].shape == (40, 8)
-    assert np.all(np.abs(train_set['actions']) <= 1) and summary['transitions'] == 40
+    path = collect_two_episodes('antmaze-medium-v0', root / 'a', 100, tmp_path, 29, 8)
     compact = ogbench.load_dataset(path, compact_dataset=True, add_info=True)
     assert compact['qpos'].shape == (42, 15) and compact['qvel'].shape == (42, 14)
     np.testing.assert_allclose(compact['observations'][:, :15], compact['qpos'], atol=1e-6)
@@ -365,12 +371,7 @@ def test_humanoid_collection_with_a_tiny_simba_expert(tmp_path):
     assert len(lengths) >= 2 and all(length < 20 for length in lengths)
     with pytest.raises(ExpertTrainingError, match='fall_height'):
         train(run_args(tmp_path / 'humanoid', env_name='online-humanoid-xy-v0', train_steps=80, resume=True), config)
-    path = str(tmp_path / 'humanoidmaze-medium-navigate-v0.npz')
-    summary = generate('humanoidmaze-medium-v0', 'navigate', 0.2, 2, 21, seed=0, save_path=path,
-                       restore_path=str(tmp_path / 'humanoid'), restore_epoch=60, progress=False)
-    train_set = ogbench.load_dataset(path)
-    assert train_set['observations'].shape == (40, 69) and train_set['actions'].shape == (40, 21)
-    assert np.all(np.abs(train_set['actions']) <= 1) and summary['transitions'] == 40
+    collect_two_episodes('humanoidmaze-medium-v0', tmp_path / 'humanoid', 60, tmp_path, 69, 21)
 
 
 def reference_inputs():
