@@ -2,38 +2,30 @@
 
 One builder per ``--table`` of ``tools.aggregate`` (:data:`BUILDERS`); ``ablation`` (DreamHIQL's mechanism
 switches) and ``long`` (the ``--preset=cpu_long`` runs) go beyond the paper. Published numbers, in %, copied by
-hand: the paper's Tables 1-3 and OGBench's main table (mean, std over 8 seeds; not checked against its PDF). The
-paper's Table 1 swaps OGBench's antmaze-large and antmaze-giant numbers in its benchmark columns (GCBC .. CRL):
-they are filed under the right tasks, the HIQL and "Ours" columns (the authors' runs) as printed.
+hand into ``published.json``: the paper's Tables 1-3 and OGBench's main table (mean, std over 8 seeds; not checked
+against its PDF). The paper's Table 1 swaps OGBench's antmaze-large and antmaze-giant numbers in its benchmark
+columns (GCBC .. CRL, ``benchmark_columns_row``): they are filed under the right tasks, the HIQL and "Ours" columns
+(the authors' runs) as printed.
 """
 
 import collections
 import json
 import math
+import os
 
 import numpy as np
 
 from tools import stats
 from tools.mechanism import shared_logs, values_at
 from tools.runs import describe
-from tools.tables import (ADDED_ENTRIES, BOOTSTRAP, GROUP_CSV, NO_RUNS, SHORT, cell_order, cell_text, csv_num,
-                          curve_values, estimate_text, group_csv_cells, has_interval, interval_sections, md_table,
-                          pct, pick, pyplot, rule_caption, select, task_sort_key, write_figure, write_outputs)
+from tools.tables import (ADDED_ENTRIES, BOOTSTRAP, GROUP_CSV, NO_RUNS, SHORT, Table, cell_order, cell_text,
+                          csv_num, curve_values, estimate_text, group_csv_cells, has_interval, interval_sections,
+                          md_table, pct, pyplot, select, task_sort_key, write_figure)
 
-# --- published numbers ----------------------------------------------------------------------------
-AGENTS_T1 = ('gcbc', 'gcivl', 'gciql', 'qrl', 'crl', 'hiql', 'dream_hiql')
-T3_AGENTS = ('hiql_merged', 'hiql', 'dream_hiql')
-_PAPER_ROWS = {  # paper row label: (Table 1: GCBC .. CRL, HIQL, Ours as printed; Table 3: merged, HIQL, Ours)
-    'human-medium': ((8, 24, 27, 21, 60, 76, 80), (34.80, 75.55, 79.99)),
-    'human-large': ((1, 2, 2, 5, 24, 20, 27), (14.85, 19.90, 26.75)),
-    'human-giant': ((0, 0, 0, 1, 3, 10, 17), (2.70, 9.70, 17.30)),
-    'point-teleport': ((31, 44, 25, 9, 4, 20, 32), (22.80, 20.00, 32.00)),
-    'ant-medium': ((29, 72, 71, 88, 95, 96, 96), (89.35, 95.99, 95.80)),
-    'ant-giant': ((24, 16, 34, 75, 83, 69, 74), (24.65, 68.55, 74.35)),
-    'ant-large': ((0, 0, 0, 14, 16, 82, 92), (81.35, 82.30, 91.75)),
-    'ant-teleport': ((26, 39, 35, 35, 53, 47, 52), (48.80, 47.15, 51.65)),
-}
-_BENCHMARK_COLUMNS_ROW = {'ant-giant': 'ant-large', 'ant-large': 'ant-giant'}  # see the module docstring
+# --- published numbers (published.json) ---------------------------------------------------------------
+with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), 'published.json')) as _file:
+    PUBLISHED = json.load(_file)
+AGENTS_T1, T3_AGENTS = tuple(PUBLISHED['table1_agents']), tuple(PUBLISHED['table3_agents'])
 
 
 def paper_task(label):
@@ -42,37 +34,20 @@ def paper_task(label):
     return f'{"humanoid" if body == "human" else body}maze-{maze}-navigate-v0'
 
 
-PAPER_TABLE1 = {(paper_task(label if agent in ('hiql', 'dream_hiql') else _BENCHMARK_COLUMNS_ROW.get(label, label)),
-                 agent): float(value)
-                for label, (row, _) in _PAPER_ROWS.items() for agent, value in zip(AGENTS_T1, row)}
-PAPER_TABLE3 = {(paper_task(label), agent): value for label, (_, row) in _PAPER_ROWS.items()
+_SWAPPED = PUBLISHED['benchmark_columns_row']  # see the module docstring
+PAPER_TABLE1 = {(paper_task(label if agent in ('hiql', 'dream_hiql') else _SWAPPED.get(label, label)), agent):
+                float(value) for label, (row, _) in PUBLISHED['paper_rows'].items()
+                for agent, value in zip(AGENTS_T1, row)}
+PAPER_TABLE3 = {(paper_task(label), agent): value for label, (_, row) in PUBLISHED['paper_rows'].items()
                 for agent, value in zip(T3_AGENTS, row)}
 # Table 2, antmaze-teleport: with and without warm-up at 100k, 200k, .. 1M D_low transitions.
-_T2_ROWS = dict(on=(50.95, 46.50, 48.40, 47.10, 49.50, 51.40, 47.90, 49.60, 49.10, 50.20),
-                off=(41.10, 36.15, 34.75, 36.30, 35.40, 36.55, 36.20, 38.55, 33.85, 33.35))
 PAPER_TABLE2 = {('antmaze-teleport-navigate-v0', (i + 1) * 100_000, warmup): value
-                for warmup, row in _T2_ROWS.items() for i, value in enumerate(row)}
+                for warmup, row in PUBLISHED['table2_antmaze_teleport'].items() for i, value in enumerate(row)}
 # Figs. 4-5 print no numbers: Table 3's Ours - "All expert data" (HIQL on D_high) is what they plot.
 PAPER_IMPROVEMENT = {paper_task(label): PAPER_TABLE3[(paper_task(label), 'dream_hiql')]
-                     - PAPER_TABLE3[(paper_task(label), 'hiql')] for label in _PAPER_ROWS}
-FREE_CELLS = dict(medium=26, large=46, giant=86, teleport=45)  # of OGBench's maze maps: Figs. 4-5's x axis
-_OGB_ROWS = {  # GCBC, GCIVL, GCIQL, QRL, CRL, HIQL: (mean, std)
-    'pointmaze-medium-navigate-v0': ((9, 6), (63, 6), (53, 8), (82, 5), (29, 7), (79, 5)),
-    'pointmaze-large-navigate-v0': ((29, 6), (45, 5), (34, 3), (86, 9), (39, 7), (58, 5)),
-    'pointmaze-giant-navigate-v0': ((1, 2), (0, 0), (0, 0), (68, 7), (27, 10), (46, 9)),
-    'pointmaze-teleport-navigate-v0': ((25, 3), (45, 3), (24, 7), (8, 4), (24, 6), (18, 4)),
-    'antmaze-medium-navigate-v0': ((29, 4), (72, 8), (71, 4), (88, 3), (95, 1), (96, 1)),
-    'antmaze-large-navigate-v0': ((24, 2), (16, 5), (34, 4), (75, 6), (83, 4), (91, 2)),
-    'antmaze-giant-navigate-v0': ((0, 0), (0, 0), (0, 0), (14, 3), (16, 3), (65, 5)),
-    'antmaze-teleport-navigate-v0': ((26, 3), (39, 3), (35, 5), (35, 5), (53, 2), (42, 3)),
-    'humanoidmaze-medium-navigate-v0': ((8, 2), (24, 2), (27, 2), (21, 8), (60, 4), (89, 2)),
-    'humanoidmaze-large-navigate-v0': ((1, 0), (2, 1), (2, 1), (5, 1), (24, 4), (49, 4)),
-    'humanoidmaze-giant-navigate-v0': ((0, 0), (0, 0), (0, 0), (1, 0), (3, 2), (12, 4)),
-    'antmaze-medium-explore-v0': ((2, 1), (19, 3), (13, 2), (1, 1), (3, 2), (37, 10)),
-    'antmaze-large-explore-v0': ((0, 0), (10, 3), (0, 0), (0, 0), (0, 0), (4, 5)),
-    'antmaze-teleport-explore-v0': ((2, 1), (32, 2), (7, 3), (2, 2), (20, 2), (34, 15)),
-}
-OGBENCH = {(task, agent): (float(m), float(s)) for task, row in _OGB_ROWS.items()
+                     - PAPER_TABLE3[(paper_task(label), 'hiql')] for label in PUBLISHED['paper_rows']}
+FREE_CELLS = PUBLISHED['free_cells']  # of OGBench's maze maps: Figs. 4-5's x axis
+OGBENCH = {(task, agent): (float(m), float(s)) for task, row in PUBLISHED['ogbench'].items()
            for agent, (m, s) in zip(AGENTS_T1, row)}
 
 
@@ -95,20 +70,16 @@ def dream_groups(ctx, **conditions):
     return [g for g in ctx.groups if g.agent == 'dream_hiql' and all(g.get(k) == v for k, v in conditions.items())]
 
 
-def cell_of(agent):
-    """The settings of an agent's cell in Tables 1 and 3: DreamHIQL's defaults, every agent on all of D_low."""
-    return dream_default() if agent == 'dream_hiql' else ALL_OF_D_LOW
-
-
 def rows_for(groups, agents):
     """(task, preset) pairs that have a finished group of one of ``agents``, in table order."""
     return sorted({(g.task, g.preset) for g in groups if g.agent in agents}, key=cell_order)
 
 
-def grid(used, names, rows, columns, find, paper, ogbench=None, keep=None):
-    """One group per (row, column), the published numbers beside it: ({column: {row: group}}, Markdown rows, CSV
-    header and rows; ``names``: the CSV's names of a row's keys). ``find``, ``paper``, ``ogbench``: (row, column) ->
-    the group, the paper's number, OGBench's (mean, std); ``keep(row, groups)``: whether a row is shown."""
+def grid(t, names, rows, columns, find, paper, ogbench=None, keep=None):
+    """One group per (row, column) of the :class:`tools.tables.Table` ``t``, the published numbers beside it:
+    ({column: {row: group}}, Markdown rows, CSV header and rows; ``names``: the CSV's names of a row's keys).
+    ``find``, ``paper``, ``ogbench``: (row, column) -> the group, the paper's number, OGBench's (mean, std);
+    ``keep(row, groups)``: whether a row is shown."""
     cells = {c: {} for c in columns}
     md_rows, csv_rows = [], []
     fields = GROUP_CSV + ('paper',) + (('ogbench_mean', 'ogbench_std') if ogbench else ())  # of each column
@@ -116,7 +87,7 @@ def grid(used, names, rows, columns, find, paper, ogbench=None, keep=None):
         md, out = list(row), list(row)
         for c in columns:
             g = cells[c][row] = find(row, c)
-            used += [g] if g else []
+            t.used += [g] if g else []
             ref, ogb = paper(row, c), ogbench and ogbench(row, c)
             refs = ([] if ref is None else [f'paper {ref:g}']) + ([f'OGBench {ogb[0]:g} ± {ogb[1]:g}'] if ogb else [])
             md.append(' · '.join([cell_text(g)] + refs))
@@ -128,10 +99,24 @@ def grid(used, names, rows, columns, find, paper, ogbench=None, keep=None):
     return cells, md_rows, [*names, *(f'{c}_{f}' for c in columns for f in fields)], csv_rows
 
 
-def agent_grid(ctx, notes, used, agents, keys, conditions, paper, ogbench=None):
-    """A tasks x agents :func:`grid`; ``conditions(agent)``: the settings of an agent's cell."""
-    return grid(used, ('task', 'preset'), keys, agents, lambda row, a: pick(ctx, notes, *row, a, **conditions(a)),
+def agent_grid(t, agents, keys, paper, ogbench=None, others=ALL_OF_D_LOW):
+    """A tasks x agents :func:`grid`: DreamHIQL's cells at its defaults, every other agent's at ``others``."""
+    return grid(t, ('task', 'preset'), keys, agents,
+                lambda row, a: t.pick(*row, a, **(dream_default() if a == 'dream_hiql' else others)),
                 lambda row, a: paper.get((row[0], a)), ogbench and (lambda row, a: ogbench.get((row[0], a))))
+
+
+def agent_table(ctx, name, title, agents, titles, headers, caption, paper, comparisons, ogbench=None, others=None,
+                first=None, per_seed=False):
+    """Tables 1 and 3: a task per row, an agent per column (``titles``: its name in the interval sections,
+    ``headers``: in the table), the paper's numbers beside each cell; ``first(md_rows)``: a section on top."""
+    t = Table(ctx, name)
+    columns, md_rows, csv_header, csv_rows = agent_grid(t, agents, rows_for(ctx.groups, agents), paper, ogbench,
+                                                        ALL_OF_D_LOW if others is None else others)
+    sections = interval_sections(ctx, name, [(titles[a], columns[a]) for a in agents], comparisons,
+                                 per_seed=per_seed)
+    t.write(title, t.caption(caption), ['task', 'preset', *headers], md_rows, csv_header, csv_rows,
+            sections=([first(md_rows)] if first else []) + sections)
 
 
 # --- Tables 1-3 -------------------------------------------------------------------------------------
@@ -144,15 +129,11 @@ T1_CAPTION = (
 
 
 def table1(ctx):
-    agents, notes, used = AGENTS_T1, [], []
-    columns, md_rows, csv_header, csv_rows = agent_grid(ctx, notes, used, agents, rows_for(ctx.groups, agents),
-                                                        lambda a: dream_default() if a == 'dream_hiql' else {},
-                                                        PAPER_TABLE1, OGBENCH)
-    extra = interval_sections(ctx, 'table1', [(AGENT_TITLES[a], columns[a]) for a in agents],
-                              [(AGENT_TITLES['dream_hiql'], AGENT_TITLES['hiql'])])
-    write_outputs(ctx, 'table1', 'Table 1: success rate per task and agent', rule_caption(used) + T1_CAPTION,
-                  ['task', 'preset'] + [AGENT_TITLES[a] for a in agents], md_rows, csv_header, csv_rows, used, notes,
-                  sections=[(BY_AGENT, by_agent(md_rows, agents))] + extra)
+    """The benchmark agents on D_high beside DreamHIQL (their cells match on the seed-free setting alone)."""
+    agent_table(ctx, 'table1', 'Table 1: success rate per task and agent', AGENTS_T1, AGENT_TITLES,
+                [AGENT_TITLES[a] for a in AGENTS_T1], T1_CAPTION, PAPER_TABLE1,
+                [(AGENT_TITLES['dream_hiql'], AGENT_TITLES['hiql'])], OGBENCH, others={},
+                first=lambda md_rows: (BY_AGENT, by_agent(md_rows, AGENTS_T1)))
 
 
 def by_agent(md_rows, agents):
@@ -188,26 +169,26 @@ def table2(ctx):
     sizes = sorted({g.get('low_transitions') for g in cands}
                    | {n for (t, n, _) in PAPER_TABLE2 if any(t == k[0] for k in keys)})
     warmups = sorted({g.warmup for g in cands} | {'on', 'off'}, key=_warmup_order) if cands else []
-    notes, used = [], []
+    t = Table(ctx, 'table2')
     cells, md_rows, csv_header, csv_rows = grid(
-        used, ('task', 'preset', 'warmup'), [(t, p, w) for t, p in keys for w in warmups], sizes,
-        lambda row, n: pick(ctx, notes, row[0], row[1], 'dream_hiql', warmup=row[2], low_transitions=n, **cond),
+        t, ('task', 'preset', 'warmup'), [(task, p, w) for task, p in keys for w in warmups], sizes,
+        lambda row, n: t.pick(row[0], row[1], 'dream_hiql', warmup=row[2], low_transitions=n, **cond),
         lambda row, n: PAPER_TABLE2.get((row[0], n, row[2])),
         keep=lambda row, found: row[2] in ('on', 'off') or any(found))  # another length: only where it ran
     label = lambda n, w: f'warm-up {w}, {n / 1e5:g} x 100k'  # noqa: E731
-    titled = [(label(n, w), {(t, p): g for (t, p, w2), g in cells[n].items() if w2 == w})
+    titled = [(label(n, w), {(task, p): g for (task, p, w2), g in cells[n].items() if w2 == w})
               for n in sizes for w in warmups]
     titled = [(title, column) for title, column in titled if any(column.values())]
-    have = {t for t, _ in titled}
+    have = {title for title, _ in titled}
     # warm-up on vs off (the paper's question), and each other length vs the default one and vs none
     pairs = [(label(n, 'on'), label(n, 'off')) for n in sizes] + [
         (label(n, w), label(n, base)) for n in sizes for w in warmups if w not in ('on', 'off')
         for base in ('on', 'off')]
     extra = interval_sections(ctx, 'table2', titled, [(x, y) for x, y in pairs if x in have and y in have],
                               paired=True)
-    write_outputs(ctx, 'table2', 'Table 2: warm-up ablation', rule_caption(used) + T2_CAPTION,
-                  ['task', 'preset', 'warm-up'] + [f'{n / 1e5:g} x 100k' for n in sizes], md_rows, csv_header,
-                  csv_rows, used, notes, sections=extra)
+    t.write('Table 2: warm-up ablation', t.caption(T2_CAPTION),
+            ['task', 'preset', 'warm-up'] + [f'{n / 1e5:g} x 100k' for n in sizes], md_rows, csv_header, csv_rows,
+            sections=extra)
 
 
 T3_TITLES = ('Baseline: HIQL on D_high + D_low merged', 'Ablation: HIQL on D_high only', 'Ours: DreamHIQL')
@@ -215,15 +196,11 @@ T3_NAMES = dict(hiql_merged='HIQL merged', hiql='HIQL on D_high', dream_hiql='Dr
 
 
 def table3(ctx):
-    notes, used = [], []
-    columns, md_rows, csv_header, csv_rows = agent_grid(ctx, notes, used, T3_AGENTS,
-                                                        rows_for(ctx.groups, T3_AGENTS), cell_of, PAPER_TABLE3)
-    caption = (rule_caption(used) + ' All three use the same D_high; "merged" and DreamHIQL use all of D_low '
-               '(the paper: 1M + 1M transitions). Beside each cell: the paper\'s Table 3.')
-    extra = interval_sections(ctx, 'table3', [(T3_NAMES[a], columns[a]) for a in T3_AGENTS],
-                              [('DreamHIQL', 'HIQL on D_high'), ('DreamHIQL', 'HIQL merged')], per_seed=True)
-    write_outputs(ctx, 'table3', 'Table 3: decoupled values vs merged data vs D_high only', caption,
-                  ['task', 'preset', *T3_TITLES], md_rows, csv_header, csv_rows, used, notes, sections=extra)
+    """Decoupled values (DreamHIQL) against HIQL on the merged data and on D_high alone."""
+    agent_table(ctx, 'table3', 'Table 3: decoupled values vs merged data vs D_high only', T3_AGENTS, T3_NAMES,
+                T3_TITLES, ' All three use the same D_high; "merged" and DreamHIQL use all of D_low (the paper: '
+                '1M + 1M transitions). Beside each cell: the paper\'s Table 3.', PAPER_TABLE3,
+                [('DreamHIQL', 'HIQL on D_high'), ('DreamHIQL', 'HIQL merged')], per_seed=True)
 
 
 # --- mechanism ablations (beyond the paper) ----------------------------------------------------------
@@ -268,16 +245,16 @@ def ablation(ctx):
     dream = dream_groups(ctx, **cond)
     varied = lambda g: any(g.get(k) != v for k, v in DREAM_SWITCHES.items())  # noqa: E731
     keys = sorted({(g.task, g.preset) for g in dream if varied(g)}, key=cell_order)
-    notes, used, md_rows, csv_rows = [], [], [], []
+    t, md_rows, csv_rows = Table(ctx, 'ablation'), [], []
     columns = collections.defaultdict(dict)
     paper_label = 'DreamHIQL (the paper)'
     for task, preset in keys:
-        base = pick(ctx, notes, task, preset, 'hiql', **ALL_OF_D_LOW)
-        ours = pick(ctx, notes, task, preset, 'dream_hiql', **dream_default())
+        base = t.pick(task, preset, 'hiql', **ALL_OF_D_LOW)
+        ours = t.pick(task, preset, 'dream_hiql', **dream_default())
         variants = sorted((g for g in dream if (g.task, g.preset) == (task, preset) and varied(g)), key=switch_label)
         for label, g in [('HIQL on D_high', base), (paper_label, ours)] + [(switch_label(g), g) for g in variants]:
             columns[label][(task, preset)] = g
-            used += [g] if g else []
+            t.used += [g] if g else []
             metrics = next(iter(logged_metrics(g).values()), {}) if g else {}
             diff = None if g is None or ours is None or g is ours else g.mean - ours.mean
             md_rows.append([task, preset, label, cell_text(g), '—' if diff is None else f'{100 * diff:+.1f}']
@@ -292,8 +269,8 @@ def ablation(ctx):
         f'{c.rsplit("/", 1)[1]}_{s}' for c, _ in ABLATION_METRICS for s in ('mean', 'std')]
     comparisons = [(label, paper_label) for label in columns if label != paper_label]
     extra = interval_sections(ctx, 'ablation', list(columns.items()), comparisons) if keys else []
-    write_outputs(ctx, 'ablation', 'DreamHIQL mechanism ablations', rule_caption(used) + ABLATION_CAPTION, header,
-                  md_rows, csv_header, csv_rows, used, notes, sections=extra)
+    t.write('DreamHIQL mechanism ablations', t.caption(ABLATION_CAPTION), header, md_rows, csv_header, csv_rows,
+            sections=extra)
 
 
 # --- figures --------------------------------------------------------------------------------------
@@ -340,11 +317,11 @@ def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, re
         # after the baseline's, so adding these leaves every earlier estimate's digits as they were
         comparisons += [(label_of[x], label_of[reference]) for x in sorted(by_x) if x != reference]
     extra = interval_sections(ctx, name, list(columns.items()), comparisons) if series else []
-    write_outputs(ctx, name, title, rule_caption(best.values()) + ' ' + caption,
-                  ['task', 'preset', xlabel, 'success (%)'],
-                  [[t, p, describe(x), cell_text(g)] for t, p, x, g in cells],
-                  ['task', 'preset', key, *GROUP_CSV], [[t, p, x] + group_csv_cells(g) for t, p, x, g in cells],
-                  best.values(), images=images, sections=extra)
+    t = Table(ctx, name)
+    t.used = list(best.values())
+    t.write(title, t.caption(' ' + caption), ['task', 'preset', xlabel, 'success (%)'],
+            [[task, p, describe(x), cell_text(g)] for task, p, x, g in cells], ['task', 'preset', key, *GROUP_CSV],
+            [[task, p, x] + group_csv_cells(g) for task, p, x, g in cells], images=images, sections=extra)
 
 
 def hiql_on_d_high(ctx, task, preset):
@@ -408,19 +385,19 @@ def _improvement_figure(ctx, body, points):
 
 
 def figs45(ctx):
-    notes, md_rows, csv_rows, used = [], [], [], []
+    t, md_rows, csv_rows = Table(ctx, 'figs45'), [], []
     by_body = collections.defaultdict(list)
     for task, preset in rows_for(ctx.groups, ('dream_hiql', 'hiql')):
         maze = task.split('-')[1] if task.count('-') >= 2 else None
         if maze not in FREE_CELLS:
             continue
-        ours = pick(ctx, notes, task, preset, 'dream_hiql', **dream_default())
-        base = pick(ctx, notes, task, preset, 'hiql', **ALL_OF_D_LOW)
+        ours = t.pick(task, preset, 'dream_hiql', **dream_default())
+        base = t.pick(task, preset, 'hiql', **ALL_OF_D_LOW)
         if ours is None or base is None:
             continue
         # Different seeds train different agents, so the two means are independent: their stds add in quadrature.
         diff, sd = ours.mean - base.mean, math.hypot(ours.std, base.std)
-        used += [ours, base]
+        t.used += [ours, base]
         paper = PAPER_IMPROVEMENT.get(task)
         by_body[task.split('-')[0]].append((task, preset, maze, diff, sd, paper))
         md_rows.append([task, preset, FREE_CELLS[maze], f'{pct(diff)} ± {pct(sd)}', cell_text(ours),
@@ -428,12 +405,10 @@ def figs45(ctx):
         csv_rows.append([task, preset, FREE_CELLS[maze], csv_num(diff), csv_num(sd), ours.n, base.n,
                          csv_num(paper, 1)])
     images = [_improvement_figure(ctx, body, points) for body, points in by_body.items()]
-    write_outputs(ctx, 'figs45', 'Figs. 4-5: improvement of DreamHIQL over HIQL on D_high vs maze size',
-                  rule_caption(used) + FIGS45_CAPTION,
-                  ['task', 'preset', 'free cells', 'improvement (points of %)', 'DreamHIQL', 'HIQL on D_high',
-                   'paper'], md_rows,
-                  ['task', 'preset', 'free_cells', 'improvement_mean', 'improvement_std', 'n_ours', 'n_hiql',
-                   'paper'], csv_rows, used, notes, images)
+    t.write('Figs. 4-5: improvement of DreamHIQL over HIQL on D_high vs maze size', t.caption(FIGS45_CAPTION),
+            ['task', 'preset', 'free cells', 'improvement (points of %)', 'DreamHIQL', 'HIQL on D_high', 'paper'],
+            md_rows, ['task', 'preset', 'free_cells', 'improvement_mean', 'improvement_std', 'n_ours', 'n_hiql',
+                      'paper'], csv_rows, images)
 
 
 def curves(ctx):
@@ -462,9 +437,10 @@ def curves(ctx):
         images.append(write_figure(ctx, fig, f'curves_{task}_{preset}.png', dpi=100))
     caption = ('Overall success vs training step: mean ± std (ddof=0) over the seeds of each group, at the steps '
                'every seed evaluated at; finished runs only. Table: the last point of each curve.')
-    write_outputs(ctx, 'curves', 'Learning curves', caption, ['task', 'preset', 'agent', 'setting', 'n', 'final'],
-                  md_rows, ['task', 'preset', 'agent', 'setting', 'step', 'mean', 'std', 'n'], csv_rows,
-                  ctx.groups, images=images)
+    t = Table(ctx, 'curves')
+    t.used = ctx.groups
+    t.write('Learning curves', caption, ['task', 'preset', 'agent', 'setting', 'n', 'final'], md_rows,
+            ['task', 'preset', 'agent', 'setting', 'step', 'mean', 'std', 'n'], csv_rows, images=images)
 
 
 # --- longer training (beyond the paper) --------------------------------------------------------------
@@ -526,8 +502,8 @@ def _long_figure(ctx, task, preset, cells, csv_rows, curve_md, mech_md):
 def long(ctx):
     tasks = {g.task for g in ctx.groups if g.preset == LONG_PRESET}
     keys = [k for k in rows_for(ctx.groups, LONG_AGENTS) if k[0] in tasks]
-    notes, used, csv_rows, curve_md, mech_md = [], [], [], [], []
-    columns, md_rows, _, _ = agent_grid(ctx, notes, used, LONG_AGENTS, keys, cell_of, PAPER_TABLE3)
+    t, csv_rows, curve_md, mech_md = Table(ctx, 'long'), [], [], []
+    columns, md_rows, _, _ = agent_grid(t, LONG_AGENTS, keys, PAPER_TABLE3)
     images = [_long_figure(ctx, task, preset, {a: columns[a][(task, preset)] for a in LONG_AGENTS}, csv_rows,
                            curve_md, mech_md) for task, preset in keys if preset == LONG_PRESET]
     sections = interval_sections(ctx, 'long', [(LONG_TITLES[a], columns[a]) for a in LONG_AGENTS],
@@ -541,10 +517,9 @@ def long(ctx):
                          'share of the low-level advantage from V_explore, mean ± std (ddof=0) over seeds, at the '
                          'evaluation steps.\n\n'
                          + md_table(['task', 'update'] + [label for _, label in ABLATION_METRICS], mech_md)))
-    write_outputs(ctx, 'long', 'Longer training: HIQL on D_high vs DreamHIQL', rule_caption(used) + LONG_CAPTION,
-                  ['task', 'preset'] + [LONG_TITLES[a] for a in LONG_AGENTS], md_rows,
-                  ['task', 'preset', 'agent', 'step', 'mean', 'ci_lo', 'ci_hi', 'n'], csv_rows, used, notes,
-                  images, sections)
+    t.write('Longer training: HIQL on D_high vs DreamHIQL', t.caption(LONG_CAPTION),
+            ['task', 'preset'] + [LONG_TITLES[a] for a in LONG_AGENTS], md_rows,
+            ['task', 'preset', 'agent', 'step', 'mean', 'ci_lo', 'ci_hi', 'n'], csv_rows, images, sections)
 
 
 BUILDERS = dict(table1=table1, table2=table2, table3=table3, fig3=fig3, figs45=figs45, fig6=fig6, curves=curves,

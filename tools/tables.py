@@ -1,7 +1,8 @@
 """Run directories as one pandas DataFrame, grouped into cells with their intervals, written as Markdown, CSV, PNG.
 
 :func:`load_frame` reads every run once; :func:`build_groups` groups the finished runs by (task, agent, setting);
-:func:`interval_sections` adds rliable's estimates (``tools.stats``); :func:`write_outputs` writes the files.
+:class:`Table` picks a table's cells and writes its files; :func:`interval_sections` adds rliable's estimates
+(``tools.stats``).
 """
 
 import collections
@@ -170,15 +171,6 @@ def select(groups, task, preset, agent, **conditions):
     return sorted(found, key=lambda g: -g.n)
 
 
-def pick(ctx, notes, task, preset, agent, **conditions):
-    """The group of one table cell (:func:`select`'s first), a note in ``notes`` when several settings match."""
-    found = select(ctx.groups, task, preset, agent, **conditions)
-    if len(found) > 1:
-        notes.append(f'{task} ({preset}) {agent}: {len(found)} settings match; showing "{found[0].label}" '
-                     f'(most seeds), not: ' + '; '.join(f'"{g.label}"' for g in found[1:]) + '.')
-    return found[0] if found else None
-
-
 # --- formatting ---------------------------------------------------------------------------------------
 def pct(x):
     return f'{100 * x:.1f}'
@@ -257,22 +249,41 @@ def write_csv(ctx, file_name, comments, header, rows):
     write_text_atomic(os.path.join(ctx.out_dir, file_name), buf.getvalue(), newline='')
 
 
-def write_outputs(ctx, name, title, caption, header, md_rows, csv_header, csv_rows, used_groups, notes=(),
-                  images=(), sections=()):
-    """``<name>.md`` (table, ``sections``: (heading, Markdown) pairs, notes, unfinished runs) and ``<name>.csv``."""
-    parts = [f'# {title}', '', f'Command: `{ctx.command}`', '', f'Commit: `{ctx.commit}`', '', caption, '']
-    parts += [f'![{os.path.basename(p)}]({os.path.basename(p)})' for p in images] + ([''] if images else [])
-    parts += [md_table(header, md_rows) if md_rows else NO_RUNS, '']
-    for heading, body in sections:
-        parts += [f'## {heading}', '', body, '']
-    notes = list(notes) + [f'{run.path}: same seed and setting as a run already in the group '
-                           f'({g.task}, {g.agent}, {g.label}); left out.' for g in used_groups for run in g.dropped]
-    if notes:
-        parts += ['## Notes', ''] + [f'* {n}' for n in notes] + ['']
-    parts += [unfinished_section(ctx.runs), '']
-    os.makedirs(ctx.out_dir, exist_ok=True)
-    write_text_atomic(os.path.join(ctx.out_dir, f'{name}.md'), '\n'.join(parts))
-    write_csv(ctx, f'{name}.csv', [caption], csv_header, csv_rows)
+class Table:
+    """One table's files being built: the groups its cells show (``used``: the caption's counts of per-seed rules
+    and the notes on left-out duplicate runs) and its notes (several settings matching a cell)."""
+
+    def __init__(self, ctx, name):
+        self.ctx, self.name, self.notes, self.used = ctx, name, [], []
+
+    def pick(self, task, preset, agent, **conditions):
+        """The group of one cell (:func:`select`'s first), with a note when several settings match."""
+        found = select(self.ctx.groups, task, preset, agent, **conditions)
+        if len(found) > 1:
+            self.notes.append(f'{task} ({preset}) {agent}: {len(found)} settings match; showing "{found[0].label}" '
+                              f'(most seeds), not: ' + '; '.join(f'"{g.label}"' for g in found[1:]) + '.')
+        return found[0] if found else None
+
+    def caption(self, text):
+        """:func:`rule_caption` of the groups used so far, then ``text``."""
+        return rule_caption(self.used) + text
+
+    def write(self, title, caption, header, md_rows, csv_header, csv_rows, images=(), sections=()):
+        """``<name>.md`` (table, ``sections``: (heading, Markdown) pairs, notes, unfinished runs) and ``<name>.csv``."""
+        ctx = self.ctx
+        parts = [f'# {title}', '', f'Command: `{ctx.command}`', '', f'Commit: `{ctx.commit}`', '', caption, '']
+        parts += [f'![{os.path.basename(p)}]({os.path.basename(p)})' for p in images] + ([''] if images else [])
+        parts += [md_table(header, md_rows) if md_rows else NO_RUNS, '']
+        for heading, body in sections:
+            parts += [f'## {heading}', '', body, '']
+        notes = self.notes + [f'{run.path}: same seed and setting as a run already in the group '
+                              f'({g.task}, {g.agent}, {g.label}); left out.' for g in self.used for run in g.dropped]
+        if notes:
+            parts += ['## Notes', ''] + [f'* {n}' for n in notes] + ['']
+        parts += [unfinished_section(ctx.runs), '']
+        os.makedirs(ctx.out_dir, exist_ok=True)
+        write_text_atomic(os.path.join(ctx.out_dir, f'{self.name}.md'), '\n'.join(parts))
+        write_csv(ctx, f'{self.name}.csv', [caption], csv_header, csv_rows)
 
 
 def write_groups_csv(ctx, name='groups.csv'):
@@ -540,7 +551,7 @@ def _profile_figure(ctx, name, columns, scopes):
 
 
 def interval_sections(ctx, name, columns, comparisons=(), per_seed=False, paired=False):
-    """A table's interval sections (for :func:`write_outputs`, with the profile figure) and ``<name>_stats.csv``;
+    """A table's interval sections (for :meth:`Table.write`, with the profile figure) and ``<name>_stats.csv``;
     ``per_seed``: :func:`per_seed_section` first; ``paired``: seed by seed (:func:`_paired_rows`) as well."""
     scopes = scopes_of(columns)
     estimates = _task_improvements(columns, comparisons)
