@@ -18,7 +18,7 @@ import numpy as np
 from tools import stats
 from tools.mechanism import shared_logs, values_at
 from tools.runs import describe
-from tools.tables import (ADDED_ENTRIES, BOOTSTRAP, GROUP_CSV, NO_RUNS, SHORT, Table, cell_order, cell_text,
+from tools.tables import (ADDED_ENTRIES, BOOTSTRAP, CAPTIONS, GROUP_CSV, NO_RUNS, SHORT, Table, cell_order, cell_text,
                           csv_num, curve_values, estimate_text, group_csv_cells, has_interval, interval_sections,
                           md_table, pct, pyplot, select, task_sort_key, write_figure)
 
@@ -106,7 +106,7 @@ def agent_grid(t, agents, keys, paper, ogbench=None, others=ALL_OF_D_LOW):
                 lambda row, a: paper.get((row[0], a)), ogbench and (lambda row, a: ogbench.get((row[0], a))))
 
 
-def agent_table(ctx, name, title, agents, titles, headers, caption, paper, comparisons, ogbench=None, others=None,
+def agent_table(ctx, name, title, agents, titles, headers, paper, comparisons, ogbench=None, others=None,
                 first=None, per_seed=False):
     """Tables 1 and 3: a task per row, an agent per column (``titles``: its name in the interval sections,
     ``headers``: in the table), the paper's numbers beside each cell; ``first(md_rows)``: a section on top."""
@@ -115,23 +115,18 @@ def agent_table(ctx, name, title, agents, titles, headers, caption, paper, compa
                                                         ALL_OF_D_LOW if others is None else others)
     sections = interval_sections(ctx, name, [(titles[a], columns[a]) for a in agents], comparisons,
                                  per_seed=per_seed)
-    t.write(title, t.caption(caption), ['task', 'preset', *headers], md_rows, csv_header, csv_rows,
+    t.write(title, t.caption(name), ['task', 'preset', *headers], md_rows, csv_header, csv_rows,
             sections=([first(md_rows)] if first else []) + sections)
 
 
 # --- Tables 1-3 -------------------------------------------------------------------------------------
 BY_AGENT = 'By agent'  # the section of table1.md that README.md shows (tools.sync_readme copies it)
-T1_CAPTION = (
-    ' GCBC .. HIQL train on D_high; DreamHIQL on D_high + D_low (decoupled, a_plus 0.5, warm-up on, all of D_low). '
-    'Beside each cell: the paper\'s Table 1 (8 seeds, no std printed) and OGBench\'s published mean ± std '
-    '(transcribed, not checked against the OGBench paper). Published numbers are for the paper scale (preset none, '
-    '1M updates); rows of another preset are not comparable to them.')
 
 
 def table1(ctx):
-    """The benchmark agents on D_high beside DreamHIQL (their cells match on the seed-free setting alone)."""
+    """The benchmark agents beside DreamHIQL: their cells take any setting, DreamHIQL's its defaults."""
     agent_table(ctx, 'table1', 'Table 1: success rate per task and agent', AGENTS_T1, AGENT_TITLES,
-                [AGENT_TITLES[a] for a in AGENTS_T1], T1_CAPTION, PAPER_TABLE1,
+                [AGENT_TITLES[a] for a in AGENTS_T1], PAPER_TABLE1,
                 [(AGENT_TITLES['dream_hiql'], AGENT_TITLES['hiql'])], OGBENCH, others={},
                 first=lambda md_rows: (BY_AGENT, by_agent(md_rows, AGENTS_T1)))
 
@@ -149,13 +144,6 @@ def by_agent(md_rows, agents):
 def _warmup_order(w):
     """'on', 'off', then other warm-up lengths ('N updates') by N."""
     return (0, 0) if w == 'on' else (1, 0) if w == 'off' else (2, int(w.split()[0]))
-
-
-T2_CAPTION = (
-    ' DreamHIQL (a_plus 0.5) with warm-up (on: the default, one pass over D_high; "N updates": a warm-up of that '
-    'length) and without (warmup_steps=0), by the number of D_low transitions (--suboptimal_transitions, whole '
-    'episodes; the last column without a cut is all of D_low, Table 1\'s DreamHIQL runs). Beside each cell: the '
-    'paper\'s Table 2 (antmaze-teleport, 8 runs).')
 
 
 def table2(ctx):
@@ -186,7 +174,7 @@ def table2(ctx):
         for base in ('on', 'off')]
     extra = interval_sections(ctx, 'table2', titled, [(x, y) for x, y in pairs if x in have and y in have],
                               paired=True)
-    t.write('Table 2: warm-up ablation', t.caption(T2_CAPTION),
+    t.write('Table 2: warm-up ablation', t.caption('table2'),
             ['task', 'preset', 'warm-up'] + [f'{n / 1e5:g} x 100k' for n in sizes], md_rows, csv_header, csv_rows,
             sections=extra)
 
@@ -198,8 +186,7 @@ T3_NAMES = dict(hiql_merged='HIQL merged', hiql='HIQL on D_high', dream_hiql='Dr
 def table3(ctx):
     """Decoupled values (DreamHIQL) against HIQL on the merged data and on D_high alone."""
     agent_table(ctx, 'table3', 'Table 3: decoupled values vs merged data vs D_high only', T3_AGENTS, T3_NAMES,
-                T3_TITLES, ' All three use the same D_high; "merged" and DreamHIQL use all of D_low (the paper: '
-                '1M + 1M transitions). Beside each cell: the paper\'s Table 3.', PAPER_TABLE3,
+                T3_TITLES, PAPER_TABLE3,
                 [('DreamHIQL', 'HIQL on D_high'), ('DreamHIQL', 'HIQL merged')], per_seed=True)
 
 
@@ -228,16 +215,6 @@ def logged_metrics(group, steps=None):
     return {s: {c: (float(np.mean(v)), float(np.std(v))) for c, _ in ABLATION_METRICS
                 for v in [values_at(logs, s, c)] if v}
             for s in ([max(common)] if steps is None else steps) if s in common}
-
-
-ABLATION_CAPTION = (
-    ' DreamHIQL with one mechanism switch of agents/dream_hiql.py changed (a_plus 0.5, warm-up on, all of D_low), '
-    'beside DreamHIQL with the paper\'s settings and HIQL on D_high. mix=advantage: (1 - R(s_t)) A_exploit + R(s_t) '
-    'A_explore, no cross term; novelty=constant: R(s) = the shown constant in the mix (the network still trains, and '
-    'its R is what the R columns show); novelty_input=xy: R reads only the maze position; low_actor_data=both: the '
-    'low-level policy also trains on D_low transitions. R and explore share: mean ± std over seeds (ddof=0) of the '
-    'logged metrics (tools.mechanism) at the last step every seed logged; explore share: the part of the low-level '
-    'advantage that comes from V_explore\'s terms.')
 
 
 def ablation(ctx):
@@ -269,12 +246,12 @@ def ablation(ctx):
         f'{c.rsplit("/", 1)[1]}_{s}' for c, _ in ABLATION_METRICS for s in ('mean', 'std')]
     comparisons = [(label, paper_label) for label in columns if label != paper_label]
     extra = interval_sections(ctx, 'ablation', list(columns.items()), comparisons) if keys else []
-    t.write('DreamHIQL mechanism ablations', t.caption(ABLATION_CAPTION), header, md_rows, csv_header, csv_rows,
+    t.write('DreamHIQL mechanism ablations', t.caption('ablation'), header, md_rows, csv_header, csv_rows,
             sections=extra)
 
 
 # --- figures --------------------------------------------------------------------------------------
-def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, reference=None):
+def _sweep_figure(ctx, name, title, key, xlabel, groups, logx=False, reference=None):
     """Success vs the signature ``key`` (Figs. 3 and 6) with its table and interval sections: a line per (task,
     preset) of the group with most seeds at each x, HIQL on D_high dashed; ``reference``: an x compared with all."""
     best = {}
@@ -319,7 +296,7 @@ def _sweep_figure(ctx, name, title, key, xlabel, groups, caption, logx=False, re
     extra = interval_sections(ctx, name, list(columns.items()), comparisons) if series else []
     t = Table(ctx, name)
     t.used = list(best.values())
-    t.write(title, t.caption(' ' + caption), ['task', 'preset', xlabel, 'success (%)'],
+    t.write(title, t.caption(name), ['task', 'preset', xlabel, 'success (%)'],
             [[task, p, describe(x), cell_text(g)] for task, p, x, g in cells], ['task', 'preset', key, *GROUP_CSV],
             [[task, p, x] + group_csv_cells(g) for task, p, x, g in cells], images=images, sections=extra)
 
@@ -334,28 +311,14 @@ def fig3(ctx):
     # Table 1's DreamHIQL runs are A_plus = 0.5 on every task; only tasks where other values ran are a sweep.
     swept = {(g.task, g.preset) for g in groups if g.get('agent.a_plus') != DREAM_DEFAULTS['agent.a_plus']}
     _sweep_figure(ctx, 'fig3', 'Fig. 3: DreamHIQL success vs A_plus', 'agent.a_plus', 'A_plus',
-                  [g for g in groups if (g.task, g.preset) in swept],
-                  'DreamHIQL with warm-up and all of D_low, A_minus = 0; dashed: HIQL on D_high only. Only tasks '
-                  'where an A_plus other than 0.5 ran are shown. The paper prints no numbers for Fig. 3 '
-                  '(its text: success first rises then falls as A_plus goes 0.1 -> 1.0; 0.5 is robust). '
-                  'Each A_plus is compared with HIQL on D_high and with the default A_plus 0.5.',
-                  reference=DREAM_DEFAULTS['agent.a_plus'])
+                  [g for g in groups if (g.task, g.preset) in swept], reference=DREAM_DEFAULTS['agent.a_plus'])
 
 
 def fig6(ctx):
     groups = dream_groups(ctx, **DREAM_DEFAULTS, **DREAM_SWITCHES, warmup='on', suboptimal_transitions=None)
     _sweep_figure(ctx, 'fig6', 'Fig. 6: DreamHIQL success vs |D_low| / |D_high|', 'suboptimal_ratio',
                   '|D_low| / |D_high| (--suboptimal_ratio)',
-                  [g for g in groups if g.get('suboptimal_ratio') is not None],
-                  'DreamHIQL (a_plus 0.5, warm-up on) with D_low cut to ratio x |D_high| transitions (whole '
-                  'episodes); dashed: HIQL on D_high only. The paper prints no numbers for Fig. 6.', logx=True)
-
-
-FIGS45_CAPTION = (
-    ' Improvement = mean of DreamHIQL (defaults) - mean of HIQL on D_high; its std combines the two std in '
-    'quadrature (independent seeds). x: free cells (medium 26, large 46, giant 86, teleport 45; teleport drawn '
-    'apart, its layout differs). Paper reference: the paper\'s Table 3, Ours - Ablations (its HIQL on all expert '
-    'data, D_high) (Figs. 4-5 print no numbers). Fig. 4 = antmaze, Fig. 5 = humanoidmaze.')
+                  [g for g in groups if g.get('suboptimal_ratio') is not None], logx=True)
 
 
 def _improvement_figure(ctx, body, points):
@@ -405,7 +368,7 @@ def figs45(ctx):
         csv_rows.append([task, preset, FREE_CELLS[maze], csv_num(diff), csv_num(sd), ours.n, base.n,
                          csv_num(paper, 1)])
     images = [_improvement_figure(ctx, body, points) for body, points in by_body.items()]
-    t.write('Figs. 4-5: improvement of DreamHIQL over HIQL on D_high vs maze size', t.caption(FIGS45_CAPTION),
+    t.write('Figs. 4-5: improvement of DreamHIQL over HIQL on D_high vs maze size', t.caption('figs45'),
             ['task', 'preset', 'free cells', 'improvement (points of %)', 'DreamHIQL', 'HIQL on D_high', 'paper'],
             md_rows, ['task', 'preset', 'free_cells', 'improvement_mean', 'improvement_std', 'n_ours', 'n_hiql',
                       'paper'], csv_rows, images)
@@ -435,11 +398,9 @@ def curves(ctx):
         axes[0][0].set_ylabel('overall success (%)')
         fig.suptitle(f'{task} ({preset})', fontsize=10)
         images.append(write_figure(ctx, fig, f'curves_{task}_{preset}.png', dpi=100))
-    caption = ('Overall success vs training step: mean ± std (ddof=0) over the seeds of each group, at the steps '
-               'every seed evaluated at; finished runs only. Table: the last point of each curve.')
     t = Table(ctx, 'curves')
     t.used = ctx.groups
-    t.write('Learning curves', caption, ['task', 'preset', 'agent', 'setting', 'n', 'final'], md_rows,
+    t.write('Learning curves', CAPTIONS['curves'], ['task', 'preset', 'agent', 'setting', 'n', 'final'], md_rows,
             ['task', 'preset', 'agent', 'setting', 'step', 'mean', 'std', 'n'], csv_rows, images=images)
 
 
@@ -447,11 +408,6 @@ def curves(ctx):
 LONG_AGENTS = ('hiql', 'dream_hiql')
 LONG_TITLES = dict(hiql='HIQL on D_high', dream_hiql='DreamHIQL')
 LONG_PRESET = 'cpu_long'
-LONG_CAPTION = (
-    f' Tasks with --preset={LONG_PRESET} runs (the CPU preset\'s batch and networks, '
-    '250k updates), each beside its runs at the other presets given (e.g. the CPU preset\'s 50k). Beside '
-    'each cell: the paper\'s Table 3 (1M updates, batch 1024, 3x512 networks). Figures: success along '
-    'training with 95 % intervals and the paper\'s numbers (dashed); DreamHIQL\'s R(s) and explore share.')
 
 
 def success_along_training(group):
@@ -509,15 +465,12 @@ def long(ctx):
     sections = interval_sections(ctx, 'long', [(LONG_TITLES[a], columns[a]) for a in LONG_AGENTS],
                                  [('DreamHIQL', 'HIQL on D_high')], per_seed=True)
     if curve_md:
-        sections.append(('Along training', 'Mean overall success [95 % bootstrap interval] over the seeds at each '
-                         'evaluation of the cpu_long runs, and DreamHIQL minus HIQL on D_high (points).\n\n' + md_table(
-                             ['task', 'update', 'HIQL on D_high', 'DreamHIQL', 'difference'], curve_md)))
+        sections.append(('Along training', CAPTIONS['long_curves'] + '\n\n' + md_table(
+            ['task', 'update', 'HIQL on D_high', 'DreamHIQL', 'difference'], curve_md)))
     if mech_md:
-        sections.append(('Mechanism along training', 'DreamHIQL\'s logged R(s) on D_high and D_low states and the '
-                         'share of the low-level advantage from V_explore, mean ± std (ddof=0) over seeds, at the '
-                         'evaluation steps.\n\n'
+        sections.append(('Mechanism along training', CAPTIONS['long_mechanism'] + '\n\n'
                          + md_table(['task', 'update'] + [label for _, label in ABLATION_METRICS], mech_md)))
-    t.write('Longer training: HIQL on D_high vs DreamHIQL', t.caption(LONG_CAPTION),
+    t.write('Longer training: HIQL on D_high vs DreamHIQL', t.caption('long', preset=LONG_PRESET),
             ['task', 'preset'] + [LONG_TITLES[a] for a in LONG_AGENTS], md_rows,
             ['task', 'preset', 'agent', 'step', 'mean', 'ci_lo', 'ci_hi', 'n'], csv_rows, images, sections)
 

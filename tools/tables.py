@@ -220,14 +220,20 @@ def seeds_text(seeds):
 Context = collections.namedtuple('Context', 'command commit runs groups out_dir')  # what every builder reads
 
 
+def read_captions(path=os.path.join(os.path.dirname(os.path.abspath(__file__)), 'captions.txt')):
+    """{name: text} of ``captions.txt``: a ``[name]`` line, then its paragraph (lines joined by spaces); prose kept
+    apart from the code that fills in its ``{fields}``."""
+    with open(path) as f:
+        blocks = [b.split('\n') for b in f.read().split('\n\n') if b.startswith('[')]
+    return {lines[0][1:-1]: ' '.join(line for line in lines[1:] if line) for lines in blocks}
+
+
+CAPTIONS = read_captions()
+
+
 def rule_caption(groups):
     rules = collections.Counter(rule for g in groups for rule in g.rules)
-    return (f"Per-seed score: mean overall success of the last three evaluations when a run has at least "
-            f"three evaluations after step 1 (OGBench's protocol; {rules.get('last3', 0)} runs here), else the "
-            f"final evaluation ({rules.get('final', 0)} runs here). Cells: mean over seeds [95 % percentile "
-            f"interval of rliable's stratified bootstrap, {BOOTSTRAP['reps']} resamples; n = 1 gives no interval], "
-            f"n = number of seeds; success rate in %. The CSV also holds the standard deviation (population std, "
-            f"ddof=0). Only finished runs are averaged.")
+    return CAPTIONS['rule'].format(last3=rules.get('last3', 0), final=rules.get('final', 0), reps=BOOTSTRAP['reps'])
 
 
 def unfinished_section(runs):
@@ -264,9 +270,9 @@ class Table:
                               f'(most seeds), not: ' + '; '.join(f'"{g.label}"' for g in found[1:]) + '.')
         return found[0] if found else None
 
-    def caption(self, text):
-        """:func:`rule_caption` of the groups used so far, then ``text``."""
-        return rule_caption(self.used) + text
+    def caption(self, name, **fields):
+        """:func:`rule_caption` of the groups used so far, then the caption ``name`` (:data:`CAPTIONS`)."""
+        return rule_caption(self.used) + ' ' + CAPTIONS[name].format(**fields)
 
     def write(self, title, caption, header, md_rows, csv_header, csv_rows, images=(), sections=()):
         """``<name>.md`` (table, ``sections``: (heading, Markdown) pairs, notes, unfinished runs) and ``<name>.csv``."""
@@ -432,8 +438,7 @@ def per_seed_section(columns, comparisons, estimates):
             _improvement_cell(estimates[(x, y, key)], min(cells[x][key].n, cells[y][key].n))
             if (x, y, key) in estimates else '—' for x, y in comparisons])
     header = ['task', 'preset'] + [label for label, _ in columns] + [f'{x} vs {y}: P(X > Y)' for x, y in comparisons]
-    return ('Per seed', 'Cells: mean over seeds [95 % bootstrap interval] (each seed\'s score, in seed order); '
-            'P(X > Y) as under "Probability of improvement".\n\n' + md_table(header, rows))
+    return 'Per seed', CAPTIONS['per_seed'] + '\n\n' + md_table(header, rows)
 
 
 def identical_networks(log_x, log_y):
@@ -485,28 +490,6 @@ def _paired_rows(columns, comparisons):
     return md, out
 
 
-AGGREGATE_TEXT = (
-    'Mean and interquartile mean (IQM: the 25 % trimmed mean) over runs x tasks, with 95 % percentile intervals of '
-    'rliable\'s stratified bootstrap ({reps} resamples, runs resampled within each task; seed fixed, so a rebuild '
-    'gives the same digits), within each suite (pointmaze, antmaze, ...) over the tasks where every column has runs, '
-    'and the seeds every one of those tasks has. Per-task estimates are in the cells above and in `{name}_stats.csv`.')
-IMPROVEMENT_TEXT = (
-    'P(X > Y): the chance that a run of X scores above a run of Y on the same task (Mann-Whitney U / (n_X n_Y), ties '
-    'one half), averaged over tasks, with its 95 % bootstrap interval (runs of X and of Y resampled independently). '
-    '0.5 is no difference; "no detectable difference" when the interval holds 0.5. Seeds to detect: per arm, for a '
-    'two-sided t-test at 5 % with 80 % power to detect the measured mean difference (normal approximation with the '
-    'pooled variance; a planning figure).')
-PAIRED_TEXT = (
-    'X - Y seed by seed, over the seeds both arms ran: a seed fixes the data subsets, initial networks and '
-    'minibatches a setting leaves alone, so where a setting changes only part of the agent the rest trains the same '
-    '(identical networks: those whose every logged training and validation column is equal, to the last digit, in '
-    'both runs of every seed, from `train.csv`), and the per-seed differences are free of the seed-to-seed spread of '
-    'what is shared. Mean difference with its Student t 95 % interval (ddof = 1; t = 4.30 at three seeds) and '
-    'rliable\'s percentile bootstrap of it (at three seeds, the range of the differences: too narrow to lean on at '
-    'so few seeds); "no detectable difference" when the t interval holds 0. Evaluation noise: the standard error of '
-    'one seed\'s difference from the evaluation episodes alone (binomial per task, `tools.runs.evaluation_se`), what '
-    'evaluating the same two policies again would scatter it by: differences well inside it say the setting changed '
-    'nothing the evaluation can see.')
 SECTION_HEADERS = dict(
     aggregate=['column', 'suite', 'preset', 'tasks', 'seeds', 'mean [95 % CI]', 'IQM [95 % CI]'],
     improvement=['comparison', 'task', 'n (X, Y)', 'mean difference (points)', 'P(X > Y) [95 % CI]',
@@ -561,13 +544,12 @@ def interval_sections(ctx, name, columns, comparisons=(), per_seed=False, paired
     csv_rows = [['task', label, '', task, preset, seeds_text(sorted(g.seed_scores())), g.n, '',
                  *interval_csv_cells(g.interval, g.n), *interval_csv_cells(iqm(g), g.n), '', '']
                 for label, cells in columns for (task, preset), g in cells.items() if g is not None]
-    for kind, heading, text, (md, rows) in (
-            ('aggregate', 'Interval estimates over tasks', AGGREGATE_TEXT.format(reps=BOOTSTRAP['reps'], name=name),
-             _aggregate_rows(columns, scopes)),
-            ('improvement', 'Probability of improvement', IMPROVEMENT_TEXT,
-             _improvement_rows(columns, comparisons, scopes, estimates)),
-            ('paired', 'Paired by seed', PAIRED_TEXT, _paired_rows(columns, comparisons) if paired else ([], []))):
+    for kind, heading, (md, rows) in (
+            ('aggregate', 'Interval estimates over tasks', _aggregate_rows(columns, scopes)),
+            ('improvement', 'Probability of improvement', _improvement_rows(columns, comparisons, scopes, estimates)),
+            ('paired', 'Paired by seed', _paired_rows(columns, comparisons) if paired else ([], []))):
         if md:
+            text = CAPTIONS[kind].format(reps=BOOTSTRAP['reps'], name=name)
             sections.append((heading, text + '\n\n' + md_table(SECTION_HEADERS[kind], md)))
         csv_rows += rows
     image = _profile_figure(ctx, name, columns, scopes)
