@@ -262,7 +262,8 @@ def _sweep_figure(ctx, name, title, key, xlabel, groups, logx=False, reference=N
         series[(g.task, g.preset)].append((g.get(key), g))
     series = {k: sorted(v, key=lambda p: p[0])
               for k, v in sorted(series.items(), key=lambda kv: task_sort_key(kv[0][0]))}
-    baseline = {k: hiql_on_d_high(ctx, *k) for k in series}
+    # the dashed reference: HIQL on D_high only (without a note when several settings match)
+    baseline = {k: next(iter(select(ctx.groups, *k, 'hiql', **ALL_OF_D_LOW)), None) for k in series}
     cells = [(task, preset, x, g) for (task, preset), points in series.items() for x, g in points]
     images = []
     if series:
@@ -299,11 +300,6 @@ def _sweep_figure(ctx, name, title, key, xlabel, groups, logx=False, reference=N
     t.write(title, t.caption(name), ['task', 'preset', xlabel, 'success (%)'],
             [[task, p, describe(x), cell_text(g)] for task, p, x, g in cells], ['task', 'preset', key, *GROUP_CSV],
             [[task, p, x] + group_csv_cells(g) for task, p, x, g in cells], images=images, sections=extra)
-
-
-def hiql_on_d_high(ctx, task, preset):
-    """The dashed reference of the sweep figures: HIQL on D_high only (without a note when several match)."""
-    return next(iter(select(ctx.groups, task, preset, 'hiql', **ALL_OF_D_LOW)), None)
 
 
 def fig3(ctx):
