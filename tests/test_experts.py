@@ -31,6 +31,10 @@ ANT_REFERENCE = os.path.join(ANT_EXPERT, 'reference_actions_400000.npz')
 TINY = dict(batch_size=8, actor_hidden_dims=(16, 16), value_hidden_dims=(16, 16))
 
 
+# The SimBa switches on, at a tiny width: one residual block in the critic and the actor, inputs normalised.
+TINY_SIMBA = dict(obs_norm=True, critic_blocks=1, actor_blocks=1, value_hidden_dims=(16,), actor_hidden_dims=(16,))
+
+
 def tiny_config(**overrides):
     config = get_config()
     config.update({**TINY, **overrides})
@@ -313,8 +317,7 @@ def test_resume_continues_bit_for_bit(expert_runs):
 
 
 def test_obs_norm_statistics_come_from_the_warm_up_buffer(tmp_path):
-    config = tiny_config(obs_norm=True, critic_blocks=1, actor_blocks=1, value_hidden_dims=(16,),
-                         actor_hidden_dims=(16,))
+    config = tiny_config(**TINY_SIMBA)
     run = train(run_args(tmp_path / 'norm', train_steps=60), config)
     warm_up = run.buffer.data['observations'][:40]  # start_training = 40 random-action steps
     stats = jax.device_get(run.agent.network.params['modules_obs_norm'])
@@ -362,8 +365,7 @@ def test_ant_collection_with_a_tiny_expert(expert_runs, tmp_path):
 @pytest.mark.e2e
 def test_humanoid_collection_with_a_tiny_simba_expert(tmp_path):
     """The humanoid chain with the SimBa switches on: train (fall_height), save, load by flags.json, collect."""
-    config = tiny_config(obs_norm=True, critic_blocks=1, actor_blocks=1, value_hidden_dims=(16,),
-                         actor_hidden_dims=(16,))
+    config = tiny_config(**TINY_SIMBA)
     train(run_args(tmp_path / 'humanoid', env_name='online-humanoid-xy-v0', train_steps=60, fall_height=1.0), config)
     logged = read_csv(str(tmp_path / 'humanoid' / 'train.csv'))
     # --fall_height reaches the training env: episodes end at the fall (12-16 steps), not at the 30-step limit

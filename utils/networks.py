@@ -203,11 +203,11 @@ class GCValue(nn.Module):
 
     def setup(self):
         if self.residual_blocks:
-            net_class = ensemblize(ResidualMLP, 2) if self.ensemble else ResidualMLP
-            self.value_net = net_class(self.hidden_dims[0], self.residual_blocks, out_dim=1)
-            return
-        mlp_class = ensemblize(MLP, 2) if self.ensemble else MLP
-        self.value_net = mlp_class((*self.hidden_dims, 1), activate_final=False, layer_norm=self.layer_norm)
+            net, kwargs = ResidualMLP, dict(width=self.hidden_dims[0], num_blocks=self.residual_blocks, out_dim=1)
+        else:
+            net, kwargs = MLP, dict(hidden_dims=(*self.hidden_dims, 1), activate_final=False,
+                                    layer_norm=self.layer_norm)
+        self.value_net = (ensemblize(net, 2) if self.ensemble else net)(**kwargs)
 
     def __call__(self, observations, goals=None, actions=None):
         if self.gc_encoder is not None:
