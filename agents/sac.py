@@ -86,7 +86,7 @@ class SACAgent(flax.struct.PyTreeNode):
                          actor_fc_scale=Bounds('number', 0, low_open=True), log_std_min=Bounds('number'),
                          log_std_max=Bounds('number'), target_entropy=Bounds('number', optional=True),
                          target_entropy_multiplier=Bounds('number'), critic_blocks=Bounds('integer', 0, 16),
-                         actor_blocks=Bounds('integer', 0, 16))
+                         actor_blocks=Bounds('integer', 0, 16), init_temperature=Bounds('number', 0, low_open=True))
 
     @classmethod
     def check_config(cls, config):
@@ -217,7 +217,8 @@ def _network_and_optimizer(config_items, action_dim):
                     tanh_squash=config['tanh_squash'], state_dependent_std=config['state_dependent_std'],
                     const_std=False, final_fc_init_scale=config['actor_fc_scale'], layer_norm=False,
                     residual_blocks=config['actor_blocks'])
-    modules = dict(critic=critic, target_critic=critic.clone(), actor=actor, alpha=LogParam(init_value=1.0))
+    alpha = LogParam(init_value=config['init_temperature'])
+    modules = dict(critic=critic, target_critic=critic.clone(), actor=actor, alpha=alpha)
     if config['obs_norm']:
         modules['obs_norm'] = ObsNorm()
     network_def = ModuleDict(modules)
@@ -242,6 +243,7 @@ def get_config():
             log_std_max=2.0,  # Upper clip of the actor's log-std.
             min_q=True,  # Min (True) or mean (False) of the two critics in targets and actor (humanoid: False).
             backup_entropy=True,  # Subtract gamma * m * alpha * log pi(a'|s') in the critic target.
+            init_temperature=1.0,  # alpha at initialisation (OGBench: 1; SimBa: 0.01).
             target_entropy=ml_collections.config_dict.placeholder(float),  # Entropy target; None: set by create.
             target_entropy_multiplier=0.5,  # target_entropy = -multiplier * action_dim when unset.
             # SimBa switches (not OGBench's; 0 / False is OGBench's SAC). Blocks > 0: a residual network of width

@@ -18,7 +18,7 @@ import numpy as np
 import tqdm
 
 from data_gen.expert_utils import ReplayBuffer, create_expert, evaluate_expert, read_flags_json
-from data_gen.online_envs import get_env_state, make_online_env, set_env_state
+from data_gen.online_envs import get_env_state, make_online_env, repeat_step, set_env_state
 from utils.flax_utils import load_state, save_agent, save_state
 from utils.log_utils import CsvLogger, write_json
 
@@ -26,7 +26,7 @@ RESUME_FILE = 'resume.msgpack'
 RESUME_FORMAT = 'expert-training-state'
 RUN_SETTINGS = ('env_name', 'save_dir', 'seed', 'train_steps', 'max_episode_steps', 'train_interval',
                 'start_training', 'buffer_size', 'log_interval', 'eval_interval', 'eval_episodes', 'save_interval',
-                'checkpoint_interval', 'resume', 'overwrite', 'progress', 'fall_height')
+                'checkpoint_interval', 'resume', 'overwrite', 'progress', 'fall_height', 'action_repeat')
 
 
 class ExpertTrainingError(ValueError):
@@ -68,6 +68,12 @@ class RunState:
                    tuple(meta['episode']), [tuple(f) for f in meta['finished']])
 
 
+def crossings(prev, step, interval):
+    """How many multiples of ``interval`` lie in (prev, step]: the cadence of updates, logs and saves when one
+    agent step takes several env steps (``action_repeat``); with 1 env step it is ``step % interval == 0``."""
+    return step // interval - prev // interval
+
+
 def json_config(config):
     """The agent config as flags.json stores it (tuples become lists)."""
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dict(config).items()}
@@ -102,7 +108,10 @@ def train(args, agent_config, stop=None):
     if args.resume:
         stored = read_flags_json(save_dir)
         stored['flags'].setdefault('fall_height', 0.0)  # runs from before the option never terminated on a fall
-        changed = {k: stored['flags'].get(k) for k in ('env_name', 'seed', 'max_episode_steps', 'fall_height')
+        stored['flags'].setdefault('action_repeat', 1)  # ... and acted every env step
+        stored['agent'].setdefault('init_temperature', 1.0)  # ... and started alpha at 1
+        changed = {k: stored['flags'].get(k)
+                   for k in ('env_name', 'seed', 'max_episode_steps', 'fall_height', 'action_repeat')
                    if stored['flags'].get(k) != getattr(args, k)}
         if stored['agent'] != stored_config:
             changed['agent'] = stored['agent']
@@ -127,16 +136,17 @@ def train(args, agent_config, stop=None):
     bar = tqdm.tqdm(total=args.train_steps, initial=run.step, disable=not args.progress, dynamic_ncols=True)
     info, t_log, steps_since_log, updates_since_log = {}, time.time(), 0, 0
     while run.step < args.train_steps:
-        run.step += 1
-        step = run.step
-        if step <= args.start_training:
+        prev = run.step
+        if prev < args.start_training:
             action = run.rng.uniform(-1.0, 1.0, size=act_dim)
         else:
-            action = np.asarray(explore_action(run.agent, run.ob, explore_key, step))
-        next_ob, reward, terminated, truncated, step_info = run.env.step(action)
+            action = np.asarray(explore_action(run.agent, run.ob, explore_key, prev + 1))
+        repeat = min(args.action_repeat, args.train_steps - prev)
+        next_ob, reward, terminated, truncated, disp, n = repeat_step(run.env, action, repeat)
+        run.step = step = prev + n
         run.buffer.add(run.ob, action, reward, 1.0 - float(terminated), next_ob)
-        ret, length, disp = run.episode
-        run.episode = (ret + float(reward), length + 1, disp + step_info['displacement'])
+        ret, length, disp_sum = run.episode
+        run.episode = (ret + reward, length + n, disp_sum + disp)
         if terminated or truncated:
             run.finished.append(run.episode)
             run.episode = (0.0, 0, 0.0)
@@ -144,15 +154,16 @@ def train(args, agent_config, stop=None):
         else:
             run.ob = next_ob
 
-        if step == args.start_training and run.agent.config['obs_norm']:  # frozen from here on (saved in params)
+        if prev < args.start_training <= step and run.agent.config['obs_norm']:  # frozen from here on (in params)
             run.agent = run.agent.with_obs_stats(run.buffer.data['observations'][:run.buffer.size])
-        if run.buffer.size >= args.start_training and step % args.train_interval == 0:
-            run.agent, info = run.agent.update(run.buffer.sample(run.rng, batch_size))
-            updates_since_log += 1
-        steps_since_log += 1
-        bar.update(1)
+        if step >= args.start_training:
+            for _ in range(crossings(prev, step, args.train_interval)):
+                run.agent, info = run.agent.update(run.buffer.sample(run.rng, batch_size))
+                updates_since_log += 1
+        steps_since_log += n
+        bar.update(n)
 
-        if step % args.log_interval == 0 or step == args.train_steps:
+        if crossings(prev, step, args.log_interval) or step == args.train_steps:
             elapsed = time.time() - t_log
             metrics = {f'training/{k}': float(v) for k, v in jax.device_get(info).items()}
             if run.finished:
@@ -167,21 +178,26 @@ def train(args, agent_config, stop=None):
             train_logger.log(metrics, step)
             run.finished = []
             t_log, steps_since_log, updates_since_log = time.time(), 0, 0
-        if step % args.eval_interval == 0 or step == args.train_steps:
+        if crossings(prev, step, args.eval_interval) or step == args.train_steps:
             t0 = time.time()
             seed = int(np.random.SeedSequence([eval_seed, step]).generate_state(1)[0])
             eval_metrics = evaluate_expert(run.agent, args.env_name, args.eval_episodes, seed,
-                                           max_episode_steps=args.max_episode_steps)
+                                           max_episode_steps=args.max_episode_steps, action_repeat=args.action_repeat)
+            if args.action_repeat > 1:  # also as collection uses it: a new action every env step
+                every_step = evaluate_expert(run.agent, args.env_name, args.eval_episodes, seed,
+                                             max_episode_steps=args.max_episode_steps)
+                eval_metrics.update({k.replace('evaluation/', 'evaluation_every_step/'): v
+                                     for k, v in every_step.items()})
             eval_metrics['time/eval_time'] = time.time() - t0
             eval_logger.log(eval_metrics, step)
             bar.set_postfix(ret=f"{eval_metrics['evaluation/episode_return']:.1f}",
                             disp=f"{eval_metrics['evaluation/displacement_per_step']:.3f}")
             t_log += time.time() - t0  # evaluation time does not count against the training throughput
-        saved = step % args.save_interval == 0 or step == args.train_steps
+        saved = crossings(prev, step, args.save_interval) or step == args.train_steps
         if saved:
             save_agent(run.agent, save_dir, step)
         stopping = stop is not None and stop.signum is not None and step < args.train_steps
-        if saved or step % args.checkpoint_interval == 0 or stopping:
+        if saved or crossings(prev, step, args.checkpoint_interval) or stopping:
             t0 = time.time()
             run.save(resume_path)
             t_log += time.time() - t0

@@ -156,7 +156,7 @@ def expert_input(state_ob, direction):
 # --- evaluation -------------------------------------------------------------------------------------
 
 
-def evaluate_expert(agent, env_name, num_episodes, seed, max_episode_steps=1000, envs=None):
+def evaluate_expert(agent, env_name, num_episodes, seed, max_episode_steps=1000, envs=None, action_repeat=1):
     """Deterministic episodes (temperature 0) on the online task, all ``num_episodes`` envs in lockstep.
 
     Returns ``evaluation/episode_return``, ``evaluation/episode_length``,
@@ -169,6 +169,7 @@ def evaluate_expert(agent, env_name, num_episodes, seed, max_episode_steps=1000,
     air, so 1 unless it lands on its feet), ``evaluation/fell_after_up`` (episodes whose head, once back
     above it after being below, went below it again: a fall after getting up) and
     ``evaluation/standing_share`` (the share of all steps with the head above it).
+    ``action_repeat`` > 1 holds each action for that many env steps (as an expert trained with it acted).
     """
     if envs is None:
         envs = [make_online_env(env_name, seed=seed * 100_003 + i, max_episode_steps=max_episode_steps)
@@ -181,8 +182,11 @@ def evaluate_expert(agent, env_name, num_episodes, seed, max_episode_steps=1000,
     fell, up_again, fell_after_up = (np.zeros(len(envs), bool) for _ in range(3))
     standing_steps = np.zeros(len(envs))
     key = jax.random.PRNGKey(0)  # unused at temperature 0
+    t = 0
     while active.any():
-        actions = np.asarray(agent.sample_actions(obs, seed=key, temperature=0.0))
+        if t % action_repeat == 0:  # the envs run in lockstep, so one counter serves them all
+            actions = np.asarray(agent.sample_actions(obs, seed=key, temperature=0.0))
+        t += 1
         for i in np.nonzero(active)[0]:
             ob, reward, terminated, truncated, info = envs[i].step(actions[i])
             obs[i] = ob

@@ -124,6 +124,22 @@ class DirectionWrapper(gymnasium.Wrapper):
         return np.concatenate([ob, self.z]), reward, terminated, truncated, info
 
 
+def repeat_step(env, action, repeat):
+    """Apply ``action`` for up to ``repeat`` env steps (fewer when the episode ends first).
+
+    Returns (ob, summed reward, terminated, truncated, summed displacement, env steps taken): one agent
+    step of an action-repeat run (``train_expert.py --action_repeat``; 1 is OGBench's every-step control).
+    """
+    reward, displacement = 0.0, 0.0
+    for n in range(1, repeat + 1):
+        ob, r, terminated, truncated, info = env.step(action)
+        reward += float(r)
+        displacement += info['displacement']
+        if terminated or truncated:
+            break
+    return ob, reward, terminated, truncated, displacement, n
+
+
 def make_online_env(env_name, seed=0, max_episode_steps=1000, fall_height=0.0):
     """``online-ant-xy-v0`` or ``online-humanoid-xy-v0`` with every random source seeded from ``seed``.
 

@@ -8,11 +8,14 @@ The expert walks in the commanded direction z appended to its observation (``dat
 ``data_gen/README.md`` for the humanoid command and the run times.
 
 Loop (OGBench's): one env step per iteration; uniformly random actions for the first
-``--start_training`` steps; once the replay buffer (``--buffer_size``, a numpy ring buffer) holds
-``--start_training`` transitions, one SAC update on a batch of ``agent.batch_size`` every
+``--start_training`` steps; once ``--start_training`` env steps are in the replay buffer
+(``--buffer_size``, a numpy ring buffer), one SAC update on a batch of ``agent.batch_size`` every
 ``--train_interval`` env steps; masks = 1 - terminated (time-limit truncation bootstraps);
 deterministic (temperature 0) evaluation on ``--eval_episodes`` fresh episodes every
-``--eval_interval`` steps and at the end.
+``--eval_interval`` steps and at the end. ``--action_repeat`` N (not OGBench's) holds each action for
+N env steps and stores them as one transition with the summed reward; all step counts stay in env
+steps, and the evaluation also logs ``evaluation_every_step/`` (a new action each env step, as
+collection queries the expert).
 
 Outputs in ``--save_dir``: ``flags.json`` (all flags, the resolved agent config, the input and
 action dimensions), ``train.csv``, ``eval.csv``, ``params_<step>.msgpack`` (the agent alone, every
@@ -65,6 +68,9 @@ fd.integer('checkpoint_interval', 50_000, 'Rewrite the resumable resume.msgpack 
 fd.number('fall_height', 0.0, 'Humanoid training only: end an episode once the head is below this height (m; 0: '
           'never, as OGBench). Evaluation episodes never end early; they count falls. Not recommended: every '
           'episode starts with a fall (bench/humanoid_reset.py).', 0)
+fd.integer('action_repeat', 1, 'Hold each action for N env steps (1: OGBench). Every step count above (train_steps, '
+           'start_training, the intervals, the csv step column) stays in env steps; train_interval 1 with N = 2 '
+           'is 2 updates per action.', 1, 16)
 flags.DEFINE_bool('resume', False, 'Continue from <save_dir>/resume.msgpack (same env, seed and agent config).')
 flags.DEFINE_bool('overwrite', False, 'Allow starting a new run in a save_dir that already holds one.')
 flags.DEFINE_bool('progress', True, 'Show a progress bar.')

@@ -18,7 +18,7 @@ from data_gen.expert_training import RESUME_FILE, RESUME_FORMAT, ExpertTrainingE
 from data_gen import expert_utils
 from data_gen.expert_utils import ReplayBuffer, create_expert, evaluate_expert, expert_input, load_expert
 from data_gen.generate_locomaze import generate, make_body_policy
-from data_gen.online_envs import make_online_env
+from data_gen.online_envs import make_online_env, repeat_step
 from data_gen.paper_datasets import missing_commands, paper_datasets, render_commands_sh
 from data_gen.report import report
 from envs.env_utils import EXPERTS, env_name_from_dataset, make_env, parse_dataset_type
@@ -69,6 +69,12 @@ def test_sac_shapes_and_finite_losses():
     mean = agent.network.select('actor')(obs).loc
     np.testing.assert_allclose(a0, a1)
     np.testing.assert_allclose(a0, np.tanh(mean), atol=1e-6)
+
+
+def test_init_temperature_sets_the_first_alpha():
+    for value in (1.0, 0.01):
+        alpha = create_expert(tiny_config(init_temperature=value), 29, 8).network.select('alpha')()
+        assert float(alpha) == pytest.approx(value, rel=1e-6)
 
 
 def test_target_entropy_and_layer_norm_only_in_critic():
@@ -255,6 +261,20 @@ def test_humanoid_evaluation_counts_a_fall_after_getting_up_apart_from_the_reset
     assert metrics['evaluation/episode_length'] == pytest.approx(13 / 3)
 
 
+def test_evaluation_with_action_repeat_queries_the_policy_every_other_step(monkeypatch):
+    monkeypatch.setattr(expert_utils, 'head_height', lambda env: env.h)
+    queries = []
+
+    def sample_actions(obs, seed, temperature):
+        queries.append(len(obs))
+        return np.zeros((len(obs), 21))
+
+    agent = types.SimpleNamespace(sample_actions=sample_actions)
+    envs = [ScriptedHeadEnv([1.5] * 5), ScriptedHeadEnv([1.5] * 3)]
+    metrics = evaluate_expert(agent, 'online-humanoid-xy-v0', 2, seed=0, envs=envs, action_repeat=2)
+    assert len(queries) == 3 and metrics['evaluation/episode_length'] == 4  # env steps 0, 2 and 4
+
+
 @pytest.mark.parametrize('maze_name,online_name', [('antmaze-medium-v0', 'online-ant-xy-v0'),
                                                     ('humanoidmaze-medium-v0', 'online-humanoid-xy-v0')])
 def test_online_observation_is_maze_observation_without_xy(maze_name, online_name):
@@ -290,7 +310,7 @@ def run_args(save_dir, **overrides):
                 train_interval=1, start_training=40, buffer_size=1000, log_interval=25, eval_interval=1000,
                 eval_episodes=2,
                 save_interval=50, checkpoint_interval=50, resume=False, overwrite=False, progress=False,
-                fall_height=0.0)
+                fall_height=0.0, action_repeat=1)
     args.update(overrides)
     return types.SimpleNamespace(**args)
 
@@ -334,6 +354,46 @@ def test_a_stop_request_checkpoints_the_current_step_and_resumes_bit_for_bit(exp
     params = [flax.serialization.msgpack_restore((d / 'params_100.msgpack').read_bytes()) for d in (tmp_path, root / 'a')]
     for x, y in zip(*(jax.tree_util.tree_leaves(p) for p in params), strict=True):
         np.testing.assert_array_equal(x, y)
+
+
+def test_repeat_step_sums_two_env_steps_and_stops_at_the_time_limit():
+    """One held action = the summed reward and displacement of the same two plain steps; a time limit inside
+    the repeat ends it after one env step."""
+    plain, repeated = (make_online_env('online-ant-xy-v0', seed=2, max_episode_steps=5) for _ in range(2))
+    action = np.full(8, 0.3)
+    steps = [plain.step(action) for _ in range(5)]
+    rewards = [r for _, r, *_ in steps]
+    disps = [info['displacement'] for *_, info in steps]
+    held = [repeat_step(repeated, action, 2) for _ in range(3)]
+    assert [n for *_, n in held] == [2, 2, 1] and held[-1][3] and not any(h[2] for h in held)
+    np.testing.assert_allclose([h[1] for h in held], [rewards[0] + rewards[1], rewards[2] + rewards[3], rewards[4]])
+    np.testing.assert_allclose([h[4] for h in held], [disps[0] + disps[1], disps[2] + disps[3], disps[4]])
+    np.testing.assert_array_equal(held[-1][0], steps[-1][0])
+
+
+def test_action_repeat_run_counts_env_steps_and_resumes_bit_for_bit(tmp_path):
+    """--action_repeat=2, one update per action (train_interval 2), 31-step episodes (each one's last action held
+    once): step counts stay in env steps, the buffer holds one transition per action, and a stopped run resumed
+    matches one run in one go."""
+    settings = dict(action_repeat=2, train_interval=2, max_episode_steps=31)
+    run = train(run_args(tmp_path / 'a', **settings), tiny_config())
+    assert run.step == 100 and run.buffer.size == 3 * 16 + 4  # 3 episodes of 16 actions, then 7 env steps
+    steps = [r['step'] for r in read_csv(str(tmp_path / 'a' / 'train.csv'))]
+    assert steps == [26, 51, 76, 100]  # the first env step at or past each multiple of 25
+    # Updates from the first action ending at or past env step 40 (39 -> 41): one per even env step reached.
+    assert int(run.agent.network.step) - 1 == 100 // 2 - 39 // 2
+    evals = read_csv(str(tmp_path / 'a' / 'eval.csv'))
+    assert {'evaluation/episode_return', 'evaluation_every_step/episode_return'} <= set(evals[0])
+    stopped = train(run_args(tmp_path / 'b', **settings), tiny_config(), stop=StopAtStep(23))
+    assert stopped.step < 100
+    train(run_args(tmp_path / 'b', resume=True, **settings), tiny_config())
+    for name in ('train.csv', 'eval.csv'):
+        assert without_time(read_csv(str(tmp_path / 'b' / name))) == without_time(read_csv(str(tmp_path / 'a' / name)))
+    params = [flax.serialization.msgpack_restore((tmp_path / d / 'params_100.msgpack').read_bytes()) for d in 'ab']
+    for x, y in zip(*(jax.tree_util.tree_leaves(p) for p in params), strict=True):
+        np.testing.assert_array_equal(x, y)
+    with pytest.raises(ExpertTrainingError, match='action_repeat'):
+        train(run_args(tmp_path / 'b', resume=True, train_steps=120), tiny_config())
 
 
 @pytest.mark.e2e
