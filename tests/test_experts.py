@@ -681,3 +681,17 @@ def test_checksums_record_then_verify(tmp_path, monkeypatch):
     assert pd.verify_checksums(['A'], path=str(table))[0] == ('a.npz', 'differs')
     with pytest.raises(SystemExit, match='not a dataset of the paper'):
         pd.verify_checksums(['C'], path=str(table))
+
+
+def test_expert_curves_divide_by_the_episode_length_and_draw_the_runs(tmp_path):
+    from data_gen import expert_curves
+    run = tmp_path / 'run'
+    run.mkdir()
+    (run / 'train.csv').write_text('step,training/episode_return,training/episode_length\n10,6.0,1000\n20,3.0,15\n'
+                                   '30,,\n')
+    (run / 'eval.csv').write_text('step,evaluation/episode_return,evaluation/episode_length\n20,8.0,1000\n')
+    assert expert_curves.reward_per_step(str(run)) == {'train': [(10, 0.006), (20, 0.2)], 'eval': [(20, 0.008)]}
+    expert_curves.main([str(run), '--out', str(tmp_path / 'figs' / 'curves.png')])
+    assert (tmp_path / 'figs' / 'curves.png').stat().st_size > 0
+    with pytest.raises(SystemExit):
+        expert_curves.main([str(tmp_path), '--out', str(tmp_path / 'x.png')])
