@@ -28,7 +28,7 @@ from utils.log_utils import read_csv
 from utils.networks import DiagGaussian
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-ANT_EXPERT = os.path.join(ROOT, 'experts', 'ant')
+ANT_EXPERT, ANT_STEP = os.path.join(ROOT, EXPERTS['antmaze'][0]), EXPERTS['antmaze'][1]
 TINY = dict(batch_size=8, actor_hidden_dims=(16, 16), value_hidden_dims=(16, 16))
 
 
@@ -584,7 +584,7 @@ def test_ant_collection_with_the_committed_expert(tmp_path):
     """
     path = str(tmp_path / 'antmaze-medium-navigate-v0.npz')
     summary = generate('antmaze-medium-v0', 'navigate', 0.0, 2, 101, seed=0, save_path=path,
-                       restore_path=ANT_EXPERT, restore_epoch=400000, progress=False)
+                       restore_path=ANT_EXPERT, restore_epoch=ANT_STEP, progress=False)
     data = ogbench.load_dataset(path, compact_dataset=True, add_info=True)
     assert data['observations'].shape == (202, 29) and summary['transitions'] == 200
     assert np.all(np.abs(data['actions']) <= 1) and np.all(np.isfinite(data['observations']))
@@ -598,7 +598,7 @@ def test_ant_collection_with_the_committed_expert(tmp_path):
         init_ij, goal_ij = free[rng.integers(len(free))], free[rng.integers(len(free))]
         if bfs_distances(env.unwrapped.maze_map, goal_ij)[init_ij] >= 5:
             pairs.append((init_ij, goal_ij))
-    expert = make_body_policy('antmaze-medium-v0', ANT_EXPERT, 400000, env=env)
+    expert = make_body_policy('antmaze-medium-v0', ANT_EXPERT, ANT_STEP, env=env)
     action_rng = np.random.default_rng(0)
     for init_ij, goal_ij in pairs:
         progress, cells = oracle_progress(env, oracle, expert, init_ij, goal_ij, 100)
