@@ -57,7 +57,7 @@ fd.integer('train_steps', 400_000, 'Environment steps (400000 ant, 40000000 huma
 fd.integer('max_episode_steps', 1000, 'Time limit of training and evaluation episodes (OGBench: 1000).', 1)
 fd.integer('train_interval', 1, 'One gradient update every N env steps (1 ant, 4 humanoid).', 1)
 fd.integer('start_training', 10_000,
-           'Random actions for the first N env steps; updates start once the buffer holds N transitions.', 1)
+           'Random actions for the first N env steps; updates start once they are all in the buffer.', 1)
 fd.integer('buffer_size', 1_000_000, 'Replay buffer capacity.', 1, 20_000_000,
            fix='the replay buffer is allocated up front (a 20M-transition humanoid buffer is about 13 GB)')
 fd.integer('log_interval', 5_000, 'Write a train.csv row every N env steps.', 1)
@@ -76,8 +76,8 @@ flags.DEFINE_bool('overwrite', False, 'Allow starting a new run in a save_dir th
 flags.DEFINE_bool('progress', True, 'Show a progress bar.')
 flags.register_multi_flags_validator(['buffer_size', 'start_training'],
                                      lambda f: f['buffer_size'] >= f['start_training'],
-                                     '--buffer_size must be >= --start_training (updates start once the buffer holds '
-                                     '--start_training transitions)')
+                                     '--buffer_size must be >= --start_training (updates start once the random-action '
+                                     'steps are all in the buffer)')
 flags.register_multi_flags_validator(['fall_height', 'env_name'],
                                      lambda f: f['fall_height'] == 0 or is_humanoid(f['env_name']),
                                      '--fall_height is a humanoid option (the ant terminates on its own when it '
