@@ -17,7 +17,7 @@ import jax
 import numpy as np
 import tqdm
 
-from data_gen.expert_utils import ReplayBuffer, create_expert, evaluate_expert, read_flags_json
+from data_gen.expert_utils import ReplayBuffer, create_expert, evaluate_expert, read_flags_json, sac_config
 from data_gen.online_envs import get_env_state, make_online_env, repeat_step, set_env_state
 from utils.flax_utils import load_state, save_agent, save_state
 from utils.log_utils import CsvLogger, write_json
@@ -74,6 +74,15 @@ def crossings(prev, step, interval):
     return step // interval - prev // interval
 
 
+def stored_agent_config(agent):
+    """A run's stored agent config completed with today's defaults (keys added since it was written), as
+    :func:`json_config` writes it; None when it names a key SAC no longer has."""
+    try:
+        return json_config(sac_config(agent))
+    except ValueError:
+        return None
+
+
 def json_config(config):
     """The agent config as flags.json stores it (tuples become lists)."""
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dict(config).items()}
@@ -109,11 +118,10 @@ def train(args, agent_config, stop=None):
         stored = read_flags_json(save_dir)
         stored['flags'].setdefault('fall_height', 0.0)  # runs from before the option never terminated on a fall
         stored['flags'].setdefault('action_repeat', 1)  # ... and acted every env step
-        stored['agent'].setdefault('init_temperature', 1.0)  # ... and started alpha at 1
         changed = {k: stored['flags'].get(k)
                    for k in ('env_name', 'seed', 'max_episode_steps', 'fall_height', 'action_repeat')
                    if stored['flags'].get(k) != getattr(args, k)}
-        if stored['agent'] != stored_config:
+        if stored_agent_config(stored['agent']) != stored_config:
             changed['agent'] = stored['agent']
         if changed:
             raise ExpertTrainingError(f'--resume: settings differ from {flags_path} (stored values: {changed}); '

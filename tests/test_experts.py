@@ -1,5 +1,6 @@
 """Locomotion experts: SAC (shapes, hand checks), online envs, expert training and resume, ant collection, report."""
 
+import json
 import os
 import pickle
 import subprocess
@@ -431,6 +432,16 @@ def test_resume_continues_bit_for_bit(expert_runs):
         train(run_args(root / 'empty', resume=True), tiny_config())
     with pytest.raises(ExpertTrainingError, match='already holds a run'):
         train(run_args(root / 'a'), tiny_config())
+
+
+def test_resume_fills_agent_keys_added_since_the_run_was_written(tmp_path):
+    train(run_args(tmp_path, train_steps=50), tiny_config())
+    flags = json.loads((tmp_path / 'flags.json').read_text())
+    del flags['agent']['init_temperature']  # a run written before the option existed
+    (tmp_path / 'flags.json').write_text(json.dumps(flags))
+    assert train(run_args(tmp_path, train_steps=60, resume=True), tiny_config()).step == 60
+    with pytest.raises(ExpertTrainingError, match='settings differ'):
+        train(run_args(tmp_path, train_steps=70, resume=True), tiny_config(init_temperature=0.5))
 
 
 def test_obs_norm_statistics_come_from_the_warm_up_buffer(tmp_path):
