@@ -50,8 +50,12 @@ V_exploit and the two policies):
   ``low_actor/r_mean`` (mean R at the low actor's states), ``low_actor/explore_share`` (share of the
   mixed advantage's magnitude that comes from the V_explore terms, mean |R' X' - R X| over
   mean |(1-R') E' - (1-R) E| + mean |R' X' - R X|), ``low_actor/v_exploit_mean``,
-  ``low_actor/v_explore_mean``, ``low_actor/adv_exploit``, ``low_actor/adv_mix``, and
-  ``low_actor/in_warmup`` (1 while the low-level advantage is V_exploit's).
+  ``low_actor/v_explore_mean``, ``low_actor/adv_exploit``, ``low_actor/adv_mix``,
+  ``low_actor/in_warmup`` (1 while the low-level advantage is V_exploit's), and what the low actor
+  receives against V_exploit's advantage on the same D_high transitions: ``low_actor/adv_corr``
+  (Pearson correlation), ``low_actor/sign_flip`` (share of transitions whose signs differ) and
+  ``low_actor/cross_var_share`` (variance of Eq. 18's cross term (R(s_{t+1}) - R(s_t))
+  (V_explore - V_exploit)(s_{t+1}) over the received advantage's variance).
 """
 
 from typing import Optional
@@ -94,6 +98,17 @@ def novelty_loss(r_high, r_low, a_minus, a_plus):
 def mix_values(r, v_exploit, v_explore):
     """Paper Eq. 16."""
     return (1 - r) * v_exploit + r * v_explore
+
+
+def received_advantage_stats(adv, adv_exploit, cross):
+    """What the low-level policy receives, against HIQL's advantage on the same transitions: Pearson
+    correlation, share of transitions whose signs differ, and the cross term's share of the variance."""
+    centred, centred_exploit = adv - adv.mean(), adv_exploit - adv_exploit.mean()
+    var, var_exploit = jnp.mean(centred ** 2), jnp.mean(centred_exploit ** 2)
+    # the epsilons keep a constant advantage finite (a NaN metric would stop the run as diverged)
+    corr = jnp.mean(centred * centred_exploit) / jnp.sqrt(var * var_exploit + 1e-20)
+    return {'adv_corr': corr, 'sign_flip': jnp.mean(jnp.sign(adv) != jnp.sign(adv_exploit)),
+            'cross_var_share': jnp.var(cross) / (var + 1e-12)}
 
 
 SWITCHES = dict(mix=('value', 'advantage'), novelty=('learned', 'constant'), novelty_input=('state', 'xy'),
@@ -144,11 +159,15 @@ class DreamHIQLAgent(HIQLAgent):
         adv_mix = mix_values(r_tp1, exploit_tp1, explore_tp1) - mix_values(r_t, exploit_t, explore_t)
         warm = self.in_warmup()
         adv = jnp.where(warm, adv_exploit, adv_mix)
+        # Eq. 18's cross term (R(s_{t+1}) - R(s_t)) (V_explore - V_exploit)(s_{t+1}): what mixing the values
+        # adds to mixing the advantages with R(s_t); zero under mix='advantage' and during warm-up.
+        cross = jnp.where(warm, 0.0, (r_tp1 - r_t) * (explore_tp1 - exploit_tp1))
         exploit_part = jnp.abs((1 - r_tp1) * exploit_tp1 - (1 - r_t) * exploit_t).mean()
         explore_part = jnp.abs(r_tp1 * explore_tp1 - r_t * explore_t).mean()
         info = {'r_mean': r_t.mean(), 'explore_share': explore_part / (exploit_part + explore_part + 1e-12),
                 'v_exploit_mean': exploit_t.mean(), 'v_explore_mean': explore_t.mean(),
-                'adv_exploit': adv_exploit.mean(), 'adv_mix': adv_mix.mean(), 'in_warmup': warm.astype(jnp.float32)}
+                'adv_exploit': adv_exploit.mean(), 'adv_mix': adv_mix.mean(), 'in_warmup': warm.astype(jnp.float32),
+                **received_advantage_stats(adv, adv_exploit, cross)}
         return jax.lax.stop_gradient(adv), info
 
     def low_actor_loss(self, batch, grad_params):
