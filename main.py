@@ -32,12 +32,13 @@ from utils.environment import describe as describe_environment
 from utils.environment import record as record_environment
 from utils.evaluation import evaluate_all_tasks
 from utils.flag_defs import INT32_MAX, SEED_MAX
+from utils.files import WriteError
 from utils.flax_utils import restore_agent, save_agent
 from utils.log_utils import CsvLogger, WandbLogger, print_eval_table, read_csv, write_json
 from utils.presets import PRESETS, apply_preset, explicit_agent_keys, precheck_agent_flags
 from utils.train_loop import (chunk_boundaries, fused_updates, fused_updates_seeds, host_update_steps, sample_batch,
                               seed_slice, stack_seeds, to_host_metrics)
-from utils.validation import UserError, fail, one_line_flags_parser
+from utils.validation import WRITE_FAILED, UserError, fail, one_line_flags_parser
 
 FLAGS = flags.FLAGS
 
@@ -126,6 +127,7 @@ class Run:
     seed_agents: list  # per seed, restored or resumed where asked
     start_step: int = 0
     start_train_time: float = 0.0  # training seconds of the sessions before a resume
+    resuming: bool = False  # --resume found a rolling checkpoint to continue from
     host_rng: np.random.Generator = None  # --sampler=host's batch RNG
 
     @property
@@ -158,8 +160,7 @@ def setup(config):
     seeds = [FLAGS.seed + i for i in range(FLAGS.num_seeds)]
     run_dirs = [rundir.run_dir_for(FLAGS.save_dir, FLAGS.run_group, FLAGS.run_name, FLAGS.env_name, config.agent_name,
                                    s, FLAGS.num_seeds) for s in seeds]
-    for run_dir in run_dirs:
-        rundir.prepare(run_dir, FLAGS.overwrite, FLAGS.resume)
+    resuming = [rundir.prepare(run_dir, FLAGS.overwrite, FLAGS.resume) for run_dir in run_dirs]
     try:
         env_name = env_name_from_dataset(FLAGS.env_name)
         env = make_env(env_name)
@@ -182,12 +183,21 @@ def setup(config):
     except (FileNotFoundError, ValueError) as e:
         raise UserError(str(e)) from None
     run = Run(seeds, run_dirs, env_name, env, data, keys, seed_agents, host_rng=np.random.default_rng(FLAGS.seed))
-    if FLAGS.resume and rundir.has_checkpoint(run_dirs[0]):
-        run.seed_agents, run.start_step, run.start_train_time, host_rng = rundir.resume(seed_agents, run_dirs)
-        if host_rng is not None:
-            run.host_rng.bit_generator.state = host_rng
-        print(f'Resuming from step {run.start_step}.')
+    run.resuming = resuming[0]
     return run
+
+
+def resume_if_asked(run, records):
+    """Continue from the rolling checkpoints, once each run's record says the same settings trained it."""
+    if not run.resuming:
+        return
+    for run_dir, record in zip(run.run_dirs, records):
+        rundir.check_resume(run_dir, record)
+    run.seed_agents, run.start_step, run.start_train_time, host_rng = rundir.resume(run.seed_agents, run.run_dirs)
+    if host_rng is not None:
+        run.host_rng.bit_generator.state = host_rng
+    if run.start_step < FLAGS.train_steps:
+        print(f'Resuming from step {run.start_step}.')
 
 
 def update_chunk(run, agent, data_keys, step, num_steps):
@@ -242,7 +252,16 @@ def eval_hooks():
     return [plot_maps_at_eval]
 
 
-def main(_):
+def main(argv):
+    try:
+        train(argv)
+    except WriteError as e:  # a full disk: one line; the checkpoint before it is whole, so --resume continues
+        fail(str(e), code=WRITE_FAILED)
+    finally:
+        rundir.unlock_all()  # (a process that dies loses its locks anyway; this is for in-process callers)
+
+
+def train(_):
     logging.set_verbosity(logging.WARNING)
     config = FLAGS.agent
     try:
@@ -255,12 +274,18 @@ def main(_):
                          agent=run.data.agent_config.to_dict(), agent_file=FLAGS['agent'].config_filename,
                          preset_changes=preset_changes, data=run.data.summary, seeds_in_process=run.seeds)
                     for s in run.seeds]
+        resume_if_asked(run, resolved)
+        if run.start_step >= FLAGS.train_steps:  # nothing left to train: leave the run's files as they are
+            for run_dir in run.run_dirs:
+                print(f'{run_dir}: already finished at step {run.start_step}; nothing to do (a larger '
+                      '--train_steps continues it).')
+            return
         wandb_loggers = [WandbLogger(FLAGS.enable_wandb, d, r, FLAGS.run_group) for d, r in zip(run.run_dirs, resolved)]
     except (UserError, ImportError) as e:  # ImportError: --enable_wandb without the wandb package
         fail(str(e))
     environment = describe_environment(run.start_step)
     for run_dir, r in zip(run.run_dirs, resolved):
-        write_json(os.path.join(run_dir, 'flags.json'), r)
+        write_json(os.path.join(run_dir, 'flags.json'), rundir.appended_record(run_dir, r, run.start_step, run.resuming))
         record_environment(run_dir, environment)
     print(f"Run director{'ies' if run.vmapped else 'y'}: {', '.join(run.run_dirs)}")
     print(f'Data: {run.data.summary}')

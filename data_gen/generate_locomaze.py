@@ -38,7 +38,7 @@ from absl import flags
 from envs.env_utils import make_env, registered_env_ids
 from envs.maze_utils import MazeOracle, ScopedNumpyRNG, bfs_distances, free_cells, vertex_cells
 from utils import flag_defs as fd
-from utils.files import atomic_write_bytes
+from utils.files import atomic_write_bytes, sweep_temporaries
 from utils.flax_utils import CheckpointError, load_state, save_state
 from utils.validation import run_absl
 
@@ -260,6 +260,8 @@ def generate(env_name, dataset_type, noise, num_episodes, max_episode_steps, see
     if not save_path.endswith('.npz'):
         raise SystemExit(f'--save_path must end with .npz (got {save_path!r}).')
     os.makedirs(os.path.dirname(os.path.abspath(save_path)), exist_ok=True)
+    # what a killed or failed write of this file's collection left (its other files are left alone)
+    sweep_temporaries(os.path.dirname(os.path.abspath(save_path)), prefix=os.path.basename(save_path)[:-len('.npz')])
 
     env = make_env(env_name, terminate_at_goal=False, max_episode_steps=max_episode_steps)
     oracle = MazeOracle.from_env(env)

@@ -50,6 +50,34 @@ def test_iql_value_loss_by_hand(wrap):
 
 
 @pytest.mark.parametrize('wrap', JIT)
+def test_iql_value_loss_weighs_both_sides_of_the_expectile(wrap):
+    """One sample above its target baseline (weight tau = 0.9) and one below (weight 0.1), both with an error of
+    another size, so swapping the two weights changes the loss."""
+    r, m, gamma = jnp.array([0.0, 0.0]), jnp.array([1.0, 1.0]), 1.0
+    next_v1_t = next_v2_t = jnp.array([1.0, -1.0])
+    v1_t = v2_t = jnp.array([0.0, 0.0])  # adv = q - 0 = [1, -1]
+    v1, v2 = jnp.array([0.0, 0.0]), jnp.array([3.0, -2.0])  # errors q - v: [1, -1] and [-2, 1]
+    loss, adv, _ = wrap(iql_value_loss)(r, m, gamma, next_v1_t, next_v2_t, v1_t, v2_t, v1, v2, 0.9)
+    np.testing.assert_allclose(adv, [1.0, -1.0])
+    l1 = (0.9 * 1.0 + 0.1 * 1.0) / 2
+    l2 = (0.9 * 4.0 + 0.1 * 1.0) / 2
+    assert float(loss) == pytest.approx(l1 + l2, rel=1e-6)
+    flipped, _, _ = wrap(iql_value_loss)(r, m, gamma, next_v1_t, next_v2_t, v1_t, v2_t, v1 * 0, v2 * 0 + 1.0, 0.9)
+    # v2 = 1 everywhere: errors [0, -2]; the 0.1 weight alone carries the second member's loss
+    assert float(flipped) == pytest.approx((0.9 * 1 + 0.1 * 1) / 2 + (0.9 * 0 + 0.1 * 4) / 2, rel=1e-6)
+
+
+def test_target_update_moves_a_different_target_by_tau():
+    """Polyak averaging with a target that differs from the online network: tau * online + (1 - tau) * target."""
+    from utils.flax_utils import target_update
+
+    class Net:
+        params = {'modules_value': {'w': jnp.array([1.0, 2.0])}, 'modules_target_value': {'w': jnp.array([5.0, -2.0])}}
+    new = target_update(Net, 'value', 0.25)
+    np.testing.assert_allclose(new['modules_target_value']['w'], [0.25 * 1 + 0.75 * 5, 0.25 * 2 + 0.75 * -2])
+
+
+@pytest.mark.parametrize('wrap', JIT)
 def test_ddpgbc_actor_loss_by_hand(wrap):
     q = jnp.array([-1.0, -3.0])
     log_prob = jnp.array([-2.0, -4.0])

@@ -152,3 +152,58 @@ def test_the_reduction_test_catches_each_leak(data, hiql_run, mutant, caught_in)
     hiql, dream, _, _ = train_beside(data, hiql_run, dream_cls=mutant, **R_ZERO)
     differing = differing_hiql_modules(hiql, dream)
     assert caught_in <= differing, differing
+
+
+# --- which batch each loss reads, through update() -----------------------------------------------------------
+
+
+def perturbed(batch, half):
+    """The batch with the observations of one half (``'high'``: D_high's, ``'low'``: batch['suboptimal']) moved."""
+    if half == 'low':
+        low = dict(batch['suboptimal'])
+        low['observations'] = low['observations'] + 0.25
+        return dict(batch, suboptimal=low)
+    return dict(batch, observations=batch['observations'] + 0.25)
+
+
+def test_each_loss_reads_the_batch_it_must_through_update(data):
+    """V_exploit, the goal representation and both actors read only D_high; V_explore only D_low; R both."""
+    high, low = data
+    config = tiny_config(warmup_steps=0)
+    agent = DreamHIQLAgent.create(0, high['observations'][:1], high['actions'][:1], config)
+    batch = numpy_batch(high, low, config)
+    reference, _ = agent.update(batch)
+    for half, unchanged, changed in (
+            ('low', HIQL_MODULES, ('modules_explore_goal_rep', 'modules_explore_value', 'modules_novelty')),
+            ('high', ('modules_explore_goal_rep', 'modules_explore_value', 'modules_target_explore_value'),
+             ('modules_goal_rep', 'modules_value', 'modules_low_actor', 'modules_high_actor', 'modules_novelty'))):
+        moved, _ = agent.update(perturbed(batch, half))
+        for module in unchanged:
+            assert leaves_equal(reference.network.params[module], moved.network.params[module]), (half, module)
+        for module in changed:
+            assert not leaves_equal(reference.network.params[module], moved.network.params[module]), (half, module)
+
+
+def test_eq_15_by_hand_and_the_direction_it_pushes_r():
+    """(R - A_minus)^2 averaged on D_high states plus (R - A_plus)^2 on D_low states, A_minus = 0, A_plus = 0.5:
+    mean(0.2^2, 0.4^2) + mean((0.1 - 0.5)^2, (0.9 - 0.5)^2) = 0.10 + 0.16. Its gradient lowers R on D_high
+    states and moves it towards 0.5 on D_low states."""
+    import jax.numpy as jnp
+
+    from agents.dream_hiql import novelty_loss
+    r_high, r_low = jnp.array([0.2, 0.4]), jnp.array([0.1, 0.9])
+    assert float(novelty_loss(r_high, r_low, 0.0, 0.5)) == pytest.approx(0.26, rel=1e-6)
+    g_high, g_low = jax.grad(novelty_loss, argnums=(0, 1))(r_high, r_low, 0.0, 0.5)
+    np.testing.assert_allclose(g_high, [0.2, 0.4], rtol=1e-6)  # 2 (R - 0) / 2: descent lowers R
+    np.testing.assert_allclose(g_low, [-0.4, 0.4], rtol=1e-6)  # 2 (R - 0.5) / 2: towards A_plus from both sides
+
+
+def test_the_agents_novelty_loss_is_eq_15_on_its_two_batches(data):
+    high, low = data
+    config = tiny_config(warmup_steps=0, a_plus=0.7)
+    agent = DreamHIQLAgent.create(0, high['observations'][:1], high['actions'][:1], config)
+    batch = numpy_batch(high, low, config)
+    r_high = np.asarray(agent.novelty(batch['observations']), np.float64)
+    r_low = np.asarray(agent.novelty(batch['suboptimal']['observations']), np.float64)
+    loss, _ = agent.novelty_loss(batch, agent.network.params)
+    assert float(loss) == pytest.approx(np.mean(r_high ** 2) + np.mean((r_low - 0.7) ** 2), rel=1e-5)

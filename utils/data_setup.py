@@ -28,7 +28,7 @@ from typing import Any
 
 import jax
 
-from envs.env_utils import DatasetError, dataset_paths, suboptimal_dataset_name
+from envs.env_utils import DatasetError, dataset_paths, generate_command, suboptimal_dataset_name
 from utils.datasets import (JAX_SAMPLERS, NUMPY_SAMPLERS, DualDataset, JaxDualSampler, concatenate_datasets,
                             device_arrays, load_dataset, take_episodes)
 from utils.validation import UserError
@@ -82,9 +82,20 @@ def suboptimal_request(flags, high):
     return None
 
 
-def load_suboptimal(flags, env, high, default_name=None):
+def check_enough(dataset, path, dataset_name, needed, what, fix):
+    """Refuse a dataset with fewer transitions than ``needed`` (one batch), naming the command that makes a
+    full one. Subgoals and value goals are clamped to each episode's end (as OGBench's samplers do), so a
+    short episode is usable; only the count of transitions can be too small."""
+    n = int(dataset.num_transitions())
+    if n < needed:
+        held = 'no transitions' if n == 0 else f'only {n} transition{"s" * (n != 1)}'
+        raise DatasetError(f'{what} {path} holds {held} ({dataset.size} rows), fewer than the {needed} one batch '
+                           f'draws from; {fix}, or make a full file with: {generate_command(dataset_name, path)}')
+
+
+def load_suboptimal(flags, env, high, default_name=None, needed=1):
     """D_low from --suboptimal_dataset_path / --suboptimal_dataset_name (``default_name`` when neither
-    is given), cut to the requested size."""
+    is given), cut to the requested size; it must hold at least ``needed`` transitions."""
     name, path = flags.suboptimal_dataset_name, flags.suboptimal_dataset_path
     if name is None and path is None:
         name = default_name
@@ -93,8 +104,8 @@ def load_suboptimal(flags, env, high, default_name=None):
                 raise ValueError('--suboptimal_transitions / --suboptimal_ratio need --suboptimal_dataset_name or '
                                  '--suboptimal_dataset_path.')
             return None, None, {}
-    if name is None:
-        name = flags.env_name  # only used to name the generate command in errors
+    if name is None:  # a path: name the paper's noisy dataset of the maze in the generate command of errors
+        name = suboptimal_dataset_name(flags.env_name) or flags.env_name
     low_path, _ = dataset_paths(name, flags.dataset_dir, path)
     low = load_dataset(low_path, name)
     check_env_shapes(env, low, low_path)
@@ -109,6 +120,9 @@ def load_suboptimal(flags, env, high, default_name=None):
     episodes = None
     if requested is not None:
         low, episodes = take_episodes(low, requested, flags.suboptimal_seed)
+    check_enough(low, low_path, name, needed, 'The suboptimal dataset',
+                 'ask for more of it (--suboptimal_transitions / --suboptimal_ratio)' if requested is not None
+                 else 'use a larger file')
     low_val_path = low_path.replace('.npz', '-val.npz')
     low_val = load_dataset(low_val_path, name) if os.path.exists(low_val_path) else None
     summary = dict(suboptimal_path=low_path, suboptimal_dataset_name=name if path is None else None,
@@ -126,12 +140,16 @@ def load_datasets(flags, env, config):
     train_path, val_path = dataset_paths(dataset_name, flags.dataset_dir, flags.dataset_path)
     high = load_dataset(train_path, dataset_name)
     check_env_shapes(env, high, train_path)
+    check_enough(high, train_path, dataset_name, config.batch_size, 'The dataset', 'lower --agent.batch_size')
     try:
         val = load_dataset(val_path, dataset_name)
     except DatasetError:
         val = None  # validation losses are optional, as in OGBench's use of the val split
+    # a decoupled D_low feeds batches of its own; a merged one must add at least one transition
+    low_batch = (config.get('suboptimal_batch_size') or config.batch_size) if two_datasets else 1
     low, low_val, low_summary = load_suboptimal(flags, env, high,
-                                                suboptimal_dataset_name(dataset_name) if two_datasets else None)
+                                                suboptimal_dataset_name(dataset_name) if two_datasets else None,
+                                                needed=low_batch)
     if two_datasets and low is None:
         raise ValueError(f'{config.agent_name} trains on two datasets and {dataset_name} has no default noisy '
                          'one: pass --suboptimal_dataset_name or --suboptimal_dataset_path.')

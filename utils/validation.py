@@ -13,6 +13,9 @@ class UserError(Exception):
     """A problem with the command line or the inputs; reported as one line, exit code 2."""
 
 
+WRITE_FAILED = 4  # exit code of a write that failed (a full disk): nothing under a final name is half-written
+
+
 def fail(message, code=2):
     print(f'error: {message}', file=sys.stderr)
     sys.exit(code)
@@ -51,10 +54,14 @@ def run_cli(main):
 def _one_line_errors(fn, *args):
     """``fn(*args)``, with a :class:`UserError` or the data_gen and tools convention ``SystemExit('what is
     wrong and the fix')`` ending as one ``error:`` line and exit code 2."""
+    from utils.files import WriteError
+
     try:
         return fn(*args)
     except UserError as e:
         fail(str(e))
+    except WriteError as e:
+        fail(str(e), code=WRITE_FAILED)
     except SystemExit as e:
         if isinstance(e.code, str):
             fail(_one_line(e.code).removeprefix('error: '))
