@@ -70,7 +70,10 @@ fd.integer('eval_tasks', None, 'Number of evaluation tasks (None for all 5).', 1
 fd.integer('eval_episodes', 20, 'Episodes per task (the benchmark uses 50).', 1, INT32_MAX)
 fd.number('eval_temperature', 0, 'Actor temperature at evaluation.', 0)
 fd.number('eval_gaussian', None, 'Std of extra Gaussian action noise at evaluation.', 0)
-fd.integer('video_episodes', 0, 'Accepted for OGBench compatibility; videos are not rendered.', 0)
+fd.integer('video_episodes', 0, 'Rendered episodes per task at each evaluation, left out of the scores, into '
+           '<run_dir>/videos/ (utils/videos.py). OGBench defaults to 1; 0 here, as rendering on CPU costs '
+           'minutes per evaluation (results/render_cpu.md).', 0)
+fd.integer('video_frame_skip', 3, 'Render every N-th step of a video episode (and its last).', 1)
 fd.text('dataset_dir', DEFAULT_DATASET_DIR, 'Directory holding <env_name>.npz files.', 'directory')
 flags.DEFINE_string('dataset_path', None, 'Explicit path of the training .npz (overrides dataset_dir).')
 flags.DEFINE_string('suboptimal_dataset_name', None,
@@ -244,12 +247,17 @@ def eval_metrics(run, i, seed_agent, eval_envs):
 
 
 def eval_hooks():
-    """Called after each evaluation as ``hook(agent, envs, run_dir, step)``; opt-in, so runs without
-    them never load matplotlib."""
-    if not FLAGS.plot_maps:
-        return []
-    from utils.agent_maps import plot_maps_at_eval
-    return [plot_maps_at_eval]
+    """Called after each evaluation as ``hook(agent, envs, run_dir, step)``, returning W&B media or not; opt-in,
+    so runs without them never load matplotlib or a renderer."""
+    hooks = []
+    if FLAGS.plot_maps:
+        from utils.agent_maps import plot_maps_at_eval
+        hooks.append(plot_maps_at_eval)
+    if FLAGS.video_episodes:
+        from utils.videos import videos_at_eval
+        hooks.append(videos_at_eval(FLAGS.video_episodes, FLAGS.video_frame_skip, FLAGS.eval_temperature,
+                                    FLAGS.enable_wandb))
+    return hooks
 
 
 def main(argv):
@@ -267,6 +275,9 @@ def train(_):
     try:
         try:
             preset_changes = apply_preset(FLAGS.preset, config, FLAGS, sys.argv)
+            if FLAGS.video_episodes:  # before any training: a run that cannot render stops here, having written nothing
+                from utils.videos import choose_gl_backend
+                choose_gl_backend()
         except ValueError as e:
             raise UserError(str(e)) from None
         run = setup(config)
@@ -328,7 +339,9 @@ def train(_):
                 metrics = eval_metrics(run, i, seed_agent, eval_envs)
                 eval_loggers[i].log(metrics, step)
                 for hook in hooks:
-                    hook(seed_agent, eval_envs, run_dir, step)
+                    media = hook(seed_agent, eval_envs, run_dir, step)
+                    if isinstance(media, dict):
+                        metrics = {**metrics, **media}
                 wandb_loggers[i].log(metrics, step)
                 last_eval[i] = (step, metrics)
                 bar.set_postfix(success=f"{metrics['evaluation/overall_success']:.3f}")

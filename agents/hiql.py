@@ -150,14 +150,28 @@ class HIQLAgent(flax.struct.PyTreeNode):
 
     # --- acting ------------------------------------------------------------------------------
 
+    def subgoal_reps(self, observations, goals, high_seed, temperature):
+        """The high level's proposal phi(s, w), renormalised to sqrt(rep_dim)."""
+        high_dist = self.network.select('high_actor')(observations, goals, temperature=temperature)
+        return length_normalize(high_dist.sample(seed=high_seed), jnp.sqrt(self.config['rep_dim']))
+
     @jax.jit
     def sample_actions(self, observations, goals=None, seed=None, temperature=1.0):
-        """High level proposes a representation, renormalised to sqrt(rep_dim); low level acts on it."""
+        """High level proposes a representation; low level acts on it."""
         high_seed, low_seed = jax.random.split(seed)
-        high_dist = self.network.select('high_actor')(observations, goals, temperature=temperature)
-        reps = length_normalize(high_dist.sample(seed=high_seed), jnp.sqrt(self.config['rep_dim']))
+        reps = self.subgoal_reps(observations, goals, high_seed, temperature)
         low_dist = self.network.select('low_actor')(observations, reps, temperature=temperature)
         return jnp.clip(low_dist.sample(seed=low_seed), -1, 1)
+
+    @jax.jit
+    def pick_subgoals(self, observations, goals, candidates, seed=None, temperature=1.0):
+        """Per observation, the index of the candidate state w whose phi(s, w) is nearest (largest dot product)
+        to the representation that ``sample_actions`` with the same ``seed`` proposes: where the high level
+        is heading, as a state (evaluation videos draw it). ``candidates``: (C, obs_dim)."""
+        reps = self.subgoal_reps(observations, goals, jax.random.split(seed)[0], temperature)  # (B, d)
+        pairs = jnp.broadcast_to(observations[:, None], (*observations.shape[:1], *candidates.shape))
+        candidate_reps = self.goal_rep(pairs, jnp.broadcast_to(candidates, pairs.shape))  # (B, C, d)
+        return jnp.argmax(jnp.einsum('bd,bcd->bc', reps, candidate_reps), axis=-1)
 
     # --- construction ------------------------------------------------------------------------
 

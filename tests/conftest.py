@@ -18,6 +18,14 @@ for _key, _value in fast_subprocess_env(os.path.join(os.environ.get('TMPDIR', '/
     os.environ.setdefault(_key, _value)
 if 'optimization_level' not in os.environ['XLA_FLAGS']:
     os.environ['XLA_FLAGS'] = fast_subprocess_env('')['XLA_FLAGS']
+# MuJoCo fixes its OpenGL backend when first imported: pick one that renders (EGL, else OSMesa) before any test
+# imports it. Without one, the rendering tests skip, saying why (tests/test_videos.py).
+if 'MUJOCO_GL' not in os.environ:
+    from utils.videos import choose_gl_backend
+    try:
+        choose_gl_backend()
+    except ValueError:
+        pass
 
 
 POINTMAZE = 'pointmaze-medium-navigate-v0'

@@ -211,3 +211,20 @@ def test_a_preset_fills_only_what_the_command_line_leaves():
     assert 'novelty_hidden_dims' not in changed  # HIQL has no novelty network
     with pytest.raises(ValueError, match='Unknown --preset'):
         apply_agent_preset('gpu', get_config())
+
+
+def test_make_env_and_datasets_reads_the_named_files(tmp_path):
+    """OGBench's helper: the environment of the dataset's maze, the training file and its -val file (None
+    when there is none), in the compact layout by default."""
+    from tests.helpers import write_npz
+    from utils.datasets import make_env_and_datasets
+    name = 'pointmaze-medium-navigate-v0'
+    write_npz(tmp_path / f'{name}.npz', toy_rows([5, 5]))
+    env, train, val = make_env_and_datasets(name, dataset_dir=str(tmp_path))
+    assert env.unwrapped.spec.id == 'pointmaze-medium-v0' and val is None
+    assert len(train['observations']) == 10 and 'next_observations' not in train and 'valids' in train
+    write_npz(tmp_path / f'{name}-val.npz', toy_rows([4]))
+    _, train, val = make_env_and_datasets(name, dataset_dir=str(tmp_path), compact_dataset=False)
+    assert len(val['observations']) == 3 and 'next_observations' in val  # regular layout: rows with a successor
+    assert make_env_and_datasets(name, dataset_dir=str(tmp_path), env_only=True).unwrapped.spec.id == \
+        'pointmaze-medium-v0'

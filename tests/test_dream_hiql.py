@@ -506,3 +506,15 @@ def test_explore_share_under_mix_advantage_on_the_hand_made_case(small_dream_age
     assert float(info['explore_share']) == pytest.approx(0.9 / 1.3, rel=1e-6)  # 9/13; 'value' gives 0.95 here
     assert float(info['adv_mix']) == pytest.approx(0.3, rel=1e-6)
     assert float(info['r_mean']) == pytest.approx(0.35, rel=1e-6)
+
+
+def test_the_warm_up_defaults_to_one_pass_over_d_high():
+    """``complete_config``: warmup_steps = ceil(|D_high| / batch_size) when unset; a given value is kept."""
+    high = types.SimpleNamespace(num_transitions=lambda: 1000)
+    config = get_config()
+    config.batch_size, config.warmup_steps = 256, None
+    assert DreamHIQLAgent.complete_config(config, high).warmup_steps == 4  # 1000 / 256 = 3.9
+    config.batch_size, config.warmup_steps = 250, None
+    assert DreamHIQLAgent.complete_config(config, high).warmup_steps == 4  # 1000 / 250 = 4 exactly
+    config.warmup_steps = 7
+    assert DreamHIQLAgent.complete_config(config, high).warmup_steps == 7

@@ -53,3 +53,28 @@ def test_an_episode_that_reaches_its_goal_scores_one_and_stops_there():
     np.testing.assert_array_equal(success, [1.0, 0.0])
     np.testing.assert_array_equal(length, [4, 7])
     assert evaluate(Still(), envs, 1, num_episodes=2) == {'success': 0.5, 'episode_length': 5.5}
+
+
+class TwoTaskEnv(ScriptedEnv):
+    """Task 1 reaches its goal at step 2, task 2 runs out of time after 5 steps."""
+
+    num_tasks = 2
+    task_infos = [{'task_name': 'task1'}, {'task_name': 'task2'}]
+
+    def __init__(self):
+        super().__init__(limit=5)
+
+    def reset(self, seed=None, options=None):
+        self.goal_at = 2 if options['task_id'] == 1 else None
+        return super().reset(seed, options)
+
+
+def test_every_task_is_scored_under_ogbench_names_and_overall_is_their_mean():
+    from utils.evaluation import evaluate_all_tasks
+    metrics = evaluate_all_tasks(Still(), [TwoTaskEnv(), TwoTaskEnv()], num_episodes=3)
+    assert metrics == {'evaluation/task1_success': 1.0, 'evaluation/task1_episode_length': 2.0,
+                       'evaluation/task2_success': 0.0, 'evaluation/task2_episode_length': 5.0,
+                       'evaluation/overall_success': 0.5}
+    only_second = evaluate_all_tasks(Still(), [TwoTaskEnv()], num_episodes=1, eval_tasks=[2])
+    assert only_second == {'evaluation/task2_success': 0.0, 'evaluation/task2_episode_length': 5.0,
+                           'evaluation/overall_success': 0.0}

@@ -96,3 +96,80 @@ def test_gaussian_log_prob_by_hand():
     # Zero temperature: sampling returns the mean exactly.
     point = DiagGaussian(jnp.array([[0.3, -0.2]]), jnp.zeros((1, 2)))
     np.testing.assert_array_equal(point.sample(jax.random.PRNGKey(0)), np.float32([[0.3, -0.2]]))
+
+
+# --- QRL and CRL: hand-computed (the survey in docs/mutation.md found these reached only through agents) ----
+
+
+@pytest.mark.parametrize('union', ['interval_union_length', 'interval_union_length_sorted'])
+def test_interval_union_length_by_hand(union):
+    from utils import losses
+    f = getattr(losses, union)
+    # [0, 2] u [1, 3] u [5, 6] = [0, 3] u [5, 6]: 4; an empty interval (end < start) adds nothing.
+    starts, ends = jnp.array([[1.0, 0.0, 5.0, 4.0]]), jnp.array([[3.0, 2.0, 6.0, 3.5]])
+    assert float(f(starts, ends)[0]) == pytest.approx(4.0)
+    # Nested [0, 5] holds [1, 2]; touching [5, 7] joins: [0, 7] = 7. Equal starts: the longer one counts once.
+    starts, ends = jnp.array([[0.0, 1.0, 5.0, 0.0]]), jnp.array([[5.0, 2.0, 7.0, 3.0]])
+    assert float(f(starts, ends)[0]) == pytest.approx(7.0)
+    # All empty: 0.
+    assert float(f(jnp.array([[2.0, 1.0]]), jnp.array([[1.0, 0.0]]))[0]) == 0.0
+
+
+def test_interval_union_gradient_flows_through_the_uncovered_ends_only():
+    from utils.losses import interval_union_length
+    # [0, 2] u [1, 3] = [0, 3]: d/d start_0 = -1, d/d end_1 = +1, end_0 and start_1 are covered (0).
+    g_starts, g_ends = jax.grad(lambda s, e: interval_union_length(s, e).sum(), argnums=(0, 1))(
+        jnp.array([0.0, 1.0]), jnp.array([2.0, 3.0]))
+    np.testing.assert_allclose(g_starts, [-1.0, 0.0]), np.testing.assert_allclose(g_ends, [0.0, 1.0])
+
+
+def test_iqe_distance_by_hand():
+    from utils.losses import iqe_components, iqe_distance
+    # Two components of two coordinates: c0 = |[0, 1] u [0.5, 2]| = 2, c1 = |[3, 3.5] u [4, 3]| = 0.5.
+    x, y = jnp.array([0.0, 0.5, 3.0, 4.0]), jnp.array([1.0, 2.0, 3.5, 3.0])
+    np.testing.assert_allclose(iqe_components(x, y, 2), [2.0, 0.5])
+    # mix 0.25: 0.25 * mean (1.25) + 0.75 * max (2) = 1.8125
+    assert float(iqe_distance(x, y, 2, 0.25)) == pytest.approx(1.8125)
+    assert float(iqe_distance(y, x, 2, 0.25)) != pytest.approx(1.8125)  # a quasimetric: not symmetric
+    with pytest.raises(ValueError, match='multiple of dim_per_component'):
+        iqe_components(x[:3], y[:3], 2)
+
+
+def test_mrn_distance_by_hand():
+    from utils.losses import mrn_distance
+    # symmetric half: |(0, 0) - (3, 4)| = 5; asymmetric half: max relu((2, -1) - (0, 0)) = 2
+    x, y = jnp.array([0.0, 0.0, 2.0, -1.0]), jnp.array([3.0, 4.0, 0.0, 0.0])
+    assert float(mrn_distance(x, y)) == pytest.approx(7.0)
+    assert float(mrn_distance(y, x)) == pytest.approx(5.0 + 1.0)  # relu((0, 0) - (2, -1)) = (0, 1)
+    assert float(mrn_distance(x, x)) == pytest.approx(1e-6 + 0.0, abs=1e-5)  # the sqrt's floor of 1e-12
+
+
+def test_qrl_losses_by_hand():
+    from utils.losses import qrl_value_and_dual_losses
+    d_neg, d_pos, lam, eps = jnp.array([0.0, 500.0]), jnp.array([0.5, 3.0]), jnp.array(2.0), 0.05
+    value, dual, neg, pos = qrl_value_and_dual_losses(d_neg, d_pos, lam, eps)
+    softplus = lambda v: np.log1p(np.exp(v))  # noqa: E731
+    assert float(neg) == pytest.approx(100 * (softplus(5.0) + softplus(0.0)) / 2, rel=1e-5)
+    assert float(pos) == pytest.approx((0.0 + 4.0) / 2)  # relu(0.5 - 1)^2 = 0, relu(3 - 1)^2 = 4
+    assert float(value) == pytest.approx(float(neg) + 2.0 * 2.0, rel=1e-6)
+    assert float(dual) == pytest.approx(2.0 * (0.05 - 2.0))
+    # Gradients: lam only through the dual loss (d dual / d lam = eps - pos), pos only through the value loss.
+    g_lam = jax.grad(lambda l: qrl_value_and_dual_losses(d_neg, d_pos, l, eps)[0])(lam)
+    assert float(g_lam) == 0.0
+    assert float(jax.grad(lambda l: qrl_value_and_dual_losses(d_neg, d_pos, l, eps)[1])(lam)) == pytest.approx(
+        0.05 - 2.0)
+    assert float(jax.grad(lambda d: qrl_value_and_dual_losses(d_neg, d, lam, eps)[1].sum())(d_pos).sum()) == 0.0
+
+
+def test_contrastive_loss_by_hand():
+    from utils.losses import binary_cross_entropy_with_logits, contrastive_bce_loss, contrastive_logits
+    phi, psi = jnp.array([[1.0, 0.0], [0.0, 2.0]]), jnp.array([[2.0, 2.0], [0.0, 1.0]])
+    logits = contrastive_logits(phi, psi)  # <phi_i, psi_j> / sqrt(2)
+    np.testing.assert_allclose(logits, np.array([[2.0, 0.0], [4.0, 2.0]]) / np.sqrt(2), rtol=1e-6)
+    np.testing.assert_allclose(contrastive_logits(phi[None], psi[None])[0], logits)  # leading axes kept
+    log_sig = lambda v: -np.log1p(np.exp(-v))  # noqa: E731
+    np.testing.assert_allclose(binary_cross_entropy_with_logits(jnp.array([1.0, 1.0]), jnp.array([1.0, 0.0])),
+                               [-log_sig(1.0), -log_sig(-1.0)], rtol=1e-6)
+    l = np.asarray(logits)
+    expected = np.mean([-log_sig(l[0, 0]), -log_sig(-l[0, 1]), -log_sig(-l[1, 0]), -log_sig(l[1, 1])])
+    assert float(contrastive_bce_loss(logits)) == pytest.approx(expected, rel=1e-6)

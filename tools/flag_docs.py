@@ -25,6 +25,7 @@ ABSL_SCRIPTS = {  # script -> how to run it
     'data_gen/train_expert.py': 'python data_gen/train_expert.py',
     'data_gen/report.py': 'python data_gen/report.py',
     'tools/plot_maps.py': 'python -m tools.plot_maps',
+    'tools/render_run.py': 'python -m tools.render_run',
     'bench/bench.py': 'python bench/bench.py',
     'bench/device_check.py': 'bash scripts/device_check.sh',
 }

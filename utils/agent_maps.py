@@ -26,7 +26,7 @@ CHUNK = 4096  # grid points per network call
 def read_run(run_dir):
     path = os.path.join(run_dir, 'flags.json')
     if not os.path.exists(path):
-        raise FileNotFoundError(f'{run_dir} holds no flags.json; --run_dir must be a main.py run directory.')
+        raise FileNotFoundError(f'{run_dir} holds no flags.json; give a main.py run directory.')
     with open(path) as f:
         return json.load(f)
 

@@ -16,6 +16,10 @@ Recording (optional, for plots): pass a list as ``trajectories`` to :func:`run_e
 :func:`evaluate` and one dict per episode is appended to it, in episode order: ``episode`` (its
 id), ``observations`` (float32, (length + 1, obs_dim): the reset observation, then one per step),
 ``goal`` (the goal observation), ``success`` and ``length``. Without it nothing is kept.
+
+Videos (optional): pass a ``utils.videos.Recorder`` as ``recorder`` to :func:`run_episodes` and the
+episodes are reset with OGBench's ``render_goal`` and rendered as they run; rendering draws no random
+numbers and changes no state, so a recorded episode is the same episode.
 """
 
 import collections
@@ -35,24 +39,29 @@ def episode_seed(seed, task_id, episode):
     return int(np.random.SeedSequence([seed, task_id, episode]).generate_state(1)[0] % (2**31))
 
 
-def _reset(env, seed, task_id):
+def _reset(env, seed, task_id, render_goal=False):
     rng = ScopedNumpyRNG(seed)
     env.unwrapped.action_space.seed(seed)
-    with rng.active():
-        ob, info = env.reset(seed=seed, options=dict(task_id=task_id))
-    return rng, ob, info['goal']
+    options = dict(task_id=task_id, render_goal=True) if render_goal else dict(task_id=task_id)
+    with rng.active():  # rendering the goal draws no random numbers: a rendered episode is the same episode
+        ob, info = env.reset(seed=seed, options=options)
+    return rng, ob, info['goal'], info.get('goal_rendered')
 
 
-def run_episodes(agent, envs, task_id, episode_ids, seed, temperature, eval_gaussian=None, trajectories=None):
+def run_episodes(agent, envs, task_id, episode_ids, seed, temperature, eval_gaussian=None, trajectories=None,
+                 recorder=None):
     """Run one wave of episodes (one per env instance) in lockstep; returns per-episode results.
 
     ``trajectories``: None, or a list to which each episode's record is appended (module docstring).
+    ``recorder``: None, or a ``utils.videos.Recorder`` that renders the episodes (evaluation videos).
     """
     n = len(episode_ids)
     rngs, obs, goals = [], [], []
-    for env, ep in zip(envs[:n], episode_ids):
-        rng, ob, goal = _reset(env, episode_seed(seed, task_id, ep), task_id)
+    for i, (env, ep) in enumerate(zip(envs[:n], episode_ids)):
+        rng, ob, goal, goal_frame = _reset(env, episode_seed(seed, task_id, ep), task_id, recorder is not None)
         rngs.append(rng), obs.append(ob), goals.append(goal)
+        if recorder is not None:
+            recorder.begin(i, goal_frame)
     obs, goals = np.asarray(obs, dtype=np.float32), np.asarray(goals, dtype=np.float32)
     active = np.ones(n, dtype=bool)
     success = np.zeros(n)
@@ -63,7 +72,9 @@ def run_episodes(agent, envs, task_id, episode_ids, seed, temperature, eval_gaus
     paths = None if trajectories is None else [[ob.copy()] for ob in obs]
     t = 0
     while active.any():
-        actions = np.asarray(agent.sample_actions(obs, goals, seed=_step_key(key, t), temperature=temperature))
+        step_key = _step_key(key, t)
+        actions = np.asarray(agent.sample_actions(obs, goals, seed=step_key, temperature=temperature))
+        subgoals = None if recorder is None else recorder.subgoals(agent, obs, goals, step_key, temperature)
         if eval_gaussian is not None:
             actions = np.clip(actions + noise_rng.normal(0, eval_gaussian, actions.shape), -1, 1)
         for i in np.nonzero(active)[0]:
@@ -79,6 +90,8 @@ def run_episodes(agent, envs, task_id, episode_ids, seed, temperature, eval_gaus
             if terminated or truncated:
                 active[i] = False
                 success[i] = info['success']
+            if recorder is not None:
+                recorder.after_step(i, envs[i], length[i], not active[i], subgoals)
         t += 1
     if paths is not None:
         for i, ep in enumerate(episode_ids):
