@@ -5,7 +5,7 @@ import numpy as np
 import ogbench
 import pytest
 
-from tests.helpers import toy_rows
+from tests.helpers import toy_rows, write_npz
 from utils.datasets import load_dataset
 from utils.datasets import (Dataset, GCDataset, HGCDataset, JaxGCSampler, JaxHGCSampler, device_arrays, to_layout)
 
@@ -228,3 +228,112 @@ def test_make_env_and_datasets_reads_the_named_files(tmp_path):
     assert len(val['observations']) == 3 and 'next_observations' in val  # regular layout: rows with a successor
     assert make_env_and_datasets(name, dataset_dir=str(tmp_path), env_only=True).unwrapped.spec.id == \
         'pointmaze-medium-v0'
+
+
+# --- a bad file is one DatasetError naming the file and the command that remakes it ------------------------
+
+
+def _bad(rows_change):
+    def make(tmp_path, name):
+        rows = toy_rows([3, 4])
+        rows_change(rows)
+        return write_npz(tmp_path / f'{name}.npz', rows)
+    return make
+
+
+def _nan_at(key, row, shape=None):
+    def change(rows):
+        if shape is not None:
+            rows[key] = np.zeros(shape, np.float32)
+        rows[key][row] = np.nan if key == 'observations' else np.inf
+    return change
+
+
+BAD_FILES = {
+    'missing': (lambda tmp_path, name: str(tmp_path / f'{name}.npz'), 'does not exist; make it with: '),
+    'no actions': (lambda tmp_path, name: write_npz(tmp_path / f'{name}.npz', {
+        k: v for k, v in toy_rows([3]).items() if k != 'actions'}), "lacks keys ['actions']; regenerate it with: "),
+    'not a zip': (lambda tmp_path, name: (tmp_path / f'{name}.npz').write_bytes(b'PK\x03\x04 broken') and
+                  str(tmp_path / f'{name}.npz'), 'is corrupted or truncated (BadZipFile: '),
+    'empty': (_bad(lambda r: r.update({k: v[:0] for k, v in r.items()})), 'is empty; regenerate it with: '),
+    'flat observations': (_bad(lambda r: r.update(observations=r['observations'][:, 0])),
+                          'has observations of shape (7,), actions (7, 2) and terminals (7,)'),
+    'flat actions': (_bad(lambda r: r.update(actions=r['actions'][:, 0])), 'actions (7,) and terminals (7,)'),
+    '2-d terminals': (_bad(lambda r: r.update(terminals=r['terminals'][:, None])), 'and terminals (7, 1); expected'),
+    'short actions': (_bad(lambda r: r.update(actions=r['actions'][:5])), 'has 7 observations, 5 actions and 7 '
+                      'terminals'),
+    'text observations': (_bad(lambda r: r.update(observations=r['observations'].astype(str))),
+                          ': observations has dtype <U32, expected a numeric type.'),
+    'text actions': (_bad(lambda r: r.update(actions=r['actions'].astype(str))), ': actions has dtype <U32'),
+    'nan observation': (_bad(_nan_at('observations', 4)), ': observations contains NaN or inf (first at row 4).'),
+    'inf in an image': (_bad(_nan_at('observations', 5, (7, 2, 2))), 'contains NaN or inf (first at row 5).'),
+    'inf action': (_bad(_nan_at('actions', 2)), ': actions contains NaN or inf (first at row 2).'),
+    'text terminals': (_bad(lambda r: r.update(terminals=r['terminals'].astype(str))),
+                       ': terminals has dtype <U5, expected bool.'),
+    'cut last episode': (_bad(lambda r: r['terminals'].__setitem__(-1, False)), 'does not end with a terminal'),
+}
+
+
+@pytest.mark.parametrize('case', sorted(BAD_FILES))
+def test_each_bad_file_is_one_line_naming_it_and_its_command(case, tmp_path):
+    from envs.env_utils import DatasetError, generate_command
+    name = 'antmaze-large-navigate_noise2-v0'  # a noisy file: the command must carry its own noise level
+    make, fragment = BAD_FILES[case]
+    path = make(tmp_path, name)
+    with pytest.raises(DatasetError) as e:
+        load_dataset(path, name)
+    message = str(e.value)
+    assert '\n' not in message and message.startswith(f'Dataset file {path}') and fragment in message, message
+    assert message.endswith(generate_command(name, path)) and '--noise=2 ' in message, message
+
+
+def test_integer_observations_and_actions_load_as_float32(tmp_path):
+    rows = toy_rows([3, 4])
+    rows['observations'], rows['actions'] = rows['observations'].astype(np.int64), np.ones((7, 2), np.int32)
+    d = load_dataset(write_npz(tmp_path / 'int.npz', rows))
+    assert d['observations'].dtype == np.float32 and d['actions'].dtype == np.float32
+
+
+def test_add_info_keeps_qpos_and_qvel(toy_file):
+    assert {'qpos', 'qvel'} <= set(load_dataset(toy_file, add_info=True))
+    assert not {'qpos', 'qvel'} & set(load_dataset(toy_file))
+
+
+# --- whole episodes: bounds, subsets, merging -----------------------------------------------------------------
+
+
+@pytest.mark.parametrize('compact, bounds', [(True, [[0, 3], [3, 7], [7, 12]]), (False, [[0, 2], [2, 5], [5, 9]])])
+def test_episode_bounds_by_hand(tmp_path, compact, bounds):
+    from utils.datasets import episode_bounds
+    d = load_dataset(write_npz(tmp_path / 'e.npz', toy_rows([3, 4, 5])), compact_dataset=compact)
+    np.testing.assert_array_equal(episode_bounds(d), bounds)  # regular: one row fewer per episode
+
+
+@pytest.mark.parametrize('compact', [True, False])
+def test_take_episodes_counts_transitions_and_takes_all_when_asked_for_all(tmp_path, compact):
+    from utils.datasets import take_episodes
+    d = load_dataset(write_npz(tmp_path / 'e.npz', toy_rows([3, 4, 5])), compact_dataset=compact)
+    everything, chosen = take_episodes(d, 9, seed=0)  # 2 + 3 + 4 transitions in both layouts
+    np.testing.assert_array_equal(chosen, [0, 1, 2])
+    assert everything.num_transitions() == 9 and everything.size == d.size
+    with pytest.raises(ValueError, match='Asked for 10 suboptimal transitions but the dataset holds only 9;'):
+        take_episodes(d, 10, seed=0)
+    part, chosen = take_episodes(d, 4, seed=0)  # episodes in a seeded order until they hold >= 4 transitions
+    per_episode = np.array([2, 3, 4])
+    assert part.num_transitions() == per_episode[chosen].sum() >= 4 and len(chosen) < 3
+
+
+def test_merged_datasets_keep_only_the_keys_both_have():
+    from utils.datasets import concatenate_datasets
+    a, b = toy_rows([3]), toy_rows([2])
+    del b['qpos']
+    merged = concatenate_datasets(Dataset(a), Dataset(b))
+    assert 'qpos' not in merged and merged.size == 5
+    np.testing.assert_array_equal(merged['terminals'], [0, 0, 1, 0, 1])
+
+
+def test_the_noisy_batch_has_its_own_size_when_set():
+    from utils.datasets import JaxDualSampler
+    config = sampler_config(dataset_class='GCDataset', suboptimal_batch_size=7)
+    assert JaxDualSampler(config).low_batch_size(32) == 7
+    assert JaxDualSampler(sampler_config(dataset_class='GCDataset')).low_batch_size(32) == 32

@@ -78,3 +78,105 @@ def test_every_task_is_scored_under_ogbench_names_and_overall_is_their_mean():
     only_second = evaluate_all_tasks(Still(), [TwoTaskEnv()], num_episodes=1, eval_tasks=[2])
     assert only_second == {'evaluation/task2_success': 0.0, 'evaluation/task2_episode_length': 5.0,
                            'evaluation/overall_success': 0.0}
+
+
+# --- seeds, arguments and randomness reach each episode as the protocol says ------------------------------
+
+
+def test_episode_seeds_are_pinned():
+    """The committed runs' evaluation episodes start from these seeds (a change would re-draw every episode)."""
+    from utils.evaluation import episode_seed
+    assert [episode_seed(0, 1, 0), episode_seed(0, 1, 1), episode_seed(3, 2, 0), episode_seed(123456, 5, 49)] == \
+        [1817441348, 901243215, 960329833, 1328935908]
+
+
+class RecordingSpace(Space):
+    def __init__(self, log):
+        self.log = log
+
+    def seed(self, seed):
+        self.log.append(('action_space.seed', seed))
+
+
+class RecordingEnv(ScriptedEnv):
+    """Logs resets (seed, options) and actions; the goal and observations are float64, each episode's start is
+    its reset seed; with ``teleport`` it draws from numpy's global RNG at every step, as teleport mazes do."""
+
+    def __init__(self, limit, teleport=False):
+        super().__init__(limit)
+        self.log, self.actions = [], []
+        self.action_space = RecordingSpace(self.log)
+        self._teleport_info = {} if teleport else None
+        self.draws = []
+
+    def reset(self, seed=None, options=None):
+        self.log.append(('reset', seed, options))
+        self.t = 0
+        return np.full(2, seed, np.float64), {'goal': np.array([seed, -1.0])}
+
+    def step(self, action):
+        self.actions.append(np.array(action))
+        if self._teleport_info is not None:
+            self.draws.append(np.random.random())
+        return super().step(action)
+
+
+class RecordingAgent:
+    """Returns ``value`` actions and logs what it was called with."""
+
+    def __init__(self, value=0.0):
+        self.value, self.calls = value, []
+
+    def sample_actions(self, observations, goals, seed=None, temperature=1.0):
+        self.calls.append(dict(observations=observations, goals=goals, seed=seed, temperature=temperature))
+        return np.full((len(observations), 2), self.value, np.float32)
+
+
+def test_each_episode_is_reset_with_its_own_seed_and_task_and_acted_with_its_keys():
+    import jax
+    from utils.evaluation import episode_seed
+    envs, agent = [RecordingEnv(limit=3), RecordingEnv(limit=3)], RecordingAgent()
+    success, length = run_episodes(agent, envs, 4, np.array([7, 8]), seed=11, temperature=0.25)
+    assert length.dtype == np.int64 and list(length) == [3, 3]
+    for env, episode in zip(envs, (7, 8)):
+        s = episode_seed(11, 4, episode)
+        assert env.log == [('action_space.seed', s), ('reset', s, {'task_id': 4})]
+    call = agent.calls[0]
+    assert call['observations'].dtype == np.float32 and call['goals'].dtype == np.float32
+    expected_goals = np.float32([[episode_seed(11, 4, 7), -1], [episode_seed(11, 4, 8), -1]])
+    np.testing.assert_array_equal(call['goals'], expected_goals)
+    assert {c['temperature'] for c in agent.calls} == {0.25} and len(agent.calls) == 3
+    key = jax.random.PRNGKey(episode_seed(11, 4, 7))  # a wave's keys come from its first episode
+    for t, c in enumerate(agent.calls):
+        np.testing.assert_array_equal(c['seed'], jax.random.fold_in(key, t))
+
+
+def test_evaluate_runs_every_episode_id_once_in_waves():
+    from utils.evaluation import episode_seed
+    envs = [RecordingEnv(limit=2), RecordingEnv(limit=2)]
+    evaluate(RecordingAgent(), envs, 1, num_episodes=5, seed=3)
+    seeds = [entry[1] for env in envs for entry in env.log if entry[0] == 'reset']
+    assert sorted(seeds) == sorted(episode_seed(3, 1, e) for e in range(5))
+
+
+def test_evaluate_passes_temperature_noise_and_recording_on():
+    agent, trajectories = RecordingAgent(0.9), []
+    env = RecordingEnv(limit=2)
+    evaluate(agent, [env], 2, num_episodes=1, seed=5, temperature=0.5, eval_gaussian=0.3, trajectories=trajectories)
+    assert {c['temperature'] for c in agent.calls} == {0.5}
+    noise = np.random.default_rng([5, 2, 0]).normal(0, 0.3, (2, 1, 2))  # one draw per step for the wave
+    np.testing.assert_allclose(np.stack(env.actions), np.clip(0.9 + noise[:, 0], -1, 1), rtol=1e-6)
+    assert (np.stack(env.actions) <= 1).all() and len(trajectories) == 1
+    assert trajectories[0]['length'] == 2 and trajectories[0]['observations'].shape == (3, 2)
+
+
+def test_teleport_mazes_draw_from_each_episodes_own_rng():
+    """An episode sees the same global-RNG draws alone or beside another, and the caller's RNG is untouched."""
+    np.random.seed(0)
+    before = np.random.get_state()[1].copy()
+    alone = RecordingEnv(limit=4, teleport=True)
+    run_episodes(RecordingAgent(), [alone], 1, np.array([1]), seed=0, temperature=0.0)
+    pair = [RecordingEnv(limit=4, teleport=True), RecordingEnv(limit=4, teleport=True)]
+    run_episodes(RecordingAgent(), pair, 1, np.array([1, 2]), seed=0, temperature=0.0)
+    assert alone.draws == pair[0].draws and pair[0].draws != pair[1].draws
+    np.testing.assert_array_equal(np.random.get_state()[1], before)
