@@ -29,7 +29,8 @@ def mutant_sources(path):
     lines, sources = text.splitlines(), {}
     for node in ast.walk(ast.parse(text)):
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and (m := MUTANT.match(node.name)):
-            sources[(m['function'], m['n'])] = lines[node.lineno:node.end_lineno]  # the body (the name differs)
+            body = lines[node.lineno - 1:node.end_lineno]
+            sources[(m['function'], m['n'])] = [body[0].replace(node.name, m['function'])] + body[1:]
     return sources
 
 

@@ -337,3 +337,31 @@ def test_the_noisy_batch_has_its_own_size_when_set():
     config = sampler_config(dataset_class='GCDataset', suboptimal_batch_size=7)
     assert JaxDualSampler(config).low_batch_size(32) == 7
     assert JaxDualSampler(sampler_config(dataset_class='GCDataset')).low_batch_size(32) == 32
+
+
+def test_integer_terminals_load_and_a_missing_file_without_a_name_names_pointmaze_medium(tmp_path):
+    from envs.env_utils import DatasetError, generate_command
+    rows = toy_rows([3, 4])
+    rows['terminals'] = rows['terminals'].astype(np.int64)
+    np.testing.assert_array_equal(load_dataset(write_npz(tmp_path / 'i.npz', rows))['terminals'][[2, 3]], [1, 0])
+    missing = str(tmp_path / 'nothing.npz')
+    with pytest.raises(DatasetError) as e:
+        load_dataset(missing)
+    assert str(e.value).endswith(generate_command('pointmaze-medium-navigate-v0', missing))
+
+
+def test_make_env_and_datasets_passes_its_options_on(tmp_path):
+    from utils.datasets import make_env_and_datasets
+    name = 'pointmaze-medium-navigate-v0'
+    write_npz(tmp_path / f'{name}.npz', toy_rows([5, 5]))
+    write_npz(tmp_path / f'{name}-val.npz', toy_rows([4]))
+    env, train, val = make_env_and_datasets(name, dataset_dir=str(tmp_path), max_episode_steps=7)
+    assert env.spec.max_episode_steps == 7
+    assert 'valids' in val and not {'qpos', 'qvel'} & (set(train) | set(val))  # compact, no info by default
+    _, train, val = make_env_and_datasets(name, dataset_dir=str(tmp_path), add_info=True)
+    assert {'qpos', 'qvel'} <= set(train) and {'qpos', 'qvel'} <= set(val)
+    other = tmp_path / 'elsewhere'
+    other.mkdir()
+    path = write_npz(other / 'mine.npz', toy_rows([2, 2, 2]))
+    _, train, val = make_env_and_datasets(name, dataset_dir=str(tmp_path), dataset_path=path)
+    assert train.size == 6 and val is None  # mine-val.npz does not exist

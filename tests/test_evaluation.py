@@ -128,7 +128,8 @@ class RecordingAgent:
         self.value, self.calls = value, []
 
     def sample_actions(self, observations, goals, seed=None, temperature=1.0):
-        self.calls.append(dict(observations=observations, goals=goals, seed=seed, temperature=temperature))
+        self.calls.append(dict(observations=np.array(observations), goals=np.array(goals), seed=seed,
+                               temperature=temperature))
         return np.full((len(observations), 2), self.value, np.float32)
 
 
@@ -180,3 +181,98 @@ def test_teleport_mazes_draw_from_each_episodes_own_rng():
     run_episodes(RecordingAgent(), pair, 1, np.array([1, 2]), seed=0, temperature=0.0)
     assert alone.draws == pair[0].draws and pair[0].draws != pair[1].draws
     np.testing.assert_array_equal(np.random.get_state()[1], before)
+
+
+class GoalFrameEnv(RecordingEnv):
+    """Returns a goal frame at reset when asked to render it (OGBench's ``render_goal``)."""
+
+    def reset(self, seed=None, options=None):
+        ob, info = super().reset(seed, options)
+        if options.get('render_goal'):
+            info['goal_rendered'] = f'goal frame of {seed}'
+        return ob, info
+
+
+class LogRecorder:
+    """A stand-in for utils.videos.Recorder that logs how the evaluation calls it."""
+
+    def __init__(self):
+        self.log = []
+
+    def begin(self, i, goal_frame):
+        self.log.append(('begin', i, goal_frame))
+
+    def subgoals(self, agent, observations, goals, key, temperature):
+        self.log.append(('subgoals', agent, observations.copy(), goals.copy(), np.asarray(key), temperature))
+        return f'subgoals of step {sum(e[0] == "subgoals" for e in self.log) - 1}'
+
+    def after_step(self, i, env, length, done, subgoals):
+        self.log.append(('after_step', i, env, int(length), done, subgoals))
+
+
+def test_a_recorded_wave_asks_for_the_goal_frame_and_reports_every_step():
+    import jax
+    from utils.evaluation import episode_seed
+    envs, agent, recorder = [GoalFrameEnv(limit=2), GoalFrameEnv(limit=3)], RecordingAgent(), LogRecorder()
+    run_episodes(agent, envs, 2, np.array([0, 1]), seed=4, temperature=0.5, recorder=recorder)
+    s0, s1 = episode_seed(4, 2, 0), episode_seed(4, 2, 1)
+    assert envs[0].log[1] == ('reset', s0, {'task_id': 2, 'render_goal': True})
+    assert recorder.log[:2] == [('begin', 0, f'goal frame of {s0}'), ('begin', 1, f'goal frame of {s1}')]
+    steps = [e for e in recorder.log if e[0] == 'after_step']
+    assert [(i, env is envs[i], length, done, marks) for _, i, env, length, done, marks in steps] == [
+        (0, True, 1, False, 'subgoals of step 0'), (1, True, 1, False, 'subgoals of step 0'),
+        (0, True, 2, True, 'subgoals of step 1'), (1, True, 2, False, 'subgoals of step 1'),
+        (1, True, 3, True, 'subgoals of step 2')]
+    asked = [e for e in recorder.log if e[0] == 'subgoals']
+    assert all(e[1] is agent and e[5] == 0.5 for e in asked)
+    np.testing.assert_array_equal(asked[0][3], np.float32([[s0, -1], [s1, -1]]))
+    np.testing.assert_array_equal(asked[1][2], np.float32([[1, 1], [1, 1]]))  # the observations after step 1
+    np.testing.assert_array_equal(asked[0][4], jax.random.fold_in(jax.random.PRNGKey(s0), 0))
+    plain = GoalFrameEnv(limit=2)
+    run_episodes(agent, [plain], 2, np.array([0]), seed=4, temperature=0.5)
+    assert plain.log[1] == ('reset', s0, {'task_id': 2})  # unrecorded: OGBench's plain reset
+
+
+def test_the_agent_sees_each_steps_new_observations_and_the_env_gets_the_actions():
+    agent, env = RecordingAgent(0.25), RecordingEnv(limit=3, teleport=True)
+    run_episodes(agent, [env], 1, np.array([0]), seed=0, temperature=0.0)
+    np.testing.assert_array_equal([c['observations'][0, 0] for c in agent.calls[1:]], [1, 2])  # ScriptedEnv's t
+    np.testing.assert_array_equal(np.stack(env.actions), np.full((3, 2), 0.25, np.float32))
+
+
+def test_action_noise_is_clipped_on_both_sides():
+    for value in (0.9, -0.9):
+        env = RecordingEnv(limit=50)
+        evaluate(RecordingAgent(value), [env], 1, num_episodes=1, seed=2, eval_gaussian=3.0)
+        actions = np.stack(env.actions)
+        assert actions.min() == -1 and actions.max() == 1 and len(np.unique(actions)) > 10
+
+
+def test_evaluate_defaults_and_all_tasks_pass_temperature_and_noise_through():
+    from utils.evaluation import evaluate_all_tasks
+    agent = RecordingAgent()
+    evaluate(agent, [RecordingEnv(limit=1)], 1, num_episodes=1)
+    assert agent.calls[0]['temperature'] == 0.0  # OGBench's evaluation temperature
+    plain = RecordingEnv(limit=1)
+    evaluate(RecordingAgent(), [plain], 1, num_episodes=1, seed=0)
+    default = RecordingEnv(limit=1)
+    evaluate(RecordingAgent(), [default], 1, num_episodes=1)
+    assert default.log == plain.log  # seed 0 by default
+    agent, env = RecordingAgent(0.0), TwoTaskEnv()
+    env.actions, env.log = [], []
+    env.step = lambda action, step=env.step: (env.actions.append(np.array(action)), step(action))[1]
+    evaluate_all_tasks(agent, [env], num_episodes=1, seed=1, temperature=0.7, eval_gaussian=0.5)
+    assert {c['temperature'] for c in agent.calls} == {0.7} and np.abs(np.stack(env.actions)).max() > 0
+    agent = RecordingAgent()
+    evaluate_all_tasks(agent, [TwoTaskEnv()], num_episodes=1)
+    assert {c['temperature'] for c in agent.calls} == {0.0}
+
+
+def test_recorded_trajectories_hold_each_episodes_fields():
+    trajectories = []
+    run_episodes(Still(), [ScriptedEnv(limit=3, goal_at=2), ScriptedEnv(limit=3)], 1, np.array([5, 6]), seed=0,
+                 temperature=0.0, trajectories=trajectories)
+    assert [(t['episode'], t['success'], t['length']) for t in trajectories] == [(5, 1.0, 2), (6, 0.0, 3)]
+    assert isinstance(trajectories[0]['success'], float) and isinstance(trajectories[0]['episode'], int)
+    np.testing.assert_array_equal(trajectories[1]['observations'][:, 0], [0, 1, 2, 3])
+    np.testing.assert_array_equal(trajectories[0]['goal'], [1, 1])

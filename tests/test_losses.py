@@ -173,3 +173,36 @@ def test_contrastive_loss_by_hand():
     l = np.asarray(logits)
     expected = np.mean([-log_sig(l[0, 0]), -log_sig(-l[0, 1]), -log_sig(-l[1, 0]), -log_sig(l[1, 1])])
     assert float(contrastive_bce_loss(logits)) == pytest.approx(expected, rel=1e-6)
+
+
+def test_the_quasimetric_and_contrastive_losses_work_row_by_row_on_batches():
+    """Every QRL/CRL helper reduces over the last axis only: a batch of rows gives each row's own value."""
+    from utils import losses
+    rng = np.random.default_rng(0)
+    x, y = jnp.asarray(rng.normal(size=(3, 8)), jnp.float32), jnp.asarray(rng.normal(size=(3, 8)), jnp.float32)
+    for f in (lambda a, b: losses.interval_union_length(a, b), lambda a, b: losses.interval_union_length_sorted(a, b),
+              lambda a, b: losses.iqe_distance(a, b, 4, 0.3), losses.mrn_distance):
+        np.testing.assert_allclose(f(x, y), [float(f(x[i], y[i])) for i in range(3)], rtol=1e-5)
+    np.testing.assert_allclose(losses.iqe_components(x, y, 4), np.stack([losses.iqe_components(x[i], y[i], 4)
+                                                                         for i in range(3)]), rtol=1e-6)
+    # Leading (ensemble) axes with batch 3 != latent 2: logits are (E, 3, 3), scaled by sqrt(latent dim).
+    phi, psi = jnp.asarray(rng.normal(size=(2, 3, 2)), jnp.float32), jnp.asarray(rng.normal(size=(2, 3, 2)), jnp.float32)
+    logits = losses.contrastive_logits(phi, psi)
+    np.testing.assert_allclose(logits, np.einsum('eik,ejk->eij', phi, psi) / np.sqrt(2), rtol=1e-5)
+
+
+def test_mrn_qrl_and_ddpgbc_hand_cases_that_separate_near_misses():
+    from utils.losses import ddpgbc_actor_loss, mrn_distance, qrl_value_and_dual_losses
+    # |(1, 1) - (4, 5)| = 5 (a sum would give |(5, 6)|); asymmetric part max relu((0, 0) - (0, 0)) = 0
+    assert float(mrn_distance(jnp.array([1.0, 1.0, 0.0, 0.0]), jnp.array([4.0, 5.0, 0.0, 0.0]))) == pytest.approx(5.0)
+    _, _, _, pos = qrl_value_and_dual_losses(jnp.zeros(1), jnp.array([4.0]), jnp.array(1.0), 0.05)
+    assert float(pos) == pytest.approx(9.0)  # relu(4 - 1)^2, a square (not twice)
+    # The 1e-6 keeps a near-zero Q finite: -mean(q) / (mean|q| + 1e-6) = -0.5 at q = 1e-6.
+    q_loss = ddpgbc_actor_loss(jnp.full(2, 1e-6), jnp.zeros(2), 1.0)[1]
+    assert float(q_loss) == pytest.approx(-0.5, rel=1e-3)
+
+
+def test_contrastive_loss_keeps_the_logits_dtype():
+    from utils.losses import contrastive_bce_loss
+    logits = jnp.array([[2.0, -1.0], [0.5, 3.0]], jnp.bfloat16)
+    assert contrastive_bce_loss(logits).dtype == jnp.bfloat16

@@ -18,7 +18,7 @@ if __package__ in (None, ''):  # run as ``python tools/render_run.py``
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import numpy as np
-from absl import flags
+from absl import flags, logging
 
 from utils import flag_defs as fd
 from utils.validation import run_absl
@@ -80,6 +80,7 @@ def render(run_dir, task, episodes, step=None, frame_skip=3, temperature=None, o
 
 
 def main(argv):
+    logging.set_verbosity(logging.WARNING)
     if len(argv) != 2:
         print('error: give one run directory: python -m tools.render_run RUN_DIR --task=K --episodes=N',
               file=sys.stderr)

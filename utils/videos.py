@@ -36,7 +36,7 @@ NO_GL = ('{what} needs an OpenGL backend for MuJoCo\'s offscreen renderer and no
 _PROBE = ('import mujoco\n'
           'm = mujoco.MjModel.from_xml_string("<mujoco><worldbody><geom size=\\"1\\"/></worldbody></mujoco>")\n'
           'mujoco.Renderer(m, 8, 8).render()\n')
-MARKER_RGBA = (1.0, 0.0, 1.0, 1.0)  # magenta: no maze, body or goal colour
+MARKER_RGBA = (1.0, 0.0, 1.0, 0.6)  # magenta, see-through: no maze, body or goal colour, and the body shows under it
 FPS = 15
 
 
