@@ -276,3 +276,21 @@ def test_recorded_trajectories_hold_each_episodes_fields():
     assert isinstance(trajectories[0]['success'], float) and isinstance(trajectories[0]['episode'], int)
     np.testing.assert_array_equal(trajectories[1]['observations'][:, 0], [0, 1, 2, 3])
     np.testing.assert_array_equal(trajectories[0]['goal'], [1, 1])
+
+
+class TwoTaskRecordingEnv(TwoTaskEnv):
+    def __init__(self):
+        super().__init__()
+        self.seeds = []
+
+    def reset(self, seed=None, options=None):
+        self.seeds.append(seed)
+        return super().reset(seed, options)
+
+
+def test_all_tasks_are_evaluated_with_seed_zero_by_default():
+    from utils.evaluation import evaluate_all_tasks
+    default, zero = TwoTaskRecordingEnv(), TwoTaskRecordingEnv()
+    evaluate_all_tasks(Still(), [default], num_episodes=2)
+    evaluate_all_tasks(Still(), [zero], num_episodes=2, seed=0)
+    assert default.seeds == zero.seeds and len(set(default.seeds)) == 4

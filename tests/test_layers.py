@@ -80,9 +80,11 @@ def imported_modules(path):
 
 
 def test_the_flag_helpers_and_the_one_line_errors_import_in_one_direction():
-    """utils/flag_defs.py (flags with their bounds) imports nothing of the project; utils/validation.py (the
-    one-line errors) builds on it: no circle."""
+    """utils/flag_defs.py (flags with their bounds) and utils/files.py (atomic writes) import nothing of the
+    project; utils/validation.py (the one-line errors, and exit code 4 for a write that failed) builds on them
+    only: no circle."""
     project = ('agents', 'envs', 'utils', 'data_gen', 'tools', 'bench', 'main')
-    assert not {m for m in imported_modules(os.path.join(ROOT, 'utils', 'flag_defs.py')) if m.startswith(project)}
+    for leaf in ('flag_defs.py', 'files.py'):
+        assert not {m for m in imported_modules(os.path.join(ROOT, 'utils', leaf)) if m.startswith(project)}
     assert not {m for m in imported_modules(os.path.join(ROOT, 'utils', 'validation.py'))
-                if m.startswith(project) and not m.startswith('utils.flag_defs')}
+                if m.startswith(project) and not m.startswith(('utils.flag_defs', 'utils.files'))}

@@ -1,7 +1,7 @@
 """Evaluation videos (utils/videos.py, main.py --video_episodes, tools/render_run.py): frame sizes, the frame
 count of a recorded episode, a video file that decodes to its frames, the subgoal marker at the pixel the
 camera's geometry predicts, runs with and without videos logging the same numbers, and the one line where
-no OpenGL backend renders."""
+no OpenGL backend renders. The tests that train or start main.py are in the end-to-end tier (-m e2e)."""
 
 import os
 import subprocess
@@ -119,6 +119,7 @@ def test_no_gl_backend_gives_one_line_naming_the_package(monkeypatch):
     assert 'libegl1' in message and 'libosmesa6' in message and '--video_episodes=0' in message
 
 
+@pytest.mark.e2e  # a main.py subprocess
 def test_main_without_a_working_backend_stops_before_writing_anything(tmp_path, pointmaze_dir):
     env = dict(fast_subprocess_env(os.path.join(str(tmp_path), 'cache')), MUJOCO_GL='no-such-backend')
     proc = subprocess.run(main_command(f'--dataset_dir={pointmaze_dir}', f'--save_dir={tmp_path}/exp', '--run_name=r',
@@ -146,6 +147,7 @@ def runs(pointmaze_dir, tmp_path_factory):
     return root / 'Debug' / 'plain', root / 'Debug' / 'videos'
 
 
+@pytest.mark.e2e  # two training runs with rendered evaluations
 @needs_gl
 def test_videos_leave_scores_and_training_as_they_are(runs):
     plain, with_videos = runs
@@ -157,6 +159,7 @@ def test_videos_leave_scores_and_training_as_they_are(runs):
     assert len(a) == len(b) > 0 and all(np.array_equal(x, y) for x, y in zip(a, b))
 
 
+@pytest.mark.e2e
 @needs_gl
 def test_main_writes_each_evaluations_videos(runs):
     _, run_dir = runs
@@ -168,6 +171,7 @@ def test_main_writes_each_evaluations_videos(runs):
     assert 1 <= video.shape[0] <= 11 and video.shape[1:] == (400, 200, 3)  # <= 1000 steps: a frame per 100 and the last
 
 
+@pytest.mark.e2e
 @needs_gl
 def test_render_run_renders_a_finished_run(runs, tmp_path):
     from tools.render_run import render

@@ -14,7 +14,8 @@ import sys
 
 from tools.runs import REPO_ROOT
 
-SKIP_DIRS = {'.git', '.venv', 'venv', 'node_modules', '__pycache__', '.pytest_cache'}
+SKIP_DIRS = {'.git', '.venv', 'venv', 'node_modules', '__pycache__', '.pytest_cache',
+             'mutants'}  # mutants/: the mutation survey's copy of the tree (docs/mutation.md)
 FENCE = re.compile(r'^(```|~~~).*?^\1', re.S | re.M)
 LINK = re.compile(r'\[[^\]]*\]\(([^)\s]+)(?:\s+"[^"]*")?\)')
 HEADING = re.compile(r'^#{1,6}\s+(.*?)\s*#*\s*$', re.M)

@@ -39,7 +39,7 @@ def episode_seed(seed, task_id, episode):
     return int(np.random.SeedSequence([seed, task_id, episode]).generate_state(1)[0] % (2**31))
 
 
-def _reset(env, seed, task_id, render_goal=False):
+def _reset(env, seed, task_id, render_goal):
     rng = ScopedNumpyRNG(seed)
     env.unwrapped.action_space.seed(seed)
     options = dict(task_id=task_id, render_goal=True) if render_goal else dict(task_id=task_id)
