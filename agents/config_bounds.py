@@ -29,8 +29,13 @@ ACTOR_CHOICE = dict(actor_loss=Bounds('one_of', options=('ddpgbc', 'awr')))
 
 
 def check_config(cls, config):
-    """Each entry of ``config`` inside ``cls.CONFIG_BOUNDS``, and each goal mixture summing to 1 (a ValueError
-    naming the entry, the value and what is allowed); agents use it as their ``check_config`` classmethod."""
+    """Each entry of ``config`` inside ``cls.CONFIG_BOUNDS``, each goal mixture summing to 1, and no option the
+    agents keep only for OGBench's config parity (a ValueError naming the entry, the value and what is allowed);
+    agents use it as their ``check_config`` classmethod."""
+    if config.get('discrete') or config.get('encoder') is not None:
+        raise ValueError(f"--agent.discrete={config.get('discrete')} / --agent.encoder={config.get('encoder')}: this "
+                         'implementation supports continuous actions and state observations only; leave '
+                         '--agent.discrete=False and --agent.encoder unset.')
     check_entries(config, cls.CONFIG_BOUNDS)
     for prefix in ('value', 'actor'):
         if f'{prefix}_p_curgoal' in config:

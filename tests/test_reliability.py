@@ -110,6 +110,11 @@ FLAG_CASES = {
     'discount_of_one': (['--agent.discount=1'], '--agent.discount must be in [0, 1) (got 1.0).'),
     'seeds_past_32_bits': (['--seed=4294967295', '--num_seeds=2'], '--seed + --num_seeds - 1 must be <= 4294967295'),
     'restore_without_epoch': (['--restore_path=/tmp'], '--restore_path needs --restore_epoch=STEP'),
+    # Refused before any data is read: DreamHIQL without its noisy file would otherwise stop at the data.
+    'discrete_dream_hiql': (['--agent=agents/dream_hiql.py', '--agent.discrete=True'],
+                            '--agent.discrete=True / --agent.encoder=None: this implementation supports continuous '
+                            'actions and state observations only'),
+    'encoder_hiql': (['--agent.encoder=impala_small'], '--agent.encoder=impala_small: this implementation supports'),
     'num_seeds_on_host_sampler': (['--num_seeds=2', '--sampler=host'],
                                   'flags num_seeds=2, sampler=host: --num_seeds > 1 needs --sampler=device'),
 }
