@@ -32,13 +32,12 @@ from utils.environment import describe as describe_environment
 from utils.environment import record as record_environment
 from utils.evaluation import evaluate_all_tasks
 from utils.flag_defs import INT32_MAX, SEED_MAX
-from utils.files import WriteError
 from utils.flax_utils import restore_agent, save_agent
 from utils.log_utils import CsvLogger, WandbLogger, print_eval_table, read_csv, write_json
 from utils.presets import PRESETS, apply_preset, explicit_agent_keys, precheck_agent_flags
 from utils.train_loop import (chunk_boundaries, fused_updates, fused_updates_seeds, host_update_steps, sample_batch,
                               seed_slice, stack_seeds, to_host_metrics)
-from utils.validation import WRITE_FAILED, UserError, fail, one_line_flags_parser
+from utils.validation import UserError, fail, one_line_errors, one_line_flags_parser
 
 FLAGS = flags.FLAGS
 
@@ -261,10 +260,8 @@ def eval_hooks():
 
 
 def main(argv):
-    try:
-        train(argv)
-    except WriteError as e:  # a full disk: one line; the checkpoint before it is whole, so --resume continues
-        fail(str(e), code=WRITE_FAILED)
+    try:  # a full disk ends in one line (exit 4): the checkpoint before it is whole, so --resume continues
+        one_line_errors(train, argv)
     finally:
         rundir.unlock_all()  # (a process that dies loses its locks anyway; this is for in-process callers)
 
@@ -296,7 +293,8 @@ def train(_):
         fail(str(e))
     environment = describe_environment(run.start_step)
     for run_dir, r in zip(run.run_dirs, resolved):
-        write_json(os.path.join(run_dir, 'flags.json'), rundir.appended_record(run_dir, r, run.start_step, run.resuming))
+        record = rundir.appended_record(run_dir, r, run.start_step, run.resuming)
+        write_json(os.path.join(run_dir, 'flags.json'), record)
         record_environment(run_dir, environment)
     print(f"Run director{'ies' if run.vmapped else 'y'}: {', '.join(run.run_dirs)}")
     print(f'Data: {run.data.summary}')

@@ -124,8 +124,8 @@ def prepare(run_dir, overwrite, resume):
 
 # Flags that change neither what is trained nor how it is scored: how long, how often to log, where files are.
 RESUMABLE_FLAGS = frozenset({'train_steps', 'log_interval', 'eval_interval', 'save_interval', 'progress',
-                             'enable_wandb', 'plot_maps', 'video_episodes', 'video_frame_skip', 'resume', 'overwrite', 'num_seeds',
-                             'save_dir', 'dataset_dir', 'dataset_path', 'suboptimal_dataset_path'})
+                             'enable_wandb', 'plot_maps', 'video_episodes', 'video_frame_skip', 'resume', 'overwrite',
+                             'num_seeds', 'save_dir', 'dataset_dir', 'dataset_path', 'suboptimal_dataset_path'})
 
 
 def _comparable(record):

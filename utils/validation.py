@@ -41,19 +41,20 @@ def run_absl(main):
     and exit code 2."""
     from absl import app
 
-    app.run(lambda argv: _one_line_errors(main, argv), flags_parser=one_line_flags_parser)
+    app.run(lambda argv: one_line_errors(main, argv), flags_parser=one_line_flags_parser)
 
 
 def run_cli(main):
     """Run an argparse entry point's ``main()``: a :class:`UserError` or ``SystemExit(message)`` becomes one
     ``error:`` line and exit code 2; a numeric exit code passes through."""
-    code = _one_line_errors(main)
+    code = one_line_errors(main)
     sys.exit(code if isinstance(code, int) else 0)
 
 
-def _one_line_errors(fn, *args):
+def one_line_errors(fn, *args):
     """``fn(*args)``, with a :class:`UserError` or the data_gen and tools convention ``SystemExit('what is
-    wrong and the fix')`` ending as one ``error:`` line and exit code 2."""
+    wrong and the fix')`` ending as one ``error:`` line and exit code 2, and a failed write
+    (``utils.files.WriteError``: a full disk) as one line and exit code 4."""
     from utils.files import WriteError
 
     try:
