@@ -6,7 +6,7 @@ For each maze, at OGBench's frame size (200 x 200, the maze's top-down camera, `
 seconds of one rendered frame without and with the subgoal marker; then one evaluation episode of 1000
 steps (the time limit; an untrained agent never ends earlier, so this is the longest video episode) of a
 CPU-preset HIQL agent, plain and recorded as ``main.py --video_episodes=1`` records it (frames every 3 steps,
-the goal frame, the subgoal decoded among 4096 states every step). From them, what ``--video_episodes=1``
+the goal frame, the subgoal decoded among 4096 states for each frame). From them, what ``--video_episodes=1``
 adds to a CPU-preset run: 3 evaluations (steps 1, 25k, 50k) x 5 tasks x one recorded episode. The agent is
 freshly initialised: the cost does not depend on what it learned. Rendering runs on the CPU here (Mesa's
 software OpenGL behind EGL), so each number is what this machine's cores give.

@@ -54,8 +54,7 @@ def render(run_dir, task, episodes, step=None, frame_skip=3, temperature=None, o
     from envs.env_utils import env_name_from_dataset, make_env
     from tools.plot_maps import load_agent
     from utils.agent_maps import read_run, run_datasets
-    from utils.evaluation import run_episodes
-    from utils.videos import Recorder, maze_candidates, write_gif, write_video
+    from utils.videos import maze_candidates, record_task, write_gif, write_video
 
     run_info = read_run(run_dir)
     env = make_env(env_name_from_dataset(run_info['flags']['env_name']))
@@ -67,15 +66,13 @@ def render(run_dir, task, episodes, step=None, frame_skip=3, temperature=None, o
     out_dir = out_dir or os.path.join(run_dir, 'videos', f'render_step{step}')
     os.makedirs(out_dir, exist_ok=True)
     written = []
-    for j in range(episodes):
-        recorder = Recorder(frame_skip, candidates)
-        success, length = run_episodes(agent, [env], task, np.array([j]), run_info['flags']['seed'], temperature,
-                                  recorder=recorder)
-        video = recorder.videos()[0]
+    recorded = record_task(agent, env, task, episodes, 0, run_info['flags']['seed'], temperature, frame_skip,
+                           candidates)
+    for j, (video, reached, length) in enumerate(recorded):
         path = write_video(os.path.join(out_dir, f'task{task}_{j}.mp4'), video)
         if gif:
             write_gif(os.path.join(out_dir, f'task{task}_{j}.gif'), shrink(video, gif_size))
-        written.append((path, bool(success[0]), int(length[0])))
+        written.append((path, reached, length))
     return written
 
 

@@ -20,6 +20,7 @@ a ``MUJOCO_GL`` that is set, else probes EGL then OSMesa in a subprocess and set
 """
 
 import contextlib
+import functools
 import os
 import subprocess
 import sys
@@ -119,15 +120,22 @@ class Recorder:
         self.goal_frames[i], self.frames[i] = goal_frame, []
 
     def subgoals(self, agent, observations, goals, key, temperature):
-        """x-y of the state each environment's high level heads for, or None for agents without a high level."""
+        """A function giving the x-y of the state each environment's high level heads for at this step, or None
+        for agents without a high level. It decodes on its first call, so steps that render no frame (all but
+        every ``frame_skip``-th) cost nothing."""
         if self.candidates is None or not hasattr(agent, 'pick_subgoals'):
             return None
-        index = np.asarray(agent.pick_subgoals(observations, goals, self.candidates, seed=key, temperature=temperature))
-        return np.asarray(self.candidates)[index, :2]
+        observations, goals = observations.copy(), goals.copy()  # the evaluation overwrites them as envs step
+
+        @functools.cache
+        def xy():
+            index = agent.pick_subgoals(observations, goals, self.candidates, seed=key, temperature=temperature)
+            return self.candidates[np.asarray(index), :2]
+        return xy
 
     def after_step(self, i, env, length, done, subgoals):
         if length % self.frame_skip == 0 or done:
-            frame = render_frame(env, None if subgoals is None else subgoals[i])
+            frame = render_frame(env, None if subgoals is None else subgoals()[i])
             goal = self.goal_frames[i]
             self.frames[i].append(frame if goal is None else np.concatenate([goal, frame], axis=0))
 
@@ -146,15 +154,16 @@ def candidate_states(observations, num=4096, seed=0):
 
 def record_task(agent, env, task_id, num_videos, first_episode, seed, temperature, frame_skip, candidates=None):
     """``num_videos`` rendered episodes of ``task_id`` (ids ``first_episode``, ...), one after another in
-    ``env``: a list of (T, H, W, 3) uint8 videos."""
+    ``env``: per episode, (its (T, H, W, 3) uint8 video, whether it reached the goal, its length)."""
     from utils.evaluation import run_episodes
 
-    videos = []
+    episodes = []
     for j in range(num_videos):
         recorder = Recorder(frame_skip, candidates)
-        run_episodes(agent, [env], task_id, np.array([first_episode + j]), seed, temperature, recorder=recorder)
-        videos.extend(recorder.videos())
-    return videos
+        success, length = run_episodes(agent, [env], task_id, np.array([first_episode + j]), seed, temperature,
+                                       recorder=recorder)
+        episodes.append((recorder.videos()[0], bool(success[0]), int(length[0])))
+    return episodes
 
 
 # --- files --------------------------------------------------------------------------------------------
@@ -198,8 +207,8 @@ def read_video(path):
         return np.stack([np.frombuffer(f, np.uint8).reshape(height, width, 3) for f in reader])
 
 
-def video_paths(run_dir, step, task_id, num_videos, folder=None):
-    folder = folder or os.path.join(run_dir, 'videos', f'step_{step}')
+def video_paths(run_dir, step, task_id, num_videos):
+    folder = os.path.join(run_dir, 'videos', f'step_{step}')
     return [os.path.join(folder, f'task{task_id}_{j}.mp4') for j in range(num_videos)]
 
 
@@ -216,18 +225,18 @@ def videos_at_eval(num_videos, frame_skip, temperature, wandb=False):
     cache = {}
 
     def hook(agent, envs, run_dir, step):
-        run_flags = read_run(run_dir)
         if 'env' not in cache:  # an instance of its own: the scored episodes' environments stay untouched
             cache['env'] = make_env(envs[0].spec.id)
-        if run_dir not in cache:
-            cache[run_dir] = maze_candidates(run_datasets(run_flags))
-        f = run_flags['flags']
+        if run_dir not in cache:  # what the run's record says does not change while it trains: read it once
+            run_info = read_run(run_dir)
+            cache[run_dir] = run_info['flags'], maze_candidates(run_datasets(run_info))
+        f, candidates = cache[run_dir]
         tasks = range(1, (f.get('eval_tasks') or cache['env'].unwrapped.num_tasks) + 1)
         media = {}
         for task_id in tasks:
-            videos = record_task(agent, cache['env'], task_id, num_videos, f['eval_episodes'], f['seed'],
-                                 temperature, frame_skip, cache[run_dir])
-            for j, (path, video) in enumerate(zip(video_paths(run_dir, step, task_id, num_videos), videos)):
+            episodes = record_task(agent, cache['env'], task_id, num_videos, f['eval_episodes'], f['seed'],
+                                   temperature, frame_skip, candidates)
+            for j, (path, (video, _, _)) in enumerate(zip(video_paths(run_dir, step, task_id, num_videos), episodes)):
                 os.makedirs(os.path.dirname(path), exist_ok=True)
                 write_video(path, video)
                 if wandb:
