@@ -1,12 +1,14 @@
-"""The agent config entries every agent shares, with the values their mathematics allows.
+"""The one way an agent's config is checked, and the entries every agent shares with the values they allow.
 
-An agent's ``CONFIG_BOUNDS`` starts from :data:`SHARED` and adds or narrows its own entries; its
-``check_config`` (called by main.py before any data is read) judges ``--agent.KEY`` overrides
-against them and against the goal mixtures' sum.
+Each agent file declares ``CONFIG_BOUNDS`` beside its ``get_config()``: :data:`SHARED` plus its own
+entries. Its ``check_config`` classmethod calls :func:`check_config` with them (and any rule between
+entries); main.py calls it before any data is read, and ``create`` calls it again, so an agent built by
+hand refuses the same configs. Each refusal is one ValueError line naming the entry and the fix.
 """
 
-from utils.datasets import check_goal_mixture
 from utils.flag_defs import INT32_MAX, Bounds, check_entries
+
+GOAL_MIXTURE_TOL = 1e-6
 
 PROBABILITY = Bounds('number', 0, 1)
 
@@ -28,15 +30,23 @@ EXPECTILE = dict(expectile=Bounds('number', 0, 1, low_open=True, high_open=True)
 ACTOR_CHOICE = dict(actor_loss=Bounds('one_of', options=('ddpgbc', 'awr')))
 
 
-def check_config(cls, config):
-    """Each entry of ``config`` inside ``cls.CONFIG_BOUNDS``, each goal mixture summing to 1, and no option the
-    agents keep only for OGBench's config parity (a ValueError naming the entry, the value and what is allowed);
-    agents use it as their ``check_config`` classmethod."""
+def check_goal_mixture(config, prefix):
+    total = config[f'{prefix}_p_curgoal'] + config[f'{prefix}_p_trajgoal'] + config[f'{prefix}_p_randomgoal']
+    if abs(total - 1.0) > GOAL_MIXTURE_TOL:
+        raise ValueError(f'{prefix}_p_curgoal + {prefix}_p_trajgoal + {prefix}_p_randomgoal must sum to 1 (got {total}).')
+
+
+def check_config(config, bounds, *rules):
+    """No option the agents keep only for OGBench's config parity (discrete actions, pixel encoders), each
+    entry of ``config`` inside ``bounds``, each goal mixture summing to 1, then each ``rule(config)`` (which
+    raises its own ValueError)."""
     if config.get('discrete') or config.get('encoder') is not None:
         raise ValueError(f"--agent.discrete={config.get('discrete')} / --agent.encoder={config.get('encoder')}: this "
                          'implementation supports continuous actions and state observations only; leave '
                          '--agent.discrete=False and --agent.encoder unset.')
-    check_entries(config, cls.CONFIG_BOUNDS)
+    check_entries(config, bounds)
     for prefix in ('value', 'actor'):
         if f'{prefix}_p_curgoal' in config:
             check_goal_mixture(config, prefix)
+    for rule in rules:
+        rule(config)

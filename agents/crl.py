@@ -56,8 +56,11 @@ class CRLAgent(flax.struct.PyTreeNode):
     rng: Any
     network: Any
     config: Any = nonpytree_field()
-    CONFIG_BOUNDS = dict(SHARED, **ACTOR_CHOICE, alpha=Bounds('number', 0), latent_dim=Bounds('integer', 1))
-    check_config = classmethod(check_config)
+
+    @classmethod
+    def check_config(cls, config):
+        """``config`` inside CONFIG_BOUNDS (declared beside get_config below): a one-line ValueError naming the fix."""
+        check_config(config, CONFIG_BOUNDS)
 
     # --- critic --------------------------------------------------------------------------------
 
@@ -144,10 +147,7 @@ class CRLAgent(flax.struct.PyTreeNode):
     @classmethod
     def create(cls, seed, ex_observations, ex_actions, config):
         """``seed``: an int or a PRNG key (so construction can be vmapped over seeds)."""
-        if config['discrete'] or config['encoder'] is not None:
-            raise ValueError('This implementation supports continuous actions and state observations only.')
-        if config['actor_loss'] not in ('ddpgbc', 'awr'):
-            raise ValueError(f"Unknown actor_loss={config['actor_loss']!r}; choose 'ddpgbc' or 'awr'.")
+        cls.check_config(config)
         rng = jax.random.PRNGKey(seed) if isinstance(seed, int) else seed
         rng, init_rng = jax.random.split(rng)
         bilinear = dict(hidden_dims=config['value_hidden_dims'], latent_dim=config['latent_dim'],
@@ -163,6 +163,9 @@ class CRLAgent(flax.struct.PyTreeNode):
         params = network_def.init(init_rng, **ex)['params']
         network = TrainState.create(network_def, params, optax.adam(learning_rate=config['lr']))
         return cls(rng, network=network, config=flax.core.FrozenDict(**config))
+
+
+CONFIG_BOUNDS = dict(SHARED, **ACTOR_CHOICE, alpha=Bounds('number', 0), latent_dim=Bounds('integer', 1))
 
 
 def get_config():

@@ -66,9 +66,10 @@ import jax.numpy as jnp
 import ml_collections
 import numpy as np
 
+from agents.hiql import CONFIG_BOUNDS as HIQL_BOUNDS
 from agents.hiql import HIQLAgent, goal_rep_module
 from agents.hiql import get_config as hiql_config
-from agents.config_bounds import PROBABILITY
+from agents.config_bounds import PROBABILITY, check_config
 from utils.flag_defs import INT32_MAX, Bounds
 from utils.networks import GCValue, MLP
 
@@ -217,22 +218,11 @@ class DreamHIQLAgent(HIQLAgent):
         })
         return inputs
 
-    CONFIG_BOUNDS = dict(
-        HIQLAgent.CONFIG_BOUNDS, a_minus=PROBABILITY, a_plus=PROBABILITY, novelty_constant=PROBABILITY,
-        novelty_hidden_dims=Bounds('dims', fix='e.g. --agent.novelty_hidden_dims="(256, 256)"'),
-        # None: one pass over D_high, filled in by complete_config once the data is known
-        warmup_steps=Bounds('integer', 0, INT32_MAX, optional=True),
-        suboptimal_batch_size=Bounds('integer', 1, INT32_MAX, optional=True),
-        **{key: Bounds('one_of', options=allowed) for key, allowed in SWITCHES.items()})
-
     @classmethod
     def check_config(cls, config):
         """HIQL's entries and DreamHIQL's own in range, and a_minus < a_plus (the mix's ramp goes upwards).
         ``warmup_steps=None`` passes: ``create`` refuses it unfilled. main.py calls this before reading data."""
-        super().check_config(config)
-        if not config['a_plus'] > config['a_minus']:
-            raise ValueError(f"--agent.a_plus ({config['a_plus']}) must be greater than --agent.a_minus "
-                             f"({config['a_minus']}).")
+        check_config(config, CONFIG_BOUNDS, ramp_goes_up)
 
     @staticmethod
     def complete_config(config, high):
@@ -249,6 +239,22 @@ class DreamHIQLAgent(HIQLAgent):
                              'DreamHIQLAgent.complete_config); pass --agent.warmup_steps=N when building the agent '
                              'by hand.')
         return super().create(seed, ex_observations, ex_actions, config)
+
+
+def ramp_goes_up(config):
+    if not config['a_plus'] > config['a_minus']:
+        raise ValueError(f"--agent.a_plus ({config['a_plus']}) must be greater than --agent.a_minus "
+                         f"({config['a_minus']}).")
+
+
+# The values each get_config() entry may hold: HIQL's, and DreamHIQL's own.
+CONFIG_BOUNDS = dict(
+    HIQL_BOUNDS, a_minus=PROBABILITY, a_plus=PROBABILITY, novelty_constant=PROBABILITY,
+    novelty_hidden_dims=Bounds('dims', fix='e.g. --agent.novelty_hidden_dims="(256, 256)"'),
+    # None: one pass over D_high, filled in by complete_config once the data is known
+    warmup_steps=Bounds('integer', 0, INT32_MAX, optional=True),
+    suboptimal_batch_size=Bounds('integer', 1, INT32_MAX, optional=True),
+    **{key: Bounds('one_of', options=allowed) for key, allowed in SWITCHES.items()})
 
 
 def get_config():

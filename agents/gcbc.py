@@ -42,8 +42,11 @@ class GCBCAgent(flax.struct.PyTreeNode):
     rng: Any
     network: Any
     config: Any = nonpytree_field()
-    CONFIG_BOUNDS = SHARED
-    check_config = classmethod(check_config)
+
+    @classmethod
+    def check_config(cls, config):
+        """``config`` inside CONFIG_BOUNDS (declared beside get_config below): a one-line ValueError naming the fix."""
+        check_config(config, CONFIG_BOUNDS)
 
     # --- loss ----------------------------------------------------------------------------------
 
@@ -80,8 +83,7 @@ class GCBCAgent(flax.struct.PyTreeNode):
     @classmethod
     def create(cls, seed, ex_observations, ex_actions, config):
         """``seed``: an int or a PRNG key (so construction can be vmapped over seeds)."""
-        if config['discrete'] or config['encoder'] is not None:
-            raise ValueError('This implementation supports continuous actions and state observations only.')
+        cls.check_config(config)
         rng = jax.random.PRNGKey(seed) if isinstance(seed, int) else seed
         rng, init_rng = jax.random.split(rng)
         actor = GCActor(hidden_dims=config['actor_hidden_dims'], action_dim=ex_actions.shape[-1],
@@ -90,6 +92,9 @@ class GCBCAgent(flax.struct.PyTreeNode):
         params = network_def.init(init_rng, actor=(ex_observations, ex_observations))['params']
         network = TrainState.create(network_def, params, optax.adam(learning_rate=config['lr']))
         return cls(rng, network=network, config=flax.core.FrozenDict(**config))
+
+
+CONFIG_BOUNDS = SHARED  # the values each get_config() entry may hold
 
 
 def get_config():

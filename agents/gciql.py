@@ -54,8 +54,11 @@ class GCIQLAgent(flax.struct.PyTreeNode):
     rng: Any
     network: Any
     config: Any = nonpytree_field()
-    CONFIG_BOUNDS = dict(SHARED, **EXPECTILE, **ACTOR_CHOICE, alpha=Bounds('number', 0))
-    check_config = classmethod(check_config)
+
+    @classmethod
+    def check_config(cls, config):
+        """``config`` inside CONFIG_BOUNDS (declared beside get_config below): a one-line ValueError naming the fix."""
+        check_config(config, CONFIG_BOUNDS)
 
     # --- value and critic ----------------------------------------------------------------------
 
@@ -130,8 +133,7 @@ class GCIQLAgent(flax.struct.PyTreeNode):
     @classmethod
     def create(cls, seed, ex_observations, ex_actions, config):
         """``seed``: an int or a PRNG key (so construction can be vmapped over seeds)."""
-        if config['discrete'] or config['encoder'] is not None:
-            raise ValueError('This implementation supports continuous actions and state observations only.')
+        cls.check_config(config)
         rng = jax.random.PRNGKey(seed) if isinstance(seed, int) else seed
         rng, init_rng = jax.random.split(rng)
         value = GCValue(hidden_dims=config['value_hidden_dims'], layer_norm=config['layer_norm'], ensemble=False)
@@ -144,6 +146,9 @@ class GCIQLAgent(flax.struct.PyTreeNode):
         params['modules_target_critic'] = params['modules_critic']  # the target starts as an exact copy
         network = TrainState.create(network_def, params, optax.adam(learning_rate=config['lr']))
         return cls(rng, network=network, config=flax.core.FrozenDict(**config))
+
+
+CONFIG_BOUNDS = dict(SHARED, **EXPECTILE, **ACTOR_CHOICE, alpha=Bounds('number', 0))  # what each entry may hold
 
 
 def get_config():

@@ -59,10 +59,11 @@ class HIQLAgent(flax.struct.PyTreeNode):
     rng: Any
     network: Any
     config: Any = nonpytree_field()
-    # AWR weights exp(alpha * A) are capped at 100, so any alpha >= 0 is defined.
-    CONFIG_BOUNDS = dict(SHARED, **EXPECTILE, high_alpha=Bounds('number', 0), low_alpha=Bounds('number', 0),
-                         subgoal_steps=Bounds('integer', 1, INT32_MAX), rep_dim=Bounds('integer', 1))
-    check_config = classmethod(check_config)
+
+    @classmethod
+    def check_config(cls, config):
+        """``config`` inside CONFIG_BOUNDS (declared beside get_config below): a one-line ValueError naming the fix."""
+        check_config(config, CONFIG_BOUNDS)
 
     # --- value -----------------------------------------------------------------------------
 
@@ -204,6 +205,7 @@ class HIQLAgent(flax.struct.PyTreeNode):
     @classmethod
     def create(cls, seed, ex_observations, ex_actions, config):
         """``seed``: an int or a PRNG key (so construction can be vmapped over seeds)."""
+        cls.check_config(config)
         rng = jax.random.PRNGKey(seed) if isinstance(seed, int) else seed
         rng, init_rng = jax.random.split(rng)
         ex_goal_reps = jnp.zeros((*ex_observations.shape[:-1], config['rep_dim']))
@@ -215,6 +217,12 @@ class HIQLAgent(flax.struct.PyTreeNode):
                 params[key.replace('modules_', 'modules_target_', 1)] = params[key]
         network = TrainState.create(network_def, params, optax.adam(learning_rate=config['lr']))
         return cls(rng, network=network, config=flax.core.FrozenDict(**config))
+
+
+# The values each get_config() entry may hold (AWR weights exp(alpha * A) are capped at 100, so any alpha >= 0 is
+# defined).
+CONFIG_BOUNDS = dict(SHARED, **EXPECTILE, high_alpha=Bounds('number', 0), low_alpha=Bounds('number', 0),
+                     subgoal_steps=Bounds('integer', 1, INT32_MAX), rep_dim=Bounds('integer', 1))
 
 
 def get_config():

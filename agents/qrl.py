@@ -65,17 +65,11 @@ class QRLAgent(flax.struct.PyTreeNode):
     rng: Any
     network: Any
     config: Any = nonpytree_field()
-    # eps is the tolerance of the constraint relu(d - 1)^2 <= eps: at 0 the multiplier grows without end.
-    CONFIG_BOUNDS = dict(SHARED, **ACTOR_CHOICE, alpha=Bounds('number', 0), latent_dim=Bounds('integer', 1),
-                         dim_per_component=Bounds('integer', 1), eps=Bounds('number', 0, low_open=True),
-                         quasimetric_type=Bounds('one_of', options=('iqe', 'mrn')))
 
     @classmethod
     def check_config(cls, config):
-        check_config(cls, config)
-        if config['quasimetric_type'] == 'iqe' and config['latent_dim'] % config['dim_per_component']:
-            raise ValueError(f"--agent.latent_dim ({config['latent_dim']}) must be a multiple of "
-                             f"--agent.dim_per_component ({config['dim_per_component']}): IQE splits phi into groups.")
+        """``config`` inside CONFIG_BOUNDS (declared beside get_config below): a one-line ValueError naming the fix."""
+        check_config(config, CONFIG_BOUNDS, iqe_components_divide)
 
     # --- value ---------------------------------------------------------------------------------
 
@@ -158,10 +152,7 @@ class QRLAgent(flax.struct.PyTreeNode):
     @classmethod
     def create(cls, seed, ex_observations, ex_actions, config):
         """``seed``: an int or a PRNG key (so construction can be vmapped over seeds)."""
-        if config['discrete'] or config['encoder'] is not None:
-            raise ValueError('This implementation supports continuous actions and state observations only.')
-        if config['actor_loss'] not in ('ddpgbc', 'awr'):
-            raise ValueError(f"Unknown actor_loss={config['actor_loss']!r}; choose 'ddpgbc' or 'awr'.")
+        cls.check_config(config)
         rng = jax.random.PRNGKey(seed) if isinstance(seed, int) else seed
         rng, init_rng = jax.random.split(rng)
         if config['quasimetric_type'] == 'iqe':
@@ -184,6 +175,21 @@ class QRLAgent(flax.struct.PyTreeNode):
         params = network_def.init(init_rng, **ex)['params']
         network = TrainState.create(network_def, params, optax.adam(learning_rate=config['lr']))
         return cls(rng, network=network, config=flax.core.FrozenDict(**config))
+
+
+
+def iqe_components_divide(config):
+    """IQE splits phi into groups of dim_per_component."""
+    if config['quasimetric_type'] == 'iqe' and config['latent_dim'] % config['dim_per_component']:
+        raise ValueError(f"--agent.latent_dim ({config['latent_dim']}) must be a multiple of "
+                         f"--agent.dim_per_component ({config['dim_per_component']}): IQE splits phi into groups.")
+
+
+# The values each get_config() entry may hold; eps is the tolerance of the constraint relu(d - 1)^2 <= eps: at 0
+# the multiplier grows without end.
+CONFIG_BOUNDS = dict(SHARED, **ACTOR_CHOICE, alpha=Bounds('number', 0), latent_dim=Bounds('integer', 1),
+                     dim_per_component=Bounds('integer', 1), eps=Bounds('number', 0, low_open=True),
+                     quasimetric_type=Bounds('one_of', options=('iqe', 'mrn')))
 
 
 def get_config():

@@ -81,19 +81,11 @@ class SACAgent(flax.struct.PyTreeNode):
     rng: Any
     network: Any
     config: Any = nonpytree_field()
-    # Online, with no goal sampler: a discount of 1 is defined (the critic bootstraps through terminal masks).
-    CONFIG_BOUNDS = dict(SHARED, discount=Bounds('number', 0, 1), tau=Bounds('number', 0, 1, low_open=True),
-                         actor_fc_scale=Bounds('number', 0, low_open=True), log_std_min=Bounds('number'),
-                         log_std_max=Bounds('number'), target_entropy=Bounds('number', optional=True),
-                         target_entropy_multiplier=Bounds('number'), critic_blocks=Bounds('integer', 0, 16),
-                         actor_blocks=Bounds('integer', 0, 16), init_temperature=Bounds('number', 0, low_open=True))
 
     @classmethod
     def check_config(cls, config):
-        check_config(cls, config)
-        if not config['log_std_min'] < config['log_std_max']:
-            raise ValueError(f"--agent.log_std_min ({config['log_std_min']}) must be below --agent.log_std_max "
-                             f"({config['log_std_max']}).")
+        """``config`` inside CONFIG_BOUNDS (declared beside get_config below): a one-line ValueError naming the fix."""
+        check_config(config, CONFIG_BOUNDS, log_std_range_ordered)
 
     def _inputs(self, observations):
         """The networks' input: the observation, normalised by the frozen buffer statistics with ``obs_norm``."""
@@ -185,6 +177,7 @@ class SACAgent(flax.struct.PyTreeNode):
     @classmethod
     def create(cls, seed, ex_observations, ex_actions, config):
         """``seed``: an int or a PRNG key. Fills ``target_entropy`` (when unset) from the action dimension."""
+        cls.check_config(config)
         rng = jax.random.PRNGKey(seed) if isinstance(seed, int) else seed
         rng, init_rng = jax.random.split(rng)
         action_dim = ex_actions.shape[-1]
@@ -223,6 +216,21 @@ def _network_and_optimizer(config_items, action_dim):
         modules['obs_norm'] = ObsNorm()
     network_def = ModuleDict(modules)
     return network_def, optax.adam(learning_rate=config['lr'])
+
+
+def log_std_range_ordered(config):
+    if not config['log_std_min'] < config['log_std_max']:
+        raise ValueError(f"--agent.log_std_min ({config['log_std_min']}) must be below --agent.log_std_max "
+                         f"({config['log_std_max']}).")
+
+
+# The values each get_config() entry may hold. Online, with no goal sampler, a discount of 1 is defined (the
+# critic bootstraps through terminal masks).
+CONFIG_BOUNDS = dict(SHARED, discount=Bounds('number', 0, 1), tau=Bounds('number', 0, 1, low_open=True),
+                     actor_fc_scale=Bounds('number', 0, low_open=True), log_std_min=Bounds('number'),
+                     log_std_max=Bounds('number'), target_entropy=Bounds('number', optional=True),
+                     target_entropy_multiplier=Bounds('number'), critic_blocks=Bounds('integer', 0, 16),
+                     actor_blocks=Bounds('integer', 0, 16), init_temperature=Bounds('number', 0, low_open=True))
 
 
 def get_config():

@@ -5,7 +5,7 @@
     python bench/bench.py --scales=tiny --steps=20 --num_seeds=2   # seconds: a smoke run (scripts/device_check.sh --smoke)
 
 Every comparison is a ratio of two numbers measured in the same process:
-  (a) ``host``: the reference loop, a numpy batch on the host and one jitted update per step;
+  (a) ``host``: the reference loop, one jitted batch and one jitted update per step;
   (b) ``fused``: data on the device and ``steps`` sample-and-update steps in one jitted loop;
   (c) ``vmap8``: 8 seeds as one vmapped agent in the fused loop (seed-updates per second), against
       8 sequential fused runs (= 8 x the fused time per update);
@@ -36,7 +36,7 @@ from utils.data_setup import assemble  # noqa: E402
 from utils.datasets import Dataset, to_layout  # noqa: E402
 from utils.evaluation import evaluate  # noqa: E402
 from utils.presets import apply_agent_preset  # noqa: E402
-from utils.train_loop import fused_updates, fused_updates_seeds, host_update_steps, stack_seeds  # noqa: E402
+from utils.train_loop import fused_updates, fused_updates_seeds, host_update_steps, sample_batch, stack_seeds  # noqa: E402
 from utils import flag_defs as fd  # noqa: E402
 from utils.validation import run_absl  # noqa: E402
 
@@ -101,14 +101,14 @@ def update_flops(agent, batch):
 
 
 def training_setup(agent_name, scale, high, low):
-    """(config, JAX sampler, numpy sampler, device data, agent) for one agent at one scale, assembled as
+    """(config, sampler, device data, agent) for one agent at one scale, assembled as
     main.py assembles them (D_low is used only by an agent whose config asks for two datasets)."""
     config = make_config(agent_name, scale)
     agent_class = agents[agent_name]
     two = config.get('decoupled_datasets', False)
     td = assemble(config, high, low if two else None, complete_config=getattr(agent_class, 'complete_config', None))
     agent = agent_class.create(0, high['observations'][:1], high['actions'][:1], td.agent_config)
-    return td.agent_config, td.jax_sampler, td.numpy_sampler, td.data, agent
+    return td.agent_config, td.sampler, td.data, agent
 
 
 def seed_stack(agent_name, high, config, num_seeds):
@@ -120,14 +120,13 @@ def seed_stack(agent_name, high, config, num_seeds):
 
 
 def bench_training(agent_name, scale, high, low):
-    config, sampler, host, data, agent = training_setup(agent_name, scale, high, low)
+    config, sampler, data, agent = training_setup(agent_name, scale, high, low)
     steps = max(2, FLAGS.steps // 10) if scale == 'paper' else FLAGS.steps
     bs = config.batch_size
-    rng = np.random.default_rng(0)
     key = jax.random.PRNGKey(0)
 
-    host_update_steps(agent, host, bs, rng, 0, 2)  # compile
-    _, t_host = timed(lambda: host_update_steps(agent, host, bs, rng, 0, steps)[0])
+    host_update_steps(agent, data, key, 0, 2, sampler, bs)  # compile
+    _, t_host = timed(lambda: host_update_steps(agent, data, key, 0, steps, sampler, bs)[0])
     fused_updates(agent, data, key, 0, 1, sampler, bs)  # compile (one program for every length)
     _, t_fused = timed(lambda: fused_updates(agent, data, key, 0, steps, sampler, bs)[0])
 
@@ -136,7 +135,7 @@ def bench_training(agent_name, scale, high, low):
     vsteps = max(2, steps // 4)
     _, t_vmap = timed(lambda: fused_updates_seeds(stacked, data, keys, 0, vsteps, sampler, bs)[0])
 
-    batch = jax.tree_util.tree_map(jnp.asarray, host.sample(bs, rng))
+    batch = sample_batch(key, data, sampler, bs)
     flops = update_flops(agent, batch)
     fused_rate = steps / t_fused
     return dict(agent=agent_name, scale=scale, batch=bs, steps=steps, host=steps / t_host, fused=fused_rate,

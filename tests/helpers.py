@@ -88,6 +88,21 @@ def agent_params(state):
     return state.get('agent', state)['network']['params']
 
 
+def batch_drawer(config, high, low=None, batch_size=None):
+    """``draw(seed) -> batch``: the project's one sampler (utils.datasets) over ``high``, or over ``high`` and
+    ``low`` side by side (DualSampler) when ``low`` is given; jitted once, so a loop of draws compiles once."""
+    import jax
+
+    from utils.datasets import SAMPLERS, DualSampler, device_arrays
+    if low is None:
+        sampler, data = SAMPLERS[config['dataset_class']](config), device_arrays(high)
+    else:
+        sampler, data = DualSampler(config), dict(high=device_arrays(high), low=device_arrays(low))
+    data, size = jax.device_put(data), batch_size or config['batch_size']
+    sample = jax.jit(lambda key: sampler.sample(size, key, data))
+    return lambda seed: sample(jax.random.PRNGKey(seed))
+
+
 class MainResult:
     """What a main.py run left behind: its exit code and its printed output."""
 
@@ -111,8 +126,6 @@ def run_main_in_process(argv):
 
     from absl import flags
 
-    from utils.presets import explicit_agent_keys, precheck_agent_flags
-
     names = _project_flag_names(flags.FLAGS)
     set_aside = {name: flags.FLAGS[name] for name in names}
     handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGTERM, signal.SIGINT)}
@@ -121,15 +134,14 @@ def run_main_in_process(argv):
     out, err, code = io.StringIO(), io.StringIO(), 0
     old_argv, old_cwd = sys.argv, os.getcwd()
     try:
-        # As ``python main.py``: the agent file and its --agent.KEY overrides are checked, and main.py's flags
-        # defined (the agent config flag reads sys.argv when it is defined), before anything is parsed.
+        # As ``python main.py``: main.py's flags are defined (the agent config flag reads sys.argv when it is
+        # defined), then parsed.
         sys.argv = [os.path.join(REPO_ROOT, 'main.py'), *argv]
         os.chdir(REPO_ROOT)
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
             try:
-                precheck_agent_flags(argv, explicit_agent_keys(argv))
                 main = importlib.reload(sys.modules['main']) if 'main' in sys.modules else importlib.import_module('main')
-                main.one_line_flags_parser(sys.argv)
+                main.parse_flags(sys.argv)
                 main.main([])
             except SystemExit as e:
                 code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)

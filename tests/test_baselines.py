@@ -17,7 +17,7 @@ import pytest
 from agents import agents as REGISTRY
 from utils.datasets import to_layout
 from tests.helpers import toy_rows
-from utils.datasets import Dataset, NUMPY_SAMPLERS
+from utils.datasets import Dataset, SAMPLERS, device_arrays
 from utils.losses import (awr_weights, binary_cross_entropy_with_logits, contrastive_bce_loss, contrastive_logits,
                           interval_union_length, interval_union_length_sorted, iqe_components, iqe_distance,
                           mrn_distance, qrl_value_and_dual_losses)
@@ -50,7 +50,10 @@ def toy_dataset():
 
 
 def sample(dataset, config, seed):
-    return NUMPY_SAMPLERS[config.dataset_class](dataset, config).sample(BATCH, np.random.default_rng(seed))
+    """One batch of the project's sampler, drawn eagerly (each call has its own config), as numpy arrays (the hand
+    computations below run in numpy)."""
+    batch = SAMPLERS[config.dataset_class](config).sample(BATCH, jax.random.PRNGKey(seed), device_arrays(dataset))
+    return jax.tree_util.tree_map(np.asarray, batch)
 
 
 _CACHE = {}
@@ -401,7 +404,9 @@ def test_gcivl_awr_weights_capped_at_100(toy_dataset):
     mean = np.asarray(agent.network.select('actor')(obs, goals).loc)
     expected = -np.mean(weights * gaussian_log_prob_std1(actions, mean))
     assert float(agent.actor_loss(batch, agent.network.params)[0]) == pytest.approx(expected, rel=1e-5)
-    np.testing.assert_allclose(awr_weights(jnp.asarray(adv, jnp.float32), 1e4), weights, rtol=1e-5)
+    # (XLA flushes float32 subnormals to zero; numpy keeps them: below the smallest normal number both are 0)
+    np.testing.assert_allclose(awr_weights(jnp.asarray(adv, jnp.float32), 1e4), weights, rtol=1e-5,
+                               atol=np.finfo(np.float32).tiny)
 
 
 def test_target_update_uses_pre_step_online_params(toy_dataset):

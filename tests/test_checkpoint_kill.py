@@ -123,8 +123,8 @@ def rolling_agent():
 
 
 def rolling_meta(version):
-    """What version ``version`` saves besides the agent: its step, a host RNG and the training seconds."""
-    return dict(step=version, host_rng=np.random.default_rng(version), train_time=float(version))
+    """What version ``version`` saves besides the agent: its step and the training seconds."""
+    return dict(step=version, train_time=float(version))
 
 
 ROLLING_CHILD = """
@@ -164,8 +164,7 @@ def test_sigkill_during_main_py_s_rolling_checkpoint_keeps_the_previous_one(tmp_
     tmp = killed_inside_a_write(ROLLING_CHILD, [str(run_dir)], path, full_size, run_dir)
     restored, meta = rundir.load_rolling(agent, str(run_dir))  # loads: its checksum matches its contents
     version = meta['step']
-    assert meta == dict(step=version, host_rng=np.random.default_rng(version).bit_generator.state,
-                        train_time=float(version))
+    assert meta == dict(step=version, train_time=float(version))
     with open(path, 'rb') as f:
         assert f.read() == version_bytes(version)  # a complete version, byte for byte
     params = (restored.network.params, agent.network.params)

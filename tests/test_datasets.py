@@ -1,4 +1,5 @@
-"""Dataset layouts and goal relabelling (OGBench semantics), numpy reference and JAX twin."""
+"""Dataset layouts and goal relabelling (OGBench semantics): the one sampler against distributions computed by
+hand (goal mixture shares, geometric offsets, episode bounds, subgoal steps)."""
 
 import jax
 import numpy as np
@@ -7,7 +8,7 @@ import pytest
 
 from tests.helpers import toy_rows, write_npz
 from utils.datasets import load_dataset
-from utils.datasets import (Dataset, GCDataset, HGCDataset, JaxGCSampler, JaxHGCSampler, device_arrays, to_layout)
+from utils.datasets import Dataset, GCSampler, HGCSampler, device_arrays, to_layout
 
 
 def sampler_config(**overrides):
@@ -69,18 +70,10 @@ def big_dataset(num_episodes=200, length=50):
     return Dataset(to_layout(rows, compact_dataset=True))
 
 
-def numpy_sample(dataset, config, n, hierarchical=False, seed=0):
-    cls = HGCDataset if hierarchical else GCDataset
-    return cls(dataset, config).sample(n, np.random.default_rng(seed))
-
-
-def jax_sample(dataset, config, n, hierarchical=False, seed=0):
-    cls = JaxHGCSampler if hierarchical else JaxGCSampler
+def sample(dataset, config, n, hierarchical=False, seed=0):
+    cls = HGCSampler if hierarchical else GCSampler
     batch = jax.jit(cls(config).sample, static_argnums=0)(n, jax.random.PRNGKey(seed), device_arrays(dataset))
     return {k: np.asarray(v) for k, v in batch.items()}
-
-
-SAMPLERS = [numpy_sample, jax_sample]
 
 
 def goal_types(dataset, batch, key):
@@ -90,8 +83,7 @@ def goal_types(dataset, batch, key):
     return np.mean(g == i), np.mean(same_traj_future), np.mean(~(g == i) & ~same_traj_future)
 
 
-@pytest.mark.parametrize('sample', SAMPLERS)
-def test_value_goal_mixture_frequencies(sample):
+def test_value_goal_mixture_frequencies():
     d = big_dataset()
     batch = sample(d, sampler_config(), 40000)
     cur, traj, other = goal_types(d, batch, 'value_goals')
@@ -103,8 +95,7 @@ def test_value_goal_mixture_frequencies(sample):
     np.testing.assert_array_equal(batch['masks'], 1.0 - success)
 
 
-@pytest.mark.parametrize('sample', SAMPLERS)
-def test_current_goal_probability_one(sample):
+def test_current_goal_probability_one():
     d = big_dataset(20, 20)
     c = sampler_config(value_p_curgoal=1.0, value_p_trajgoal=0.0, value_p_randomgoal=0.0)
     batch = sample(d, c, 2000)
@@ -112,8 +103,7 @@ def test_current_goal_probability_one(sample):
     assert np.all(batch['rewards'] == 0) and np.all(batch['masks'] == 0)
 
 
-@pytest.mark.parametrize('sample', SAMPLERS)
-def test_geometric_offsets_stay_in_trajectory_with_the_right_mean(sample):
+def test_geometric_offsets_stay_in_trajectory_with_the_right_mean():
     d = big_dataset(10, 3000)
     c = sampler_config(discount=0.9, value_p_curgoal=0.0, value_p_trajgoal=1.0, value_p_randomgoal=0.0)
     batch = sample(d, c, 40000)
@@ -124,8 +114,7 @@ def test_geometric_offsets_stay_in_trajectory_with_the_right_mean(sample):
     assert abs(np.mean(g[far] - i[far]) - 10.0) < 0.3  # mean of Geometric(0.1) on {1, 2, ...}
 
 
-@pytest.mark.parametrize('sample', SAMPLERS)
-def test_uniform_future_goals_give_ends_half_weight(sample):
+def test_uniform_future_goals_give_ends_half_weight():
     d = big_dataset(2000, 5)  # episodes of 4 valid rows: from row 0 the end is 3 rows ahead
     c = sampler_config(actor_p_trajgoal=1.0)
     batch = sample(d, c, 60000)
@@ -137,8 +126,7 @@ def test_uniform_future_goals_give_ends_half_weight(sample):
     np.testing.assert_array_equal(g[last], i[last])
 
 
-@pytest.mark.parametrize('sample', SAMPLERS)
-def test_final_state_is_never_sampled_or_a_goal(sample):
+def test_final_state_is_never_sampled_or_a_goal():
     d = big_dataset(50, 7)
     final_rows = set(np.nonzero(d['valids'] == 0)[0])
     batch = sample(d, sampler_config(), 20000, hierarchical=True)
@@ -146,8 +134,7 @@ def test_final_state_is_never_sampled_or_a_goal(sample):
         assert not final_rows & set(idx_of(batch[key])), key
 
 
-@pytest.mark.parametrize('sample', SAMPLERS)
-def test_hierarchical_subgoals(sample):
+def test_hierarchical_subgoals():
     d = big_dataset(100, 30)
     k = 3
     batch = sample(d, sampler_config(subgoal_steps=k), 20000, hierarchical=True)
@@ -163,21 +150,27 @@ def test_hierarchical_subgoals(sample):
     assert goal_types(d, batch, 'high_actor_goals')[2] > 0.95
 
 
-def test_jax_and_numpy_samplers_agree_in_distribution():
-    d = big_dataset(100, 200)
-    c = sampler_config()
-    b_np, b_jax = numpy_sample(d, c, 40000, True), jax_sample(d, c, 40000, True)
-    for key in ('value_goals', 'high_actor_goals'):
-        np.testing.assert_allclose(goal_types(d, b_np, key), goal_types(d, b_jax, key), atol=0.015)
-    traj_share = lambda b: goal_types(d, b, 'value_goals')[1]  # noqa: E731
-    assert abs(traj_share(b_np) - traj_share(b_jax)) < 0.015
-    mean_offset = lambda b: np.mean(idx_of(b['high_actor_targets']) - idx_of(b['observations']))  # noqa: E731
-    assert abs(mean_offset(b_np) - mean_offset(b_jax)) < 0.2
+def test_geometric_offsets_follow_the_geometric_law_and_random_goals_the_valid_rows():
+    """P(offset = j) = p (1 - p)^(j - 1) with p = 1 - discount, far from an episode's end; a random goal is any
+    valid row with equal chance (never an episode's final state)."""
+    d = big_dataset(10, 3000)
+    c = sampler_config(discount=0.8, value_p_curgoal=0.0, value_p_trajgoal=1.0, value_p_randomgoal=0.0)
+    batch = sample(d, c, 60000)
+    i, g = idx_of(batch['observations']), idx_of(batch['value_goals'])
+    far = d.traj_ends[i] - i > 100
+    freq = np.bincount(g[far] - i[far], minlength=6)[1:6] / far.sum()
+    np.testing.assert_allclose(freq, 0.2 * 0.8 ** np.arange(5), atol=0.01)
+    c = sampler_config(value_p_curgoal=0.0, value_p_trajgoal=0.0, value_p_randomgoal=1.0)
+    g = idx_of(sample(big_dataset(4, 6), c, 40000)['value_goals'])
+    np.testing.assert_allclose(np.bincount(g, minlength=24) / len(g),
+                               np.where(np.arange(24) % 6 == 5, 0, 1 / 20), atol=0.006)
 
 
 def test_goal_mixture_must_sum_to_one():
+    from agents.config_bounds import check_goal_mixture
     with pytest.raises(ValueError, match='sum to 1'):
-        GCDataset(big_dataset(2, 5), sampler_config(value_p_curgoal=0.5))
+        check_goal_mixture(sampler_config(value_p_curgoal=0.5), 'value')
+    check_goal_mixture(sampler_config(), 'value')
 
 
 def test_a_one_dataset_agent_given_d_low_trains_on_the_merge():
@@ -200,12 +193,10 @@ def test_a_one_dataset_agent_given_d_low_trains_on_the_merge():
 
 def test_a_preset_fills_only_what_the_command_line_leaves():
     from agents.hiql import get_config
-    from utils.presets import PRESETS, apply_agent_preset, explicit_agent_keys
-    argv = ['--agent.batch_size=16', '--agent.lr', '1e-3', '--train_steps=12']
-    assert explicit_agent_keys(argv) == {'batch_size', 'lr'}
+    from utils.presets import PRESETS, apply_agent_preset
     config = get_config()
     config.batch_size = 16
-    changed = apply_agent_preset('cpu', config, explicit_agent_keys(argv))
+    changed = apply_agent_preset('cpu', config, {'batch_size', 'lr'})
     assert config.batch_size == 16 and 'batch_size' not in changed  # the command line wins
     assert config.value_hidden_dims == PRESETS['cpu']['agent']['value_hidden_dims'] == changed['value_hidden_dims']
     assert 'novelty_hidden_dims' not in changed  # HIQL has no novelty network
@@ -333,10 +324,10 @@ def test_merged_datasets_keep_only_the_keys_both_have():
 
 
 def test_the_noisy_batch_has_its_own_size_when_set():
-    from utils.datasets import JaxDualSampler
+    from utils.datasets import DualSampler
     config = sampler_config(dataset_class='GCDataset', suboptimal_batch_size=7)
-    assert JaxDualSampler(config).low_batch_size(32) == 7
-    assert JaxDualSampler(sampler_config(dataset_class='GCDataset')).low_batch_size(32) == 32
+    assert DualSampler(config).low_batch_size(32) == 7
+    assert DualSampler(sampler_config(dataset_class='GCDataset')).low_batch_size(32) == 32
 
 
 def test_integer_terminals_load_and_a_missing_file_without_a_name_names_pointmaze_medium(tmp_path):

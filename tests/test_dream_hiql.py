@@ -50,21 +50,20 @@ def make_agent(high, config, seed=0):
     return DreamHIQLAgent.create(seed, high['observations'][:1], high['actions'][:1], config)
 
 
-def numpy_batch(high, low, config, seed=0):
-    from utils.datasets import DualDataset
-    return jax.tree_util.tree_map(jnp.asarray, DualDataset(high, low, config).sample(config.batch_size,
-                                                                                       np.random.default_rng(seed)))
+def dual_batch(high, low, config, seed=0):
+    from tests.helpers import batch_drawer
+    return batch_drawer(config, high, low)(seed)
 
 
 @pytest.mark.e2e  # 3000 full updates: a training run's worth, so in the long tier with the subprocess runs
 def test_novelty_ratio_converges_to_targets_and_density_ratio(two_regions):
-    from utils.datasets import JaxDualSampler, device_arrays
+    from utils.datasets import DualSampler, device_arrays
     from utils.train_loop import fused_updates
     high, low = two_regions
     config = tiny_config(a_plus=0.5, a_minus=0.0)
     agent = make_agent(high, config)
     data = jax.device_put(dict(high=device_arrays(high), low=device_arrays(low)))
-    agent, info, _ = fused_updates(agent, data, jax.random.PRNGKey(0), 0, 3000, JaxDualSampler(config), config.batch_size)
+    agent, info, _ = fused_updates(agent, data, jax.random.PRNGKey(0), 0, 3000, DualSampler(config), config.batch_size)
     probe = lambda a, b: agent.novelty(jnp.stack([jnp.linspace(a, b, 50), jnp.zeros(50)], -1))  # noqa: E731
     only_high, both, only_low = probe(0.1, 0.9), probe(1.2, 1.8), probe(2.1, 2.9)
     assert abs(float(only_high.mean()) - 0.0) < 0.05, only_high.mean()
@@ -76,7 +75,7 @@ def test_warmup_uses_exploit_advantage_exactly_then_the_mix(two_regions):
     high, low = two_regions
     config = tiny_config(warmup_steps=5)
     agent = make_agent(high, config)
-    batch = numpy_batch(high, low, config)
+    batch = dual_batch(high, low, config)
     s, s1, w = batch['observations'], batch['next_observations'], batch['low_actor_goals']
     exploit = agent.mean_value(s1, w) - agent.mean_value(s, w)
     mixed = (mix_values(agent.novelty(s1), agent.mean_value(s1, w), agent.mean_value(s1, w, prefix='explore_'))
@@ -94,7 +93,7 @@ def test_warmup_zero_mixes_from_the_first_update(two_regions):
     high, low = two_regions
     agent = make_agent(high, tiny_config(warmup_steps=0))
     assert int(agent.network.step) == 1 and not bool(agent.in_warmup())
-    _, info = agent.update(numpy_batch(high, low, tiny_config(warmup_steps=0)))
+    _, info = agent.update(dual_batch(high, low, tiny_config(warmup_steps=0)))
     assert float(info['low_actor/in_warmup']) == 0.0
 
 
@@ -102,8 +101,8 @@ def test_policy_losses_see_only_d_high(two_regions):
     high, low = two_regions
     config = tiny_config(warmup_steps=0)
     agent = make_agent(high, config)
-    batch = numpy_batch(high, low, config)
-    other = dict(batch, suboptimal=numpy_batch(high, low, config, seed=1)['suboptimal'])
+    batch = dual_batch(high, low, config)
+    other = dict(batch, suboptimal=dual_batch(high, low, config, seed=1)['suboptimal'])
     params = agent.network.params
     for loss in (agent.low_actor_loss, agent.high_actor_loss):
         np.testing.assert_array_equal(loss(batch, params)[0], loss(other, params)[0])
@@ -120,7 +119,7 @@ def test_value_gradients_stay_in_their_own_networks(two_regions):
     high, low = two_regions
     config = tiny_config(warmup_steps=0)  # the warm-up plays no part here; this config's update is compiled once
     agent = make_agent(high, config)
-    batch = numpy_batch(high, low, config)
+    batch = dual_batch(high, low, config)
 
     @jax.jit  # one compiled program for the three gradients (eager is slow)
     def grads(params):
@@ -171,10 +170,9 @@ def test_size_flags():
     from utils.data_setup import suboptimal_request
     rng = np.random.default_rng(0)
     high = region_dataset(rng, 0, 1, num_episodes=10, length=11)  # 100 transitions
-    flags = types.SimpleNamespace(suboptimal_transitions=None, suboptimal_ratio=0.5)
-    assert suboptimal_request(flags, high) == 50
-    flags = types.SimpleNamespace(suboptimal_transitions=30, suboptimal_ratio=None)
-    assert suboptimal_request(flags, high) == 30
+    assert suboptimal_request(high, ratio=0.5) == 50
+    assert suboptimal_request(high, transitions=30) == 30
+    assert suboptimal_request(high) is None
     # a size <= 0 and both flags at once are refused where main.py defines them (tests/test_reliability.py)
 
 
@@ -207,7 +205,7 @@ def test_mix_advantage_is_one_weight_per_transition(two_regions):
     for mix in ('value', 'advantage'):
         config = tiny_config(warmup_steps=0, mix=mix)
         agent = make_agent(high, config)
-        batch = numpy_batch(high, low, config)
+        batch = dual_batch(high, low, config)
         adv, _ = agent.low_actor_advantage(batch)
         e, e1, x, x1, r, r1 = parts(agent, batch)
         by_hand = ((1 - r) * (e1 - e) + r * (x1 - x) if mix == 'advantage'
@@ -222,7 +220,7 @@ def test_constant_novelty_is_the_fixed_weight_mix(two_regions):
     high, low = two_regions
     config = tiny_config(warmup_steps=0, novelty='constant', novelty_constant=0.3)
     agent = make_agent(high, config)
-    batch = numpy_batch(high, low, config)
+    batch = dual_batch(high, low, config)
     adv, info = agent.low_actor_advantage(batch)
     e, e1, x, x1, r, _ = parts(agent, batch)
     np.testing.assert_allclose(np.asarray(adv), 0.7 * (e1 - e) + 0.3 * (x1 - x), rtol=1e-5, atol=1e-6)
@@ -243,7 +241,7 @@ def test_constant_novelty_holds_through_real_updates(two_regions):
     agent, learned = make_agent(high, config), make_agent(high, tiny_config(warmup_steps=0))
     start = agent.network.params['modules_novelty']
     for seed in range(2):
-        batch = numpy_batch(high, low, config, seed=seed)
+        batch = dual_batch(high, low, config, seed=seed)
         e, e1, x, x1, _, _ = parts(agent, batch)  # the values this update's loss reads (pre-step parameters)
         agent, info = agent.update(batch)
         learned, learned_info = learned.update(batch)
@@ -278,7 +276,7 @@ def test_novelty_input_xy_reads_only_the_position(two_regions):
     state = make_agent(high, tiny_config())
     assert state.network.params['modules_novelty']['MLP_0']['Dense_0']['kernel'].shape[0] == 5
     assert not np.allclose(state.novelty(obs), state.novelty(moved))
-    loss, _ = xy.novelty_loss(numpy_batch(high, low, tiny_config(novelty_input='xy')), xy.network.params)
+    loss, _ = xy.novelty_loss(dual_batch(high, low, tiny_config(novelty_input='xy')), xy.network.params)
     assert np.isfinite(float(loss))
 
 
@@ -286,7 +284,7 @@ def test_low_actor_data_both_trains_on_d_low_rows(two_regions):
     high, low = two_regions
     config = tiny_config(warmup_steps=0, low_actor_data='both')
     agent = make_agent(high, config)
-    batch = numpy_batch(high, low, config)
+    batch = dual_batch(high, low, config)
     sub = batch['suboptimal']
     assert 'low_actor_goals' in sub  # the D_low sampler adds the actor goals under 'both'
     merged = dreamhiql_low_actor_batch(batch)
@@ -329,20 +327,16 @@ def check_low_actor_rows(sub, last_valid, k):
 
 def test_low_actor_data_both_takes_d_low_subgoals_from_d_low(two_regions):
     """low_actor_data='both': the low actor's batch is D_high's rows then D_low's, each with its own subgoal
-    s_{min(t+k, end)} from its own dataset (both samplers), and the low actor's loss (the one total_loss, and so
+    s_{min(t+k, end)} from its own dataset, and the low actor's loss (the one total_loss, and so
     an update, takes) is the mean over both halves: the D_high half's loss and the D_low half's, each as the
     default agent computes it on that half."""
-    from utils.datasets import JaxDualSampler, device_arrays
     high, high_last = marked_rows([6, 9, 12, 7, 10] * 4, mark=0, seed=0)
     low, low_last = marked_rows([8, 11, 7, 10, 9] * 4, mark=1, seed=1)
     config = tiny_config(warmup_steps=0, low_actor_data='both', subgoal_steps=3)
     n, k = config.batch_size, config.subgoal_steps
-    batch = numpy_batch(high, low, config)
+    batch = dual_batch(high, low, config)
     check_low_actor_rows(batch['suboptimal'], low_last, k)
-    data = jax.device_put(dict(high=device_arrays(high), low=device_arrays(low)))
-    jax_batch = JaxDualSampler(config).sample(n, jax.random.PRNGKey(0), data)
-    assert set(jax_batch['suboptimal']) == set(batch['suboptimal'])  # the two samplers agree on the keys
-    check_low_actor_rows(jax_batch['suboptimal'], low_last, k)
+    check_low_actor_rows(dual_batch(high, low, config, seed=1)['suboptimal'], low_last, k)
     # D_high's rows keep D_high's subgoals
     t = np.asarray(batch['observations'][:, 0]).astype(int)
     assert (np.asarray(batch['observations'][:, 2]) == 0).all()

@@ -8,7 +8,7 @@ from agents.hiql import HIQLAgent
 from envs.env_utils import make_env
 from tests.helpers import StraightAtGoal
 from tests.test_hiql import tiny_setup
-from utils.datasets import JaxHGCSampler, device_arrays
+from utils.datasets import HGCSampler, device_arrays
 from utils.evaluation import evaluate
 from utils.train_loop import fused_updates, fused_updates_seeds
 
@@ -16,7 +16,7 @@ from utils.train_loop import fused_updates, fused_updates_seeds
 @pytest.mark.e2e  # three fused loops compiled (two single seeds, one vmapped): a training run's worth of compiling
 def test_vmapped_two_seed_run_matches_two_single_seed_runs():
     dataset, config, _ = tiny_setup()
-    sampler, data = JaxHGCSampler(config), jax.device_put(device_arrays(dataset))
+    sampler, data = HGCSampler(config), jax.device_put(device_arrays(dataset))
     ex_obs, ex_act = dataset['observations'][:1], dataset['actions'][:1]
     singles = []
     for seed in (3, 4):

@@ -367,7 +367,7 @@ def test_datasets_that_cannot_fit_stop_with_the_estimate(monkeypatch):
 
 ABSL_FLAG = re.compile(r"(?:flags\.DEFINE_(\w+)|fd\.(\w+))\(\s*'(\w+)'")
 ARGPARSE_FLAG = re.compile(r"add_argument\(\s*'-{0,2}(\w+)'(.*)")
-# Checked by the parser itself (booleans, enums, argparse choices) or by main.py's agent-file precheck.
+# Checked by the parser itself (booleans, enums, argparse choices) or, for the agent file, by utils/agent_flag.py.
 UNCHECKED_KINDS = ('bool', 'enum', 'config_file', 'choice')
 # Flags without declared bounds, and why: free text, or checked where their value is used (one line too).
 NO_BOUNDS = {
@@ -418,8 +418,9 @@ def test_every_flag_has_bounds_or_a_reason(script):
 def test_every_agent_entry_has_bounds_or_is_a_switch():
     """An agent's numeric, tuple and string entries all have bounds; booleans and unset placeholders need none."""
     for name, cls in AGENT_CLASSES.items():
-        config = flag_docs.importlib.import_module(f'agents.{name}').get_config()
-        unbounded = sorted(k for k, v in config.items() if k not in cls.CONFIG_BOUNDS and k != 'agent_name'
+        module = flag_docs.importlib.import_module(cls.__module__)
+        config = module.get_config()
+        unbounded = sorted(k for k, v in config.items() if k not in module.CONFIG_BOUNDS and k != 'agent_name'
                            and v is not None and type(v) is not bool)
         assert not unbounded, (name, unbounded)
 

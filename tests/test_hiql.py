@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from agents.hiql import HIQLAgent, get_config
-from tests.helpers import toy_rows
+from tests.helpers import batch_drawer, toy_rows
 from utils.flax_utils import restore_agent, save_agent
 
 # The data and training-loop modules are imported inside the tests that sample batches from a dataset, so
@@ -35,13 +35,11 @@ def tiny_setup(seed=0):
 
 
 def test_update_gives_finite_losses_and_value_loss_decreases():
-    from utils.datasets import HGCDataset
     dataset, config, agent = tiny_setup()
-    sampler = HGCDataset(dataset, config)
-    rng = np.random.default_rng(0)
+    draw = batch_drawer(config, dataset)
     losses = []
-    for _ in range(300):
-        agent, info = agent.update(sampler.sample(config.batch_size, rng))
+    for i in range(300):
+        agent, info = agent.update(draw(i))
         assert all(np.isfinite(float(v)) for v in info.values())
         losses.append(float(info['value/value_loss']))
     assert np.mean(losses[-20:]) < 0.5 * np.mean(losses[:20]), (np.mean(losses[:20]), np.mean(losses[-20:]))
@@ -60,12 +58,10 @@ def test_actions_shape_range_and_determinism():
 
 
 def test_checkpoint_round_trip_gives_identical_actions(tmp_path):
-    from utils.datasets import HGCDataset
     dataset, config, agent = tiny_setup()
-    sampler = HGCDataset(dataset, config)
-    rng = np.random.default_rng(0)
-    for _ in range(5):
-        agent, _ = agent.update(sampler.sample(config.batch_size, rng))
+    draw = batch_drawer(config, dataset)
+    for i in range(5):
+        agent, _ = agent.update(draw(i))
     save_agent(agent, str(tmp_path), 5)
     fresh = tiny_setup(seed=123)[2]
     restored = restore_agent(fresh, str(tmp_path), 5)
@@ -78,10 +74,10 @@ def test_checkpoint_round_trip_gives_identical_actions(tmp_path):
 
 
 def test_fused_loop_equals_single_steps_with_the_same_keys():
-    from utils.datasets import JaxHGCSampler, device_arrays
+    from utils.datasets import HGCSampler, device_arrays
     from utils.train_loop import fused_updates, step_key
     dataset, config, agent = tiny_setup()
-    sampler, data, key = JaxHGCSampler(config), jax.device_put(device_arrays(dataset)), jax.random.PRNGKey(7)
+    sampler, data, key = HGCSampler(config), jax.device_put(device_arrays(dataset)), jax.random.PRNGKey(7)
     fused, _, _ = fused_updates(agent, data, key, 0, 6, sampler, config.batch_size)
     single = agent
     for step in range(1, 7):
@@ -96,12 +92,10 @@ def test_fused_loop_equals_single_steps_with_the_same_keys():
 
 
 def test_target_network_shares_phi_and_lags_one_step():
-    from utils.datasets import HGCDataset
     dataset, config, agent = tiny_setup()
     params = agent.network.params
     assert 'modules_goal_rep' in params and 'modules_target_goal_rep' not in params
-    sampler = HGCDataset(dataset, config)
-    new_agent, _ = agent.update(sampler.sample(config.batch_size, np.random.default_rng(0)))
+    new_agent, _ = agent.update(batch_drawer(config, dataset)(0))
     tau = config.tau
     expected = jax.tree_util.tree_map(lambda p, t: tau * p + (1 - tau) * t, params['modules_value'],
                                       params['modules_target_value'])

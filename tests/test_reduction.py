@@ -21,7 +21,7 @@ import pytest
 from agents.dream_hiql import EXPLORE, DreamHIQLAgent
 from agents.hiql import HIQLAgent
 from agents.hiql import get_config as hiql_config
-from tests.test_dream_hiql import numpy_batch, region_dataset, tiny_config
+from tests.test_dream_hiql import dual_batch, region_dataset, tiny_config
 
 HIQL_MODULES = ('modules_goal_rep', 'modules_value', 'modules_target_value', 'modules_low_actor',
                 'modules_high_actor')
@@ -51,7 +51,7 @@ def leaves_equal(a, b):
 
 def batches(data, config, updates=2):
     high, low = data
-    return [numpy_batch(high, low, config, seed=seed) for seed in range(updates)]
+    return [dual_batch(high, low, config, seed=seed) for seed in range(updates)]
 
 
 @pytest.fixture(scope='module')
@@ -171,7 +171,7 @@ def test_each_loss_reads_the_batch_it_must_through_update(data):
     high, low = data
     config = tiny_config(warmup_steps=0)
     agent = DreamHIQLAgent.create(0, high['observations'][:1], high['actions'][:1], config)
-    batch = numpy_batch(high, low, config)
+    batch = dual_batch(high, low, config)
     reference, _ = agent.update(batch)
     for half, unchanged, changed in (
             ('low', HIQL_MODULES, ('modules_explore_goal_rep', 'modules_explore_value', 'modules_novelty')),
@@ -202,7 +202,7 @@ def test_the_agents_novelty_loss_is_eq_15_on_its_two_batches(data):
     high, low = data
     config = tiny_config(warmup_steps=0, a_plus=0.7)
     agent = DreamHIQLAgent.create(0, high['observations'][:1], high['actions'][:1], config)
-    batch = numpy_batch(high, low, config)
+    batch = dual_batch(high, low, config)
     r_high = np.asarray(agent.novelty(batch['observations']), np.float64)
     r_low = np.asarray(agent.novelty(batch['suboptimal']['observations']), np.float64)
     loss, _ = agent.novelty_loss(batch, agent.network.params)

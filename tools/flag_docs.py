@@ -103,8 +103,9 @@ def declared_bounds(script):
     fv = script_flags(script)
     found = {('--', n): fv[n].bounds for n in fv if hasattr(fv[n], 'bounds')}
     for name, cls in agent_classes(script).items():  # the entries its config has (the shared table names more)
-        config = importlib.import_module(cls.__module__).get_config()
-        found.update({('--agent.', f'{key}@{name}'): b for key, b in cls.CONFIG_BOUNDS.items() if key in config})
+        module = importlib.import_module(cls.__module__)
+        config = module.get_config()
+        found.update({('--agent.', f'{key}@{name}'): b for key, b in module.CONFIG_BOUNDS.items() if key in config})
     return found
 
 

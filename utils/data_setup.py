@@ -1,6 +1,6 @@
-"""From run flags and an agent config to an environment, samplers and device-resident data.
+"""From dataset names and an agent config to an environment's datasets, a sampler and device-resident data.
 
-Two steps. :func:`load_datasets` reads the files the flags name (D_high, its validation split,
+Two steps. :func:`load_datasets` reads the files its arguments name (D_high, its validation split,
 D_low) and checks them against the environment; :func:`assemble` is pure: from an agent config and
 those datasets to samplers and device arrays (``bench/`` and the tests call it on data they make).
 Both are driven by the agent's config only (``main.py`` never looks at the agent's name):
@@ -8,7 +8,7 @@ Both are driven by the agent's config only (``main.py`` never looks at the agent
 or ``--suboptimal_dataset_name``) is used in one of two ways:
 
 * the agent config sets ``decoupled_datasets=True`` (DreamHIQL): D_high and D_low stay apart and
-  each batch holds one sample of each (``utils.datasets.JaxDualSampler``);
+  each batch holds one sample of each (``utils.datasets.DualSampler``);
 * otherwise (every baseline): D_low is appended to D_high and the agent sees one merged dataset
   (Table 3's "Baseline (HIQL)").
 
@@ -29,8 +29,7 @@ from typing import Any
 import jax
 
 from envs.env_utils import DatasetError, dataset_paths, generate_command, suboptimal_dataset_name
-from utils.datasets import (JAX_SAMPLERS, NUMPY_SAMPLERS, DualDataset, JaxDualSampler, concatenate_datasets,
-                            device_arrays, load_dataset, take_episodes)
+from utils.datasets import SAMPLERS, DualSampler, concatenate_datasets, device_arrays, load_dataset, take_episodes
 from utils.validation import UserError
 
 
@@ -46,10 +45,9 @@ class Datasets:
 
 @dataclasses.dataclass
 class TrainingData:
-    """What the training loop needs: the twin samplers over the same data, its device arrays, the config."""
-    jax_sampler: Any  # sample(batch_size, key, data) -> batch, pure (the training path)
-    numpy_sampler: Any  # sample(batch_size, rng) -> batch over the same data (--sampler=host, the reference)
-    data: Any  # device arrays for ``jax_sampler``
+    """What the training loop needs: the sampler, the device arrays it samples from, the config."""
+    sampler: Any  # sample(batch_size, key, data) -> batch, pure (utils.datasets)
+    data: Any  # device arrays for ``sampler``
     val_data: Any  # device arrays of the validation split, or None
     agent_config: Any  # the agent config, completed with data-derived values
     summary: dict  # sizes, paths and how the datasets were combined, written to flags.json
@@ -64,19 +62,18 @@ def check_env_shapes(env, dataset, what):
             'check that the dataset belongs to --env_name.')
 
 
-def make_samplers(config):
+def make_sampler(config):
     name = config.dataset_class
-    if name not in JAX_SAMPLERS:
-        raise ValueError(f'Unknown dataset_class={name!r} in the agent config; choose one of {sorted(JAX_SAMPLERS)}.')
-    return JAX_SAMPLERS[name](config), NUMPY_SAMPLERS[name]
+    if name not in SAMPLERS:
+        raise ValueError(f'Unknown dataset_class={name!r} in the agent config; choose one of {sorted(SAMPLERS)}.')
+    return SAMPLERS[name](config)
 
 
-def suboptimal_request(flags, high):
-    """The number of D_low transitions asked for (None = all of them). main.py's flag definitions hold the
-    ranges (> 0) and that only one of the two is given."""
-    count, ratio = flags.suboptimal_transitions, flags.suboptimal_ratio
-    if count is not None:
-        return int(count)
+def suboptimal_request(high, transitions=None, ratio=None):
+    """The number of D_low transitions asked for (None = all of them): a count, or ``ratio`` x |D_high|.
+    main.py's flag definitions hold the ranges (> 0) and that only one of the two is given."""
+    if transitions is not None:
+        return int(transitions)
     if ratio is not None:
         return int(round(ratio * high.num_transitions()))
     return None
@@ -93,20 +90,21 @@ def check_enough(dataset, path, dataset_name, needed, what, fix):
                            f'draws from; {fix}, or make a full file with: {generate_command(dataset_name, path)}')
 
 
-def load_suboptimal(flags, env, high, default_name=None, needed=1):
-    """D_low from --suboptimal_dataset_path / --suboptimal_dataset_name (``default_name`` when neither
-    is given), cut to the requested size; it must hold at least ``needed`` transitions."""
-    name, path = flags.suboptimal_dataset_name, flags.suboptimal_dataset_path
+def load_suboptimal(env, high, dataset_name, dataset_dir, name=None, path=None, transitions=None, ratio=None,
+                    seed=0, default_name=None, needed=1):
+    """D_low by ``name`` (in ``dataset_dir``) or ``path`` (``default_name`` when neither is given), cut to the
+    requested size (``transitions`` or ``ratio``, whole episodes in an order seeded by ``seed``); it must hold
+    at least ``needed`` transitions. ``dataset_name`` is D_high's, for the generate command of errors."""
     if name is None and path is None:
         name = default_name
         if name is None:  # no D_low, not even a default one
-            if flags.suboptimal_transitions is not None or flags.suboptimal_ratio is not None:
+            if transitions is not None or ratio is not None:
                 raise ValueError('--suboptimal_transitions / --suboptimal_ratio need --suboptimal_dataset_name or '
                                  '--suboptimal_dataset_path.')
             return None, None, {}
     if name is None:  # a path: name the paper's noisy dataset of the maze in the generate command of errors
-        name = suboptimal_dataset_name(flags.env_name) or flags.env_name
-    low_path, _ = dataset_paths(name, flags.dataset_dir, path)
+        name = suboptimal_dataset_name(dataset_name) or dataset_name
+    low_path, _ = dataset_paths(name, dataset_dir, path)
     low = load_dataset(low_path, name)
     check_env_shapes(env, low, low_path)
     if low['observations'].shape[1:] != high['observations'].shape[1:] or \
@@ -116,10 +114,10 @@ def load_suboptimal(flags, env, high, default_name=None, needed=1):
                            f"{high['observations'].shape[1:]}/{high['actions'].shape[1:]}; both must come from "
                            'the same environment.')
     available = low.num_transitions()
-    requested = suboptimal_request(flags, high)
+    requested = suboptimal_request(high, transitions, ratio)
     episodes = None
     if requested is not None:
-        low, episodes = take_episodes(low, requested, flags.suboptimal_seed)
+        low, episodes = take_episodes(low, requested, seed)
     check_enough(low, low_path, name, needed, 'The suboptimal dataset',
                  'ask for more of it (--suboptimal_transitions / --suboptimal_ratio)' if requested is not None
                  else 'use a larger file')
@@ -132,12 +130,14 @@ def load_suboptimal(flags, env, high, default_name=None, needed=1):
     return low, low_val, summary
 
 
-def load_datasets(flags, env, config):
-    """Read and check the datasets the run flags name, for the environment ``env``. An agent whose
-    config sets ``decoupled_datasets`` trains on D_high and D_low apart and reads its maze's default
-    noisy dataset when no flag names one."""
-    dataset_name, two_datasets = flags.env_name, bool(config.get('decoupled_datasets', False))
-    train_path, val_path = dataset_paths(dataset_name, flags.dataset_dir, flags.dataset_path)
+def load_datasets(env, config, dataset_name, dataset_dir, dataset_path=None, suboptimal_name=None,
+                  suboptimal_path=None, suboptimal_transitions=None, suboptimal_ratio=None, suboptimal_seed=0):
+    """Read and check the datasets for the environment ``env``: D_high ``dataset_name`` (in ``dataset_dir``, or
+    at ``dataset_path``), its -val split, and D_low as :func:`load_suboptimal` reads it. An agent whose config
+    sets ``decoupled_datasets`` trains on D_high and D_low apart and reads its maze's default noisy dataset
+    when neither ``suboptimal_name`` nor ``suboptimal_path`` is given."""
+    two_datasets = bool(config.get('decoupled_datasets', False))
+    train_path, val_path = dataset_paths(dataset_name, dataset_dir, dataset_path)
     high = load_dataset(train_path, dataset_name)
     check_env_shapes(env, high, train_path)
     check_enough(high, train_path, dataset_name, config.batch_size, 'The dataset', 'lower --agent.batch_size')
@@ -147,9 +147,10 @@ def load_datasets(flags, env, config):
         val = None  # validation losses are optional, as in OGBench's use of the val split
     # a decoupled D_low feeds batches of its own; a merged one must add at least one transition
     low_batch = (config.get('suboptimal_batch_size') or config.batch_size) if two_datasets else 1
-    low, low_val, low_summary = load_suboptimal(flags, env, high,
-                                                suboptimal_dataset_name(dataset_name) if two_datasets else None,
-                                                needed=low_batch)
+    low, low_val, low_summary = load_suboptimal(
+        env, high, dataset_name, dataset_dir, suboptimal_name, suboptimal_path, suboptimal_transitions,
+        suboptimal_ratio, suboptimal_seed, suboptimal_dataset_name(dataset_name) if two_datasets else None,
+        needed=low_batch)
     if two_datasets and low is None:
         raise ValueError(f'{config.agent_name} trains on two datasets and {dataset_name} has no default noisy '
                          'one: pass --suboptimal_dataset_name or --suboptimal_dataset_path.')
@@ -186,8 +187,7 @@ def assemble(config, high, low=None, val=None, low_val=None, summary=None, compl
         config = complete(config, high)
         summary.update(mode='decoupled', warmup_steps=config.get('warmup_steps'))
         data = dict(high=device_arrays(high), low=device_arrays(low))
-        numpy_sampler = DualDataset(high, low, config)
-        jax_sampler = JaxDualSampler(config)
+        sampler = DualSampler(config)
         # V_explore's validation loss uses D_low's own -val file when there is one.
         val_data = None if val is None else dict(high=device_arrays(val),
                                                  low=device_arrays(low if low_val is None else low_val))
@@ -198,11 +198,10 @@ def assemble(config, high, low=None, val=None, low_val=None, summary=None, compl
         else:
             summary.update(mode='single')
         config = complete(config, high)
-        jax_sampler, numpy_class = make_samplers(config)
+        sampler = make_sampler(config)
         data = device_arrays(high)
-        numpy_sampler = numpy_class(high, config)
         val_data = None if val is None else device_arrays(val)
-    return TrainingData(jax_sampler=jax_sampler, numpy_sampler=numpy_sampler, data=jax.device_put(data),
+    return TrainingData(sampler=sampler, data=jax.device_put(data),
                         val_data=None if val_data is None else jax.device_put(val_data), agent_config=config,
                         summary=summary)
 

@@ -1,5 +1,5 @@
 """The data layer: dataset files, the :class:`Dataset` they load into, and goal-conditioned samplers
-(OGBench semantics), each sampler in numpy (the reference) and in JAX (its twin, used for training).
+(OGBench semantics), one JAX implementation of each, used by every training path.
 
 Stored layout (what :func:`load_dataset` returns)
 -------------------------------------------------
@@ -47,12 +47,11 @@ Config keys read by the samplers: ``discount``, ``value_p_curgoal``, ``value_p_t
 ``actor_p_randomgoal``, ``actor_geom_sample``, ``gc_negative``, and ``subgoal_steps``
 (HGCDataset). Like OGBench, HGCDataset reads only ``actor_p_randomgoal`` of the actor mixture.
 
-Twin samplers, one argument order: the numpy reference (OGBench's names ``GCDataset``,
-``HGCDataset``, and ``DualDataset`` for two datasets) holds its dataset and samples with
-``sample(batch_size, rng)`` from an explicit ``np.random.Generator``; its JAX twin (``JaxGCSampler``,
-``JaxHGCSampler``, ``JaxDualSampler``) is pure, ``sample(batch_size, key, data)`` with ``data`` the
-device arrays (:func:`device_arrays`), and runs inside the jitted training loop. The two use
-different random streams, so they agree in distribution, not sample by sample.
+One sampler per kind, in JAX: ``GCSampler`` and ``HGCSampler`` (``config.dataset_class`` keeps OGBench's
+names ``GCDataset`` / ``HGCDataset``) and ``DualSampler`` for two datasets. ``sample(batch_size, key, data)``
+is pure, with ``data`` the device arrays (:func:`device_arrays`); the jitted training loop calls it once per
+update, and ``--sampler=host`` calls the same function through ``utils.train_loop.sample_batch``, one
+dispatch per batch, with the same keys.
 """
 
 import os
@@ -67,7 +66,6 @@ import jax.numpy as jnp
 from envs.env_utils import (DEFAULT_DATASET_DIR, DatasetError, dataset_paths, env_name_from_dataset,  # noqa: F401
                             generate_command, make_env)
 
-GOAL_MIXTURE_TOL = 1e-6
 REQUIRED_KEYS = ('observations', 'actions', 'terminals')
 
 
@@ -185,104 +183,27 @@ def make_env_and_datasets(dataset_name, dataset_dir=DEFAULT_DATASET_DIR, dataset
     return env, train, val
 
 
-# --- samplers' configuration ------------------------------------------------------------------
+# --- goal relabelling (one implementation: pure JAX, run on the device inside the jitted loop) ---------
 
 
-def check_goal_mixture(config, prefix):
-    total = config[f'{prefix}_p_curgoal'] + config[f'{prefix}_p_trajgoal'] + config[f'{prefix}_p_randomgoal']
-    if abs(total - 1.0) > GOAL_MIXTURE_TOL:
-        raise ValueError(f'{prefix}_p_curgoal + {prefix}_p_trajgoal + {prefix}_p_randomgoal must sum to 1 (got {total}).')
-
-
-# --- shared index arithmetic (xp is numpy or jax.numpy) ----------------------------------------
-
-
-def _future_in_trajectory(xp, idxs, ends, geom_offsets, uniform, geom_sample):
+def _future_in_trajectory(idxs, ends, geom_offsets, uniform, geom_sample):
     """Future index in the same trajectory: geometric offset >= 1, or OGBench's rounded uniform on (i, end]."""
     if geom_sample:
-        return xp.minimum(idxs + geom_offsets, ends)
-    lo = xp.minimum(idxs + 1, ends)
-    return xp.round(lo * uniform + ends * (1 - uniform)).astype(idxs.dtype)
+        return jnp.minimum(idxs + geom_offsets, ends)
+    lo = jnp.minimum(idxs + 1, ends)
+    return jnp.round(lo * uniform + ends * (1 - uniform)).astype(idxs.dtype)
 
 
-def _mix_goals(xp, idxs, traj_goals, random_goals, u_traj, u_cur, p_cur, p_traj):
+def _mix_goals(idxs, traj_goals, random_goals, u_traj, u_cur, p_cur, p_traj):
     """OGBench's mixture: trajectory vs random goal, then the current state with probability p_cur."""
     if p_cur == 1.0:
         return idxs
-    goals = xp.where(u_traj < p_traj / (1.0 - p_cur), traj_goals, random_goals)
-    return xp.where(u_cur < p_cur, idxs, goals)
-
-
-# --- numpy reference samplers -----------------------------------------------------------------
-
-
-class GCDataset:
-    """Flat goal-conditioned sampler (OGBench's GCDataset), numpy reference implementation."""
-
-    def __init__(self, dataset, config):
-        self.dataset = dataset
-        self.config = config
-        check_goal_mixture(config, 'value')
-        check_goal_mixture(config, 'actor')
-
-    def random_idxs(self, rng, n):
-        return self.dataset.valid_idxs[rng.integers(0, len(self.dataset.valid_idxs), n)]
-
-    def sample_goals(self, rng, idxs, prefix):
-        c, n = self.config, len(idxs)
-        traj = _future_in_trajectory(
-            np, idxs, self.dataset.traj_ends[idxs], rng.geometric(1 - c['discount'], n), rng.random(n),
-            c[f'{prefix}_geom_sample'])
-        return _mix_goals(np, idxs, traj, self.random_idxs(rng, n), rng.random(n), rng.random(n),
-                          c[f'{prefix}_p_curgoal'], c[f'{prefix}_p_trajgoal'])
-
-    def base_batch(self, rng, batch_size, idxs=None):
-        if idxs is None:
-            idxs = self.random_idxs(rng, batch_size)
-        d = self.dataset
-        batch = dict(
-            observations=d['observations'][idxs],
-            next_observations=d.next_observations(idxs),
-            actions=d['actions'][idxs],
-            terminals=d['terminals'][idxs].astype(np.float32),
-        )
-        value_goal_idxs = self.sample_goals(rng, idxs, 'value')
-        success = (idxs == value_goal_idxs).astype(np.float32)
-        batch['value_goals'] = d['observations'][value_goal_idxs]
-        batch['masks'] = 1.0 - success
-        batch['rewards'] = success - 1.0 if self.config['gc_negative'] else success
-        return idxs, batch
-
-    def sample(self, batch_size, rng, idxs=None):
-        idxs, batch = self.base_batch(rng, batch_size, idxs)
-        batch['actor_goals'] = self.dataset['observations'][self.sample_goals(rng, idxs, 'actor')]
-        return batch
-
-
-class HGCDataset(GCDataset):
-    """Hierarchical sampler (OGBench's HGCDataset): adds HIQL's low- and high-level goal keys."""
-
-    def sample(self, batch_size, rng, idxs=None):
-        c = self.config
-        idxs, batch = self.base_batch(rng, batch_size, idxs)
-        n, ends, obs = len(idxs), self.dataset.traj_ends[idxs], self.dataset['observations']
-        k = c['subgoal_steps']
-        batch['low_actor_goals'] = obs[np.minimum(idxs + k, ends)]
-        high_traj = _future_in_trajectory(
-            np, idxs, ends, rng.geometric(1 - c['discount'], n), rng.random(n), c['actor_geom_sample'])
-        pick_random = rng.random(n) < c['actor_p_randomgoal']
-        high_goals = np.where(pick_random, self.random_idxs(rng, n), high_traj)
-        high_targets = np.where(pick_random, np.minimum(idxs + k, ends), np.minimum(idxs + k, high_traj))
-        batch['high_actor_goals'] = obs[high_goals]
-        batch['high_actor_targets'] = obs[high_targets]
-        return batch
-
-
-# --- JAX samplers (pure functions of (key, data); run on the device inside the jitted loop) ---
+    goals = jnp.where(u_traj < p_traj / (1.0 - p_cur), traj_goals, random_goals)
+    return jnp.where(u_cur < p_cur, idxs, goals)
 
 
 def device_arrays(dataset):
-    """The arrays a JAX sampler needs, as a dict to put on the device (``jax.device_put``)."""
+    """The arrays a sampler needs, as a dict to put on the device (``jax.device_put``)."""
     arrays = dict(
         observations=dataset['observations'],
         actions=dataset['actions'],
@@ -295,8 +216,9 @@ def device_arrays(dataset):
     return arrays
 
 
-class JaxGCSampler:
-    """JAX twin of :class:`GCDataset`: ``sample(batch_size, key, data)`` is pure and jittable.
+class GCSampler:
+    """Flat goal-conditioned sampler (OGBench's ``GCDataset``): ``sample(batch_size, key, data)`` is pure and
+    jittable.
 
     ``data`` is :func:`device_arrays` of the dataset (an argument, not a closure, so a 1M-row
     dataset is not baked into the compiled program as a constant).
@@ -305,9 +227,7 @@ class JaxGCSampler:
     hierarchical = False
 
     def __init__(self, config):
-        self.config = config
-        check_goal_mixture(config, 'value')
-        check_goal_mixture(config, 'actor')
+        self.config = config  # checked by the agent's check_config (agents/config_bounds.py)
 
     @staticmethod
     def _random_idxs(key, data, n):
@@ -318,10 +238,10 @@ class JaxGCSampler:
         k_geo, k_uni, k_rand, k_traj, k_cur = jax.random.split(key, 5)
         n = idxs.shape[0]
         traj = _future_in_trajectory(
-            jnp, idxs, data['traj_ends'][idxs],
+            idxs, data['traj_ends'][idxs],
             jax.random.geometric(k_geo, 1 - self.config['discount'], (n,)).astype(idxs.dtype),
             jax.random.uniform(k_uni, (n,)), geom_sample)
-        return _mix_goals(jnp, idxs, traj, self._random_idxs(k_rand, data, n),
+        return _mix_goals(idxs, traj, self._random_idxs(k_rand, data, n),
                           jax.random.uniform(k_traj, (n,)), jax.random.uniform(k_cur, (n,)), p_cur, p_traj)
 
     def _goals(self, key, data, idxs, prefix):
@@ -353,8 +273,8 @@ class JaxGCSampler:
         return batch
 
 
-class JaxHGCSampler(JaxGCSampler):
-    """JAX twin of :class:`HGCDataset`."""
+class HGCSampler(GCSampler):
+    """Hierarchical sampler (OGBench's ``HGCDataset``): adds HIQL's low- and high-level goal keys."""
 
     hierarchical = True
 
@@ -365,8 +285,7 @@ class JaxHGCSampler(JaxGCSampler):
         obs, ends, k = data['observations'], data['traj_ends'][idxs], c['subgoal_steps']
         batch['low_actor_goals'] = obs[jnp.minimum(idxs + k, ends)]
         high_traj = _future_in_trajectory(
-            jnp, idxs, ends,
-            jax.random.geometric(k_geo, 1 - c['discount'], (batch_size,)).astype(idxs.dtype),
+            idxs, ends, jax.random.geometric(k_geo, 1 - c['discount'], (batch_size,)).astype(idxs.dtype),
             jax.random.uniform(k_uni, (batch_size,)), c['actor_geom_sample'])
         pick_random = jax.random.uniform(k_pick, (batch_size,)) < c['actor_p_randomgoal']
         high_goals = jnp.where(pick_random, self._random_idxs(k_rand, data, batch_size), high_traj)
@@ -374,8 +293,6 @@ class JaxHGCSampler(JaxGCSampler):
         batch['high_actor_goals'] = obs[high_goals]
         batch['high_actor_targets'] = obs[high_targets]
         return batch
-
-
 
 
 # --- two datasets (DreamHIQL) ------------------------------------------------------------------
@@ -386,20 +303,20 @@ def low_actor_on_low(config):
     return config.get('low_actor_data') == 'both'
 
 
-class JaxDualSampler:
+class DualSampler:
     """D_high and D_low sampled side by side for agents whose config sets ``decoupled_datasets``.
 
     ``data`` is ``{'high': device_arrays(D_high), 'low': device_arrays(D_low)}``. The batch is the
     primary sampler's batch from D_high (all of its usual keys) plus ``batch['suboptimal']``: a
-    GCDataset batch from D_low (goals relabelled inside D_low) of ``suboptimal_batch_size`` rows,
+    flat (GCSampler) batch from D_low (goals relabelled inside D_low) of ``suboptimal_batch_size`` rows,
     with the primary sampler's actor goals too when the agent's low actor trains on D_low
     (``low_actor_data='both'``).
     """
 
     def __init__(self, config):
         self.config = config
-        self.high = JAX_SAMPLERS[config['dataset_class']](config)
-        self.low = JAX_SAMPLERS[config['dataset_class']](config) if low_actor_on_low(config) else JaxGCSampler(config)
+        self.high = SAMPLERS[config['dataset_class']](config)
+        self.low = SAMPLERS[config['dataset_class']](config) if low_actor_on_low(config) else GCSampler(config)
         self.hierarchical = self.high.hierarchical
 
     def low_batch_size(self, batch_size):
@@ -409,21 +326,6 @@ class JaxDualSampler:
         k_high, k_low = jax.random.split(key)
         batch = self.high.sample(batch_size, k_high, data['high'])
         batch['suboptimal'] = self.low.sample(self.low_batch_size(batch_size), k_low, data['low'])
-        return batch
-
-
-class DualDataset:
-    """Numpy twin of :class:`JaxDualSampler`."""
-
-    def __init__(self, high, low, config):
-        self.config = config
-        self.high = NUMPY_SAMPLERS[config['dataset_class']](high, config)
-        low_class = NUMPY_SAMPLERS[config['dataset_class']] if low_actor_on_low(config) else GCDataset
-        self.low = low_class(low, config)
-
-    def sample(self, batch_size, rng):
-        batch = self.high.sample(batch_size, rng)
-        batch['suboptimal'] = self.low.sample(self.config.get('suboptimal_batch_size') or batch_size, rng)
         return batch
 
 
@@ -458,5 +360,4 @@ def take_episodes(dataset, num_transitions, seed):
     return Dataset({k: v[rows] for k, v in dataset.items()}), chosen
 
 
-NUMPY_SAMPLERS = dict(GCDataset=GCDataset, HGCDataset=HGCDataset)
-JAX_SAMPLERS = dict(GCDataset=JaxGCSampler, HGCDataset=JaxHGCSampler)
+SAMPLERS = dict(GCDataset=GCSampler, HGCDataset=HGCSampler)  # config.dataset_class (OGBench's names) -> sampler

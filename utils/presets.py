@@ -11,10 +11,7 @@ written to the run's ``flags.json``. Agent defaults stay the paper's (``--preset
 * ``tiny``: seconds-long smoke runs for tests and CI; it learns nothing useful.
 """
 
-import importlib.util
-import os
-
-from utils.validation import fail
+from utils.agent_flag import overridden_keys
 
 PRESETS = {
     'none': dict(agent={}, run={}),
@@ -36,16 +33,6 @@ PRESETS['cpu_long'] = dict(agent=dict(PRESETS['cpu']['agent']),
                            run=dict(PRESETS['cpu']['run'], train_steps=250_000, save_interval=250_000))
 
 
-def explicit_agent_keys(argv, flag_name='agent'):
-    """Agent config keys given on the command line as ``--agent.KEY=...`` (or ``--agent.KEY ...``)."""
-    keys = set()
-    prefix = f'--{flag_name}.'
-    for arg in argv:
-        if arg.startswith(prefix):
-            keys.add(arg[len(prefix):].split('=', 1)[0].split('.', 1)[0])
-    return keys
-
-
 def apply_agent_preset(name, config, explicit=()):
     """Set preset ``name``'s agent entries that ``config`` has and ``explicit`` does not name, in place.
 
@@ -62,40 +49,12 @@ def apply_agent_preset(name, config, explicit=()):
     return changed
 
 
-def apply_preset(name, config, flags_obj, argv):
-    """Apply preset ``name`` in place to the agent ``config`` and the absl ``flags_obj``; returns what changed."""
-    changed = {f'agent.{k}': v for k, v in apply_agent_preset(name, config, explicit_agent_keys(argv)).items()}
+def apply_preset(name, config, flag_values):
+    """Apply preset ``name`` in place to the agent ``config`` and the absl ``flag_values`` (entries and flags the
+    command line sets are kept); returns what changed."""
+    changed = {f'agent.{k}': v for k, v in apply_agent_preset(name, config, overridden_keys(flag_values)).items()}
     for key, value in PRESETS[name]['run'].items():
-        if not flags_obj[key].present:
-            flags_obj[key].value = value
+        if not flag_values[key].present:
+            flag_values[key].value = value
             changed[key] = value
     return changed
-
-
-def agent_file_from_argv(argv, default='agents/hiql.py'):
-    path = default
-    for i, arg in enumerate(argv):
-        if arg.startswith('--agent='):
-            path = arg.split('=', 1)[1]
-        elif arg == '--agent' and i + 1 < len(argv):
-            path = argv[i + 1]
-    return path
-
-
-def precheck_agent_flags(argv, explicit_keys):
-    """Catch a missing agent file or an unknown ``--agent.KEY`` before absl prints a traceback for it.
-
-    ``explicit_keys``: the ``--agent.KEY`` names given on the command line.
-    """
-    path = agent_file_from_argv(argv)
-    if not os.path.exists(path):
-        fail(f'--agent={path}: no such agent config file (choose one of agents/*.py, e.g. --agent=agents/hiql.py).')
-    spec = importlib.util.spec_from_file_location('_agent_config_check', path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    if not hasattr(module, 'get_config'):
-        fail(f'--agent={path} has no get_config(); an agent file ends with one (see agents/hiql.py).')
-    known = set(module.get_config().keys())
-    for key in sorted(explicit_keys):
-        if key not in known:
-            fail(f'--agent.{key}: {path} has no config entry {key!r}; known entries: {", ".join(sorted(known))}.')

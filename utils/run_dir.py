@@ -188,18 +188,18 @@ def has_checkpoint(run_dir):
     return os.path.exists(checkpoint_path(run_dir))
 
 
-def save_rolling(agent, run_dir, step, host_rng, train_time):
-    """One atomic file with everything a killed run needs to continue exactly: agent, step, host RNG, and
-    the training time so far (so that a resumed run's ``time/train_time`` keeps counting from there)."""
+def save_rolling(agent, run_dir, step, train_time):
+    """One atomic file with everything a killed run needs to continue exactly: the agent (its own PRNG key
+    included; batch keys are folded from the seed and the step), the step, and the training time so far (so
+    that a resumed run's ``time/train_time`` keeps counting from there)."""
     from utils.flax_utils import save_checkpoint
 
-    meta = dict(step=int(step), host_rng=host_rng.bit_generator.state if host_rng is not None else None,
-                train_time=float(train_time))
+    meta = dict(step=int(step), train_time=float(train_time))
     save_checkpoint(os.path.join(run_dir, ROLLING_CHECKPOINT), agent, meta)
 
 
 def load_rolling(agent, run_dir):
-    """(agent restored from the rolling checkpoint, its meta dict with step, host_rng, train_time)."""
+    """(agent restored from the rolling checkpoint, its meta dict with step and train_time)."""
     from utils.flax_utils import CheckpointError, load_checkpoint
 
     path = checkpoint_path(run_dir)
@@ -210,7 +210,7 @@ def load_rolling(agent, run_dir):
 
 
 def resume(seed_agents, run_dirs):
-    """Every seed from its rolling checkpoint: (agents, step, training seconds so far, host RNG state or None)."""
+    """Every seed from its rolling checkpoint: (agents, step, training seconds so far)."""
     agents, states = [], []
     for agent, run_dir in zip(seed_agents, run_dirs):
         agent, state = load_rolling(agent, run_dir)
@@ -220,7 +220,7 @@ def resume(seed_agents, run_dirs):
         raise UserError(f'The seeds of this run stopped at different steps {[s["step"] for s in states]}; '
                         'resume them one by one with --num_seeds=1.')
     # train_time is absent in checkpoints written before it was kept.
-    return agents, states[0]['step'], states[0].get('train_time', 0.0), states[0]['host_rng']
+    return agents, states[0]['step'], states[0].get('train_time', 0.0)
 
 
 class StopRequest:

@@ -1,9 +1,9 @@
 """The one training driver every agent plugs into: K updates per dispatch inside one jitted loop.
 
-Each fused step samples its own batch on the device with a JAX sampler (``utils.datasets``) and
+Each fused step samples its own batch on the device with the sampler (``utils.datasets``) and
 calls the agent's pure ``update(batch) -> (agent, info)``. A Python loop over chunks handles
-logging, evaluation and checkpoints. ``host_update_steps`` is the readable per-step reference:
-numpy sampling on the host and one jitted update per step.
+logging, evaluation and checkpoints. ``host_update_steps`` is the readable per-step reference: the
+same sampler and the same batch keys, one dispatch for the batch and one for the update per step.
 """
 
 import functools
@@ -78,14 +78,14 @@ def sample_batch(key, data, sampler, batch_size):
     return sampler.sample(batch_size, key, data)
 
 
-def host_update_steps(agent, numpy_sampler, batch_size, rng, start_step, num_steps):
-    """Reference loop: numpy batch on the host, one jitted update (one dispatch) per step."""
+def host_update_steps(agent, data, key, start_step, num_steps, sampler, batch_size):
+    """Reference loop of :func:`fused_updates` (same arguments, same batches): a Python loop of one jitted
+    batch and one jitted update per step."""
     info, bad = {}, 0
-    for i in range(num_steps):
-        batch = numpy_sampler.sample(batch_size, rng)
-        agent, info = agent.update(batch)
+    for step in range(start_step + 1, start_step + num_steps + 1):
+        agent, info = agent.update(sample_batch(step_key(key, step), data, sampler, batch_size))
         if bad == 0 and not bool(all_finite(info)):
-            bad = start_step + 1 + i
+            bad = step
     return agent, info, bad
 
 
