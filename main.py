@@ -18,6 +18,7 @@ import types
 import tqdm
 from absl import app, flags, logging
 
+from agents import checked_agent_class
 from envs.env_utils import DEFAULT_DATASET_DIR, is_registered_dataset
 from utils import flag_defs as fd
 from utils import run as runlib
@@ -115,13 +116,14 @@ def prepare():
     try:
         try:
             preset_changes = apply_preset(FLAGS.preset, config, FLAGS)
+            agent_class = checked_agent_class(config, agent_file)
             if FLAGS.video_episodes:  # before any training: a run that cannot render stops here, having written nothing
                 from utils.videos import choose_gl_backend
                 choose_gl_backend()
         except ValueError as e:
             raise UserError(str(e)) from None
         run_flags = {k: FLAGS[k].value for k in RUN_FLAG_NAMES}
-        run = runlib.setup(types.SimpleNamespace(**run_flags), config, agent_file)
+        run = runlib.setup(types.SimpleNamespace(**run_flags), config, agent_class)
         records = runlib.records(run, run_flags, agent_file, preset_changes)
         if not runlib.resume_if_asked(run, records):
             return None

@@ -17,3 +17,13 @@ agents = dict(
     crl=CRLAgent,
     dream_hiql=DreamHIQLAgent,
 )
+
+
+def checked_agent_class(config, agent_file):
+    """The registered class of ``config.agent_name``, once its ``check_config`` accepts the entries; otherwise
+    a one-line ValueError naming the fix."""
+    if config.get('agent_name') not in agents:
+        raise ValueError(f"Agent config {agent_file} names agent_name={config.get('agent_name')!r}, "
+                         f'which is not registered in agents/__init__.py ({sorted(agents)}).')
+    agents[config.agent_name].check_config(config)
+    return agents[config.agent_name]

@@ -32,7 +32,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 from tools.runs import read_eval_csv  # noqa: E402
-from utils.files import atomic_output, write_text_atomic  # noqa: E402
+from utils.files import atomic_output, copy_file, open_log, write_text_atomic  # noqa: E402
 from utils import flag_defs as fd  # noqa: E402
 from utils.environment import checkout_commit  # noqa: E402
 from utils.validation import run_absl  # noqa: E402
@@ -99,7 +99,7 @@ def quoted(cmd):
 def run_logged(cmd, log_path, env=None):
     """Run ``cmd`` from the repo root with its output in ``log_path``; (return code, seconds)."""
     t0 = time.time()
-    with open(log_path, 'w') as log:
+    with open_log(log_path, 'w') as log:
         rc = subprocess.call(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, env=env)
     return rc, time.time() - t0
 
@@ -131,7 +131,7 @@ class Background:
     def __init__(self, cmd, log_path, env):
         import threading
         self.cmd, self.t0, self.seconds, self.rc = cmd, time.time(), None, None
-        self.log = open(log_path, 'w')
+        self.log = open_log(log_path, 'w')
         self.proc = subprocess.Popen(cmd, cwd=ROOT, stdout=self.log, stderr=subprocess.STDOUT, env=env)
         self.thread = threading.Thread(target=self._wait, daemon=True)
         self.thread.start()
@@ -312,12 +312,11 @@ def run_steps(report, jobs, s, data_dir, log_dir, t_start):
 
 def copy_logs(log_dir):
     """The bench's and the training runs' logs (and the bench CSV) into ``<out_dir>/logs``, for a look afterwards."""
-    import shutil
     dest = os.path.join(FLAGS.out_dir, 'logs')
     os.makedirs(dest, exist_ok=True)
     for name in sorted(os.listdir(log_dir)):
         if name.startswith(('bench', 'train_')):
-            shutil.copy(os.path.join(log_dir, name), os.path.join(dest, name))
+            copy_file(os.path.join(log_dir, name), os.path.join(dest, name))
 
 
 if __name__ == '__main__':

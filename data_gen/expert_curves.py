@@ -18,6 +18,7 @@ if __package__ in (None, ''):  # allow `python data_gen/expert_curves.py` from t
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from utils.log_utils import read_csv
+from utils.files import save_figure
 
 
 def reward_per_step(run_dir):
@@ -52,7 +53,7 @@ def plot(run_dirs, out):
         ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda x, _: f'{x / 1000:g}k'))
     fig.tight_layout()
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
-    fig.savefig(out, dpi=120)
+    save_figure(fig, out, dpi=120)
     plt.close(fig)
 
 

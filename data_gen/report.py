@@ -35,6 +35,7 @@ from envs.env_utils import env_name_from_dataset, make_env
 from envs.maze_utils import free_cells
 from utils import flag_defs as fd
 from utils.validation import run_absl
+from utils.files import save_figure
 
 MAZE_UNIT, OFFSET = 4.0, 4.0  # OGBench's maze geometry (envs/maze_utils.MazeOracle reads the same from the env)
 
@@ -154,7 +155,7 @@ def plot(summaries, figure_path):
         fig.colorbar(im, ax=ax, fraction=0.046, label='difference of shares')
     fig.tight_layout()
     os.makedirs(os.path.dirname(os.path.abspath(figure_path)), exist_ok=True)
-    fig.savefig(figure_path, dpi=120)
+    save_figure(fig, figure_path, dpi=120)
     plt.close(fig)
     return figure_path
 

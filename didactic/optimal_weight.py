@@ -43,6 +43,7 @@ import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from utils.files import save_figure
 
 FLAGS = flags.FLAGS
 
@@ -271,7 +272,7 @@ def plot_w_star(path, rng, c1, c2, d1, d2, n2, p_min, p_max, num_plot_p, num_tri
                  f'd=({d1:g},{d2:g}))', fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 

@@ -31,6 +31,7 @@ import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from utils.files import save_figure
 
 FLAGS = flags.FLAGS
 
@@ -156,7 +157,7 @@ def plot_sweep(path, rows, n, num_walks, sigma, p1, v_true, num_repeats):
     ax.set_title('coverage of each policy', fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 

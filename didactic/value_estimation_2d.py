@@ -46,6 +46,7 @@ import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from utils.files import save_figure
 
 FLAGS = flags.FLAGS
 
@@ -284,7 +285,7 @@ def plot_estimator(path, name, first, rec, cfg):
     fig.suptitle(f"2-D value estimation: {size}x{size} plane, noise {cfg['expert_noise']:g} vs "
                  f"{cfg['suboptimal_noise']:g}, {cfg['num_expert']} vs {cfg['num_suboptimal']} "
                  f"trajectories, horizon {cfg['horizon']}, gamma {cfg['gamma']:g}", fontsize=11)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 

@@ -137,6 +137,7 @@ def run_main_in_process(argv):
         # As ``python main.py``: main.py's flags are defined (the agent config flag reads sys.argv when it is
         # defined), then parsed.
         sys.argv = [os.path.join(REPO_ROOT, 'main.py'), *argv]
+        sys.modules.pop('agent_config', None)  # ml_collections loads --agent's file into this module, keeping old names
         os.chdir(REPO_ROOT)
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
             try:
@@ -223,7 +224,8 @@ def saved_figures():
         saved, original = {}, Figure.savefig
 
         def savefig(fig, fname, *args, **kwargs):
-            saved[os.path.basename(os.fspath(fname))] = fig
+            from utils.files import TEMPORARY_RE  # a figure written atomically is saved to <name>.tmp.<pid> first
+            saved[TEMPORARY_RE.sub('', os.path.basename(os.fspath(fname)))] = fig
             return original(fig, fname, *args, **kwargs)
 
         Figure.savefig = savefig

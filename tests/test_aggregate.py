@@ -215,9 +215,9 @@ def recording_figures(mp):
     """Record every figure tools.tables writes (still writing it) into the returned {file name: Figure}."""
     figures, save = {}, tables.save_figure
 
-    def record(fig, path, dpi):
+    def record(fig, path, **kwargs):
         figures[os.path.basename(path)] = fig
-        return save(fig, path, dpi)
+        return save(fig, path, **kwargs)
 
     mp.setattr(tables, 'save_figure', record)
     return figures

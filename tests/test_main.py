@@ -119,13 +119,32 @@ def test_num_seeds_writes_one_run_dir_per_seed_matching_single_runs(two_runs, da
             np.testing.assert_allclose(b[key], a[key], rtol=1e-3, atol=1e-4, err_msg=key)
 
 
-@pytest.mark.e2e  # a run of its own; the preset rule is unit-tested (tests/test_datasets.py)
-def test_explicit_override_beats_preset_and_host_sampler_runs(dataset_dir, tmp_path):
-    run_main(f'--dataset_path={dataset_dir}/{DATASET}.npz', f'--save_dir={tmp_path}', '--run_name=r',
-             '--agent.batch_size=16', '--train_steps=12', '--sampler=host')
+@pytest.mark.e2e  # two runs of their own; the preset rule is unit-tested (tests/test_datasets.py)
+def test_explicit_override_beats_preset_and_host_sampler_trains_on_the_same_batches(dataset_dir, tmp_path):
+    """--sampler=host calls the device path's sampler with the same keys, one dispatch a step: the same batches,
+    so the same losses up to the float rounding of a fused loop against single steps."""
+    common = (f'--dataset_path={dataset_dir}/{DATASET}.npz', f'--save_dir={tmp_path}', '--agent.batch_size=16',
+              '--train_steps=12')
+    run_main(*common, '--run_name=r', '--sampler=host')
+    run_main(*common, '--run_name=device')
     flags = json.load(open(tmp_path / 'Debug' / 'r' / 'flags.json'))
     assert flags['agent']['batch_size'] == 16 and flags['flags']['train_steps'] == 12
-    assert [r['step'] for r in read_csv(str(tmp_path / 'Debug' / 'r' / 'train.csv'))] == [10, 12]
+    host, device = (read_csv(str(tmp_path / 'Debug' / name / 'train.csv')) for name in ('r', 'device'))
+    assert [r['step'] for r in host] == [10, 12]
+    for a, b in zip(host, device):
+        for key in (k for k in a if k.startswith(('training/', 'validation/')) and 'grad/' not in k):
+            assert float(a[key]) == pytest.approx(float(b[key]), rel=1e-3, abs=1e-5), key
+
+
+def test_the_agent_file_is_read_once(dataset_dir, tmp_path):
+    """ml_collections reads --agent's file; nothing else executes it a second time (no precheck, no preset)."""
+    counter = tmp_path / 'reads.txt'
+    agent_file = tmp_path / 'counting_hiql.py'
+    agent_file.write_text(f'open({str(counter)!r}, "a").write("read\\n")\nfrom agents.hiql import get_config\n')
+    proc = run_main(f'--agent={agent_file}', '--agent.batch_size=8', '--preset=cpu', f'--dataset_dir={tmp_path}',
+                    f'--save_dir={tmp_path}', check=False)
+    assert proc.returncode == 2 and 'does not exist; make it with' in proc.stderr  # the run got as far as the data
+    assert counter.read_text() == 'read\n'
 
 
 def test_missing_dataset_names_the_generate_command(tmp_path):

@@ -129,7 +129,12 @@ def test_out_of_range_values(case, data_dir, tmp_path):
 def test_unknown_agent_file_and_config_key(data_dir, tmp_path):
     for args, fragments in ((['--agent=agents/nope.py'], ['--agent=agents/nope.py: no such agent config file']),
                             (['--agent.no_such_key=3'],
-                             ['--agent.no_such_key: agents/hiql.py has no config entry', "'no_such_key'"])):
+                             ['--agent.no_such_key: agents/hiql.py has no config entry', "'no_such_key'"]),
+                            (['--agent=agents/gcbc.py', '--agent.novelty_hidden_dims=(8,)'],
+                             ['--agent.novelty_hidden_dims: agents/gcbc.py has no config entry']),
+                            (['--agent=README.md'], ['--agent=README.md could not be read as an agent config (',
+                                                     'an agent file defines get_config()']),
+                            (['--agent=agents/__init__.py'], ["has no attribute 'get_config'"])):
         assert_user_error(run(f'--dataset_dir={data_dir}', f'--save_dir={tmp_path}', *args), *fragments)
 
 

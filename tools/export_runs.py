@@ -10,11 +10,10 @@ behind), each file written atomically; ``--keep_existing`` leaves every existing
 
 import argparse
 import os
-import shutil
 import sys
 
 from tools.runs import find_run_dirs, run_status
-from utils.files import atomic_output
+from utils.files import copy_file
 
 RUN_FILES = ('flags.json', 'train.csv', 'eval.csv', 'environment.json')  # the last only where written
 
@@ -32,8 +31,7 @@ def export_runs(roots, dest, match=None, finished_only=False, keep_existing=Fals
                 continue
             os.makedirs(target, exist_ok=True)
             for name in (n for n in RUN_FILES if os.path.exists(os.path.join(run_dir, n))):
-                with atomic_output(os.path.join(target, name)) as tmp:
-                    shutil.copyfile(os.path.join(run_dir, name), tmp)
+                copy_file(os.path.join(run_dir, name), os.path.join(target, name))
             written.append(target)
     return sorted(written)
 

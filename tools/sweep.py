@@ -56,6 +56,7 @@ from tools.runs import REPO_ROOT, has_rolling_checkpoint, run_status
 from utils.environment import checkout_commit
 from utils.flag_defs import arg_type
 from utils.validation import OneLineArgumentParser, run_cli
+from utils.files import open_log
 
 
 def parse_shard(text):
@@ -113,7 +114,7 @@ def git_commit():
 def run_process(cmd, cwd, log_path, header, env=None):
     """Run one cell's command, its output appended to ``log_path``; returns the exit code (also the Ray task)."""
     os.makedirs(os.path.dirname(log_path) or '.', exist_ok=True)
-    with open(log_path, 'a') as log:  # appended: a restarted or resumed cell keeps its earlier attempts' output
+    with open_log(log_path) as log:  # appended: a restarted or resumed cell keeps its earlier attempts' output
         log.write(header)
         log.flush()
         proc = subprocess.Popen(cmd, cwd=cwd, stdout=log, stderr=subprocess.STDOUT, env=env)

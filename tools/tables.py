@@ -19,7 +19,7 @@ import pandas as pd
 
 from tools import stats
 from tools.runs import OVERALL, describe, evaluation_se, load_run, read_train_log, seed_score
-from utils.files import atomic_output, write_text_atomic
+from utils.files import save_figure, write_text_atomic
 
 TASK_ORDER = [f'{body}maze-{maze}-navigate-v0' for body in ('point', 'ant', 'humanoid')
               for maze in ('medium', 'large', 'giant', 'teleport')]
@@ -311,12 +311,6 @@ def pyplot():
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     return plt
-
-
-def save_figure(fig, path, dpi):
-    """A PNG written atomically, like every other output here."""
-    with atomic_output(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format='png')
 
 
 def write_figure(ctx, fig, file_name, dpi):

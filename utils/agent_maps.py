@@ -18,6 +18,7 @@ import numpy as np
 from utils.datasets import load_dataset, take_episodes
 from utils.evaluation import evaluate
 from utils.maze_plots import MazeGeometry, maze_grid, plot_map_groups, plot_paths
+from utils.files import save_figure
 
 EXPLORE = 'explore_'  # DreamHIQL's explore value prefix (agents/dream_hiql.py)
 CHUNK = 4096  # grid points per network call
@@ -138,7 +139,7 @@ def make_maps(agent, envs, run_info, step, task_id=1, out_dir='.', prefix='maps'
     written = []
 
     def save(fig, picture):
-        fig.savefig(path_for(picture), dpi=110)
+        save_figure(fig, path_for(picture), dpi=110)
         written.append(path_for(picture))
 
     marks = dict(goal_xy=goal_xy, start_xy=start_xy)

@@ -1,8 +1,9 @@
 """Atomic writes and checksums, the one place files are written (standard library only).
 
 Every file the project writes (checkpoints, CSV and JSON logs, datasets, tables, figures, copied run
-logs) goes to a temporary file beside its target and is then renamed over it, so a kill leaves the
-previous file or none, never half of one. A write that fails (a full disk, a lost mount) removes its
+logs) goes to a temporary file beside its target, is flushed to disk and is then renamed over it, so a
+kill or a power cut leaves the previous file or none, never half of one; only a child process's live
+output log (:func:`open_log`) is written as it comes. tests/test_layers.py finds any other writer. A write that fails (a full disk, a lost mount) removes its
 temporary file and raises :class:`WriteError`, one line naming the file (and, for a full disk, the
 space it needed and what is free); :func:`sweep_temporaries` removes those that a killed process left.
 Checksums are sha256 hex digests.
@@ -53,13 +54,25 @@ def temporary_path(path):
     return f'{path}.tmp.{os.getpid()}'
 
 
+def _fsync(path):
+    """Flush a written file's blocks to disk, so that the rename never points at data still in a cache."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
 @contextlib.contextmanager
-def atomic_output(path):
-    """Yield a temporary path beside ``path``; on leaving, rename it to ``path``. Anything that writes to a
-    path (``open``, ``fig.savefig``, ``shutil.copyfile``) can write through it."""
+def atomic_output(path, sync=True):
+    """Yield a temporary path beside ``path``; on leaving, flush it to disk (unless the writer did, ``sync=False``)
+    and rename it to ``path``. Anything that writes to a path (``open``, ``fig.savefig``, ``shutil.copyfile``) can
+    write through it."""
     tmp = temporary_path(path)
     try:
         yield tmp
+        if sync:
+            _fsync(tmp)
         os.replace(tmp, path)
     except BaseException as e:
         _remove_quietly(tmp)
@@ -70,7 +83,7 @@ def atomic_output(path):
 
 def _write_synced(path, data, mode, newline=None):
     """``data`` into the temporary file of ``path``, flushed to disk; a failure names ``len(data)``."""
-    with atomic_output(path) as tmp:
+    with atomic_output(path, sync=False) as tmp:
         try:
             with open(tmp, mode, **({} if 'b' in mode else {'newline': newline})) as f:
                 f.write(data)
@@ -89,6 +102,24 @@ def write_text_atomic(path, text, newline=None):
     """Write ``text`` to ``path`` through :func:`atomic_output`. ``newline=''`` keeps line ends as they are
     (CSV text from the ``csv`` module)."""
     _write_synced(path, text, 'w', newline)
+
+
+def save_figure(fig, path, **savefig_kwargs):
+    """A matplotlib figure written atomically, in the format its file name ends with (``.png``, ``.pdf``)."""
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, format=os.path.splitext(path)[1][1:] or 'png', **savefig_kwargs)
+
+
+def copy_file(source, path):
+    """``source``'s bytes to ``path``, atomically."""
+    with atomic_output(path) as tmp:
+        shutil.copyfile(source, tmp)
+
+
+def open_log(path, mode='a'):
+    """A log file for a child process's output as it comes: the one writer that cannot be atomic (its output
+    has no end to wait for); appended by default, so a restarted job keeps what its earlier attempts printed."""
+    return open(path, mode)
 
 
 def sha256_bytes(data):

@@ -14,7 +14,6 @@ from typing import Any
 import jax
 import numpy as np
 
-from agents import agents
 from envs.env_utils import DatasetError, env_name_from_dataset, make_env
 from utils import run_dir as rundir
 from utils.data_setup import assemble, check_fits, device_bytes, load_datasets
@@ -58,18 +57,6 @@ class Run:
         return self.seed_agents[0], self.keys[0][0]
 
 
-def checked_agent_class(config, agent_file):
-    """The registered class of ``config.agent_name``, once its own ``check_config`` accepts the entries."""
-    if config.get('agent_name') not in agents:
-        raise UserError(f"Agent config {agent_file} names agent_name={config.get('agent_name')!r}, "
-                        f'which is not registered in agents/__init__.py ({sorted(agents)}).')
-    try:
-        agents[config.agent_name].check_config(config)
-    except ValueError as e:
-        raise UserError(str(e)) from None
-    return agents[config.agent_name]
-
-
 def data_request(opts):
     """The dataset arguments of utils.data_setup.load_datasets, from the run flags."""
     return dict(dataset_name=opts.env_name, dataset_dir=opts.dataset_dir, dataset_path=opts.dataset_path,
@@ -78,9 +65,9 @@ def data_request(opts):
                 suboptimal_seed=opts.suboptimal_seed)
 
 
-def setup(opts, config, agent_file):
-    """Validate, build data and agents, restore where asked; everything before the first update."""
-    agent_class = checked_agent_class(config, agent_file)
+def setup(opts, config, agent_class):
+    """Build data and agents (of ``agent_class``, whose check_config accepted ``config``), restore where asked;
+    everything before the first update."""
     if opts.num_seeds > 1 and jax.default_backend() == 'cpu':
         print(f'Note: on CPU, {opts.num_seeds} vmapped seeds are slower than running them one after another '
               '(0.5-0.7x measured on 2 cores; results/profile_cpu.md); --num_seeds pays on a GPU.', file=sys.stderr)
