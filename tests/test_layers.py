@@ -65,7 +65,7 @@ def allowed_dynamic_imports(root):
 
 def test_the_layer_contract_holds():
     code, out = lint(ROOT)
-    assert code == 0 and '1 kept, 0 broken' in out, out[-3000:]
+    assert code == 0 and '2 kept, 0 broken' in out, out[-3000:]
 
 
 def test_main_py_sits_beside_data_gen():
@@ -101,6 +101,7 @@ def tree_copy(tmp_path_factory):
 ESCAPES = {  # what a newcomer might add -> (files to write, the line the linter must print)
     'utils imports agents': ({'utils/escape.py': 'from agents import agents\n'}, 'utils.escape -> agents'),
     'utils imports bench': ({'utils/escape.py': 'def f():\n    import bench.bench\n'}, 'utils.escape -> bench.bench'),
+    'utils imports main.py': ({'utils/escape.py': 'import main\n'}, 'utils.escape -> main'),
     'a subfolder module': ({'utils/deep/__init__.py': '', 'utils/deep/mod.py': 'from tools import sweep\n'},
                            'utils.deep.mod -> tools.sweep'),
     'agents import data_gen': ({'agents/escape.py': 'import data_gen.online_envs\n'},
