@@ -166,6 +166,64 @@ def test_geometric_offsets_follow_the_geometric_law_and_random_goals_the_valid_r
                                np.where(np.arange(24) % 6 == 5, 0, 1 / 20), atol=0.006)
 
 
+def test_a_batch_holds_each_row_s_successor_terminal_and_reward_in_float32():
+    """next_observations is row t + 1 (compact: the next stored row; regular: the stored successor), terminals
+    and rewards are the row's, float32; gc_negative=False gives rewards = success."""
+    for compact in (True, False):
+        d = Dataset(to_layout(toy_rows([50] * 200), compact_dataset=compact))
+        batch = sample(d, sampler_config(gc_negative=False), 20000)
+        i = idx_of(batch['observations'])
+        np.testing.assert_array_equal(idx_of(batch['next_observations']), i + 1)
+        rows = np.searchsorted(idx_of(d['observations']), i)  # where each sampled row is stored
+        np.testing.assert_array_equal(batch['terminals'], d['terminals'][rows])
+        np.testing.assert_array_equal(batch['actions'], d['actions'][rows])
+        success = i == idx_of(batch['value_goals'])
+        np.testing.assert_array_equal(batch['rewards'], success.astype(np.float32))
+        assert {batch[k].dtype for k in ('terminals', 'rewards', 'masks')} == {np.dtype(np.float32)}
+        assert batch['terminals'].any() and success.any()
+
+
+def test_high_level_goals_mix_random_and_geometric_future_goals():
+    """HGCSampler: a random goal with probability actor_p_randomgoal, else a future state of the trajectory at a
+    geometric offset (actor_geom_sample) whose law is p (1 - p)^(j - 1), p = 1 - discount."""
+    d = big_dataset(10, 3000)
+    c = sampler_config(discount=0.8, actor_geom_sample=True, actor_p_randomgoal=0.3, actor_p_trajgoal=0.7)
+    batch = sample(d, c, 60000, hierarchical=True)
+    i, g = idx_of(batch['observations']), idx_of(batch['high_actor_goals'])
+    same_episode = idx_of(batch['observations'][:, 1:]) == idx_of(batch['high_actor_goals'][:, 1:])
+    assert abs(np.mean(~same_episode) - 0.3 * 0.9) < 0.01  # a random goal lands in another of the 10 episodes
+    future = same_episode & (g > i) & (g - i < 50)  # (a random goal this close is rare: 49 rows of 29990)
+    far = d.traj_ends[i] - i > 100
+    freq = np.bincount((g - i)[future & far], minlength=6)[1:6] / np.sum(far)
+    np.testing.assert_allclose(freq, 0.7 * 0.2 * 0.8 ** np.arange(5), atol=0.01)
+
+
+def test_the_dual_sampler_draws_each_half_from_its_own_dataset():
+    """DualSampler: D_high's batch with the hierarchical keys, and batch['suboptimal'] from D_low alone, of
+    suboptimal_batch_size rows, flat (actor_goals) unless the low actor trains on D_low too (low_actor_data='both':
+    then D_low's batch carries the subgoal keys, s_{min(t+k, end)} of its own episodes)."""
+    from utils.datasets import DualSampler
+
+    def marked(lengths, mark):
+        rows = toy_rows(lengths, obs_dim=3)
+        rows['observations'][:, 2] = mark
+        return device_arrays(Dataset(to_layout(rows)))
+    data = dict(high=marked([20] * 30, 0), low=marked([15] * 40, 1))
+    for low_actor_data, low_keys in (('high', {'actor_goals'}), ('both', {'low_actor_goals', 'high_actor_goals'})):
+        config = sampler_config(dataset_class='HGCDataset', suboptimal_batch_size=7, low_actor_data=low_actor_data)
+        sampler = DualSampler(config)
+        batch = jax.tree_util.tree_map(np.asarray, sampler.sample(64, jax.random.PRNGKey(0), data))
+        assert sampler.hierarchical and {'low_actor_goals', 'high_actor_targets'} <= set(batch)
+        low = batch.pop('suboptimal')
+        assert all(v.shape[0] == 64 for v in batch.values()) and all(v.shape[0] == 7 for v in low.values())
+        assert low_keys <= set(low) and not ({'low_actor_goals', 'actor_goals'} - low_keys) & set(low)
+        for half, mark in ((batch, 0), (low, 1)):
+            assert all((v[:, 2] == mark).all() for v in half.values() if v.ndim == 2 and v.shape[1] == 3)
+        if low_actor_data == 'both':
+            t = idx_of(low['observations'])
+            np.testing.assert_array_equal(idx_of(low['low_actor_goals']), np.minimum(t + 3, (t // 15) * 15 + 13))
+
+
 def test_goal_mixture_must_sum_to_one():
     from agents.config_bounds import check_goal_mixture
     with pytest.raises(ValueError, match='sum to 1'):
@@ -286,8 +344,18 @@ def test_integer_observations_and_actions_load_as_float32(tmp_path):
 
 
 def test_add_info_keeps_qpos_and_qvel(toy_file):
-    assert {'qpos', 'qvel'} <= set(load_dataset(toy_file, add_info=True))
+    d = load_dataset(toy_file, add_info=True)
+    np.testing.assert_array_equal(d['qpos'], toy_rows([5, 5])['qpos'])
+    assert d['qpos'].dtype == d['qvel'].dtype == np.float32
     assert not {'qpos', 'qvel'} & set(load_dataset(toy_file))
+
+
+def test_to_layout_defaults_to_compact_without_info_and_float32_terminals():
+    rows = toy_rows([5, 5])
+    d = to_layout(rows)
+    assert 'valids' in d and 'next_observations' not in d and 'qpos' not in d
+    for layout in (d, to_layout(rows, compact_dataset=False)):
+        assert layout['terminals'].dtype == np.float32
 
 
 # --- whole episodes: bounds, subsets, merging -----------------------------------------------------------------
