@@ -23,7 +23,7 @@ RUNS = f'{SOURCE}/runs'
 CALLS = [([f'{RUNS}/table1_cpu', f'{RUNS}/table3_cpu'], ['table3', 'table1', 'curves', 'figs45'], [])] + [
     ([f'{RUNS}/{name}_cpu', f'{RUNS}/table1_cpu'], [name], ['--seeds=0,1,2', '--groups_csv='])
     for name in ('fig3', 'fig6', 'table2', 'ablation')] + [
-    ([f'{RUNS}/long_cpu_long', f'{RUNS}/table1_cpu'], ['long'], ['--groups_csv='])]
+    ([f'{RUNS}/long_cpu_long', f'{RUNS}/table1_cpu'], ['long'], ['--seeds=0,1,2', '--groups_csv='])]
 
 
 def recorded_commit(name):
