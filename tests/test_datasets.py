@@ -115,15 +115,17 @@ def test_geometric_offsets_stay_in_trajectory_with_the_right_mean():
 
 
 def test_uniform_future_goals_give_ends_half_weight():
+    """OGBench's rounded uniform on (i, end], for the flat actor's goals and the high-level actor's alike."""
     d = big_dataset(2000, 5)  # episodes of 4 valid rows: from row 0 the end is 3 rows ahead
     c = sampler_config(actor_p_trajgoal=1.0)
-    batch = sample(d, c, 60000)
-    i, g = idx_of(batch['observations']), idx_of(batch['actor_goals'])
-    first = (i % 5) == 0
-    freq = np.bincount(g[first] - i[first], minlength=4)[1:] / first.sum()
-    np.testing.assert_allclose(freq, [0.25, 0.5, 0.25], atol=0.02)
-    last = i == d.traj_ends[i]
-    np.testing.assert_array_equal(g[last], i[last])
+    for hierarchical, key in ((False, 'actor_goals'), (True, 'high_actor_goals')):
+        batch = sample(d, c, 60000, hierarchical=hierarchical)
+        i, g = idx_of(batch['observations']), idx_of(batch[key])
+        first = (i % 5) == 0
+        freq = np.bincount(g[first] - i[first], minlength=4)[1:] / first.sum()
+        np.testing.assert_allclose(freq, [0.25, 0.5, 0.25], atol=0.02)
+        last = i == d.traj_ends[i]
+        np.testing.assert_array_equal(g[last], i[last])
 
 
 def test_final_state_is_never_sampled_or_a_goal():
@@ -169,8 +171,8 @@ def test_geometric_offsets_follow_the_geometric_law_and_random_goals_the_valid_r
 def test_a_batch_holds_each_row_s_successor_terminal_and_reward_in_float32():
     """next_observations is row t + 1 (compact: the next stored row; regular: the stored successor), terminals
     and rewards are the row's, float32; gc_negative=False gives rewards = success."""
-    for compact in (True, False):
-        d = Dataset(to_layout(toy_rows([50] * 200), compact_dataset=compact))
+    for compact in (True, False):  # 100 valid rows, each drawn ~200 times (the last one included)
+        d = Dataset(to_layout(toy_rows([6] * 20), compact_dataset=compact))
         batch = sample(d, sampler_config(gc_negative=False), 20000)
         i = idx_of(batch['observations'])
         np.testing.assert_array_equal(idx_of(batch['next_observations']), i + 1)
@@ -209,13 +211,17 @@ def test_the_dual_sampler_draws_each_half_from_its_own_dataset():
         rows['observations'][:, 2] = mark
         return device_arrays(Dataset(to_layout(rows)))
     data = dict(high=marked([20] * 30, 0), low=marked([15] * 40, 1))
-    for low_actor_data, low_keys in (('high', {'actor_goals'}), ('both', {'low_actor_goals', 'high_actor_goals'})):
-        config = sampler_config(dataset_class='HGCDataset', suboptimal_batch_size=7, low_actor_data=low_actor_data)
+    cases = (('high', {'actor_goals'}, 7), ('both', {'low_actor_goals', 'high_actor_goals'}, 7),
+             ('high', {'actor_goals'}, None))
+    for low_actor_data, low_keys, low_size in cases:
+        config = sampler_config(dataset_class='HGCDataset', suboptimal_batch_size=low_size,
+                                low_actor_data=low_actor_data)
         sampler = DualSampler(config)
         batch = jax.tree_util.tree_map(np.asarray, sampler.sample(64, jax.random.PRNGKey(0), data))
         assert sampler.hierarchical and {'low_actor_goals', 'high_actor_targets'} <= set(batch)
         low = batch.pop('suboptimal')
-        assert all(v.shape[0] == 64 for v in batch.values()) and all(v.shape[0] == 7 for v in low.values())
+        assert all(v.shape[0] == 64 for v in batch.values())
+        assert all(v.shape[0] == (low_size or 64) for v in low.values())  # unset: the batch size
         assert low_keys <= set(low) and not ({'low_actor_goals', 'actor_goals'} - low_keys) & set(low)
         for half, mark in ((batch, 0), (low, 1)):
             assert all((v[:, 2] == mark).all() for v in half.values() if v.ndim == 2 and v.shape[1] == 3)
