@@ -132,6 +132,9 @@ def test_unknown_agent_file_and_config_key(data_dir, tmp_path):
                              ['--agent.no_such_key: agents/hiql.py has no config entry', "'no_such_key'"]),
                             (['--agent=agents/gcbc.py', '--agent.novelty_hidden_dims=(8,)'],
                              ['--agent.novelty_hidden_dims: agents/gcbc.py has no config entry']),
+                            (['--agent.lr=1e-3', '--agent.batch_sise=8'],
+                             ["--agent.batch_sise: agents/hiql.py has no config entry 'batch_sise' (did you mean "
+                              "'batch_size'?); known entries: actor_geom_sample,"]),
                             (['--agent=README.md'], ['--agent=README.md could not be read as an agent config (',
                                                      'an agent file defines get_config()']),
                             (['--agent=agents/__init__.py'], ["has no attribute 'get_config'"])):

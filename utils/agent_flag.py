@@ -6,7 +6,9 @@ end in its traceback. Here each is one ``error:`` line naming the fix (exit code
 :func:`overridden_keys` tells a preset which entries the command line set, from the flag itself.
 """
 
+import difflib
 import os
+import sys
 
 from absl import flags
 from ml_collections import config_flags
@@ -14,19 +16,19 @@ from ml_collections import config_flags
 from utils.validation import fail, one_line_flags_parser
 
 
-def _entries_message(key, path):
-    """The unknown-key line, listing the file's entries (read again only on this error path)."""
+def _unknown_key_line(argv, path):
+    """The unknown-key line: the first ``--agent.KEY`` of ``argv`` that ``path``'s config lacks, the nearest
+    entry and the file's entries (the file is read again only on this error path)."""
+    given = [arg.split('=', 1)[0][len('--agent.'):] for arg in argv if arg.startswith('--agent.')]
     try:
-        known = ', '.join(sorted(config_flags.config_flags._LoadConfigModule('agent_entries', path).get_config()))
+        known = sorted(config_flags.config_flags._LoadConfigModule('agent_entries', path).get_config())
     except Exception:  # noqa: BLE001 (the listing is a courtesy; the line names the key either way)
-        known = f'see get_config() in {path}'
-    return f'--agent.{key}: {path} has no config entry {key!r}; known entries: {known}.'
-
-
-def _key_of(error):
-    """The config key an ml_collections KeyError / AttributeError names (its text is the quoted key)."""
-    text = str(error).strip('"\'')
-    return text.split("'")[0] if "'" in text else text
+        known = None
+    unknown = [key for key in given if known is None or key.split('.', 1)[0] not in known] or given or ['?']
+    key = unknown[0].split('.', 1)[0]
+    near = difflib.get_close_matches(key, known or [], n=1, cutoff=0.8)
+    return (f'--agent.{key}: {path} has no config entry {key!r}' + (f' (did you mean {near[0]!r}?)' if near else '')
+            + f"; known entries: {', '.join(known) if known else f'see get_config() in {path}'}.")
 
 
 def _agent_file_line(path, error):
@@ -42,7 +44,7 @@ def define_agent_flag(default, flag_values=flags.FLAGS):
     try:
         config_flags.DEFINE_config_file('agent', default, lock_config=False, flag_values=flag_values)
     except (KeyError, AttributeError) as e:
-        fail(_entries_message(_key_of(e), default))
+        fail(_unknown_key_line(sys.argv, default))
     except Exception as e:  # noqa: BLE001 (the default file itself fails to load)
         fail(_agent_file_line(default, e))
 
@@ -65,7 +67,7 @@ def parse_flags(argv, flag_values=flags.FLAGS):
         args = one_line_flags_parser(argv)
     except (KeyError, AttributeError) as e:  # --agent.KEY that the named file lacks, or no get_config at all
         path = _named_file(argv, flag_values)
-        fail(_agent_file_line(path, e) if 'get_config' in str(e) else _entries_message(_key_of(e), path))
+        fail(_agent_file_line(path, e) if 'get_config' in str(e) else _unknown_key_line(argv, path))
     except Exception as e:  # noqa: BLE001 (the named file is not Python, or defines no get_config)
         fail(_agent_file_line(_named_file(argv, flag_values), e))
     try:
