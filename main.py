@@ -164,9 +164,9 @@ def train(_):
                 log.train.log(metrics, step)
                 log.wandb.log(metrics, step)
             if step == 1 or step % FLAGS.eval_interval == 0 or step == FLAGS.train_steps:
-                metrics, media = runlib.eval_metrics(run, i, seed_agent, envs, hooks, step)
-                log.eval.log(metrics, step)
-                log.wandb.log({**metrics, **media}, step)
+                metrics = runlib.eval_metrics(run, i, seed_agent, envs)
+                log.eval.log(metrics, step)  # before the hooks: a hook that fails leaves the scores written
+                log.wandb.log({**metrics, **runlib.hook_media(run, i, seed_agent, envs, hooks, step)}, step)
                 last_eval[i] = (step, metrics)
                 bar.set_postfix(success=f"{metrics['evaluation/overall_success']:.3f}")
             runlib.save(run, i, seed_agent, step, train_time)

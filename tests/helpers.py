@@ -94,13 +94,13 @@ def batch_drawer(config, high, low=None, batch_size=None):
     import jax
 
     from utils.datasets import SAMPLERS, DualSampler, device_arrays
+    from utils.train_loop import sample_batch
     if low is None:
         sampler, data = SAMPLERS[config['dataset_class']](config), device_arrays(high)
     else:
         sampler, data = DualSampler(config), dict(high=device_arrays(high), low=device_arrays(low))
     data, size = jax.device_put(data), batch_size or config['batch_size']
-    sample = jax.jit(lambda key: sampler.sample(size, key, data))
-    return lambda seed: sample(jax.random.PRNGKey(seed))
+    return lambda seed: sample_batch(jax.random.PRNGKey(seed), data, sampler, size)
 
 
 class MainResult:

@@ -43,7 +43,7 @@ def define_agent_flag(default, flag_values=flags.FLAGS):
     """``--agent`` (default ``default``); an unknown ``--agent.KEY`` of the default file is one line here."""
     try:
         config_flags.DEFINE_config_file('agent', default, lock_config=False, flag_values=flag_values)
-    except (KeyError, AttributeError) as e:
+    except (KeyError, AttributeError):
         fail(_unknown_key_line(sys.argv, default))
     except Exception as e:  # noqa: BLE001 (the default file itself fails to load)
         fail(_agent_file_line(default, e))

@@ -3,9 +3,10 @@
 Every file the project writes (checkpoints, CSV and JSON logs, datasets, tables, figures, copied run
 logs) goes to a temporary file beside its target, is flushed to disk and is then renamed over it, so a
 kill or a power cut leaves the previous file or none, never half of one; only a child process's live
-output log (:func:`open_log`) is written as it comes. tests/test_layers.py finds any other writer. A write that fails (a full disk, a lost mount) removes its
-temporary file and raises :class:`WriteError`, one line naming the file (and, for a full disk, the
-space it needed and what is free); :func:`sweep_temporaries` removes those that a killed process left.
+output log (:func:`open_log`) is written as it comes. tests/test_layers.py finds any other writer. A
+write that fails (a full disk, a lost mount) removes its temporary file and raises :class:`WriteError`,
+one line naming the file (and, for a full disk, the space it needed and what is free);
+:func:`sweep_temporaries` removes those that a killed process left.
 Checksums are sha256 hex digests.
 """
 

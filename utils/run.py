@@ -189,19 +189,24 @@ def train_metrics(run, i, seed_agent, info, num_steps, chunk_time, train_time, s
     return metrics
 
 
-def eval_metrics(run, i, seed_agent, envs, hooks, step):
-    """Seed ``i``'s eval.csv row (success per task and overall, the evaluation's seconds), then the hooks' media."""
+def eval_metrics(run, i, seed_agent, envs):
+    """Seed ``i``'s eval.csv row: success per task and overall, and the evaluation's seconds."""
     opts, t0 = run.opts, time.time()
     task_ids = None if opts.eval_tasks is None else list(range(1, opts.eval_tasks + 1))
     metrics = evaluate_all_tasks(seed_agent, envs, opts.eval_episodes, seed=run.seeds[i],
                                  temperature=opts.eval_temperature, eval_tasks=task_ids,
                                  eval_gaussian=opts.eval_gaussian)
     metrics['time/eval_time'] = time.time() - t0
+    return metrics
+
+
+def hook_media(run, i, seed_agent, envs, hooks, step):
+    """Run each evaluation hook for seed ``i``; the W&B media they return, merged."""
     media = {}
     for hook in hooks:
         found = hook(seed_agent, envs, run.run_dirs[i], step)
         media.update(found if isinstance(found, dict) else {})
-    return metrics, media
+    return media
 
 
 def eval_hooks(opts):
