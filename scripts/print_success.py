@@ -8,21 +8,21 @@ evaluation tasks and the overall success rate at the run's last evaluation step.
 then prints, seed by seed, the overall success of the quickstart's three arms (run directories
 ``hiql_dhigh_sdN``, ``hiql_merged_sdN``, ``dreamhiql_sdN``) in DIR, e.g. the committed runs of the
 default setting, and in how many seeds the merged data is below each of the other two arms.
-``--committed=TASK`` prints what the committed CPU-preset results (``results/cpu/table3.csv`` and its
-``_stats.csv``) say about TASK: each arm's mean with its interval, and the probabilities of improvement.
+``--committed=TASK`` prints what the committed CPU-preset results (``results/cpu/table3.csv``) say about
+TASK: each arm's mean with its interval, and the probabilities of improvement.
 """
 
+import csv
 import os
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from tools.tables import read_table_csv  # noqa: E402
 from utils.log_utils import read_csv  # noqa: E402
 
 TABLE3 = os.path.join(ROOT, 'results', 'cpu', 'table3.csv')
-ARMS = (('hiql', 'HIQL(D_high)'), ('hiql_merged', 'HIQL(merged)'), ('dream_hiql', 'DreamHIQL'))
+ARMS = (('HIQL on D_high', 'HIQL(D_high)'), ('HIQL merged', 'HIQL(merged)'), ('DreamHIQL', 'DreamHIQL'))
 QUICKSTART_ARMS = (('hiql_dhigh', 'HIQL(D_high)'), ('hiql_merged', 'HIQL(merged)'), ('dreamhiql', 'DreamHIQL'))
 
 
@@ -80,21 +80,17 @@ def seed_lines(runs_dir):
 
 def committed_lines(task, table_path=TABLE3):
     """Lines saying what the committed CPU-preset Table 3 holds for ``task`` (none if it has no row)."""
-    rows = [r for r in read_table_csv(table_path) if r['task'] == task]
-    if not rows:
+    with open(table_path, newline='') as f:
+        rows = [r for r in csv.DictReader(line for line in f if not line.startswith('#')) if r['task'] == task]
+    cells = {r['arm']: r for r in rows if r['kind'] == 'cell' and r['mean']}
+    if not cells:
         return []
-    row = rows[0]
-    cells = [f"{label} {float(row[f'{key}_mean']):.1f} [{float(row[f'{key}_ci_lo']):.1f}, "
-             f"{float(row[f'{key}_ci_hi']):.1f}] (n={row[f'{key}_n']})"
-             for key, label in ARMS if row.get(f'{key}_mean')]
+    text = [f"{label} {float(cells[arm]['mean']):.1f} [{float(cells[arm]['lo']):.1f}, {float(cells[arm]['hi']):.1f}] "
+            f"(n={cells[arm]['n']})" for arm, label in ARMS if arm in cells]
     lines = [f'Committed CPU-preset result on {task} (50k updates, 2x256 MLPs, batch 256; '
-             f'{os.path.relpath(table_path, ROOT)}): ' + ', '.join(cells) + '.']
-    stats_path = table_path.replace('.csv', '_stats.csv')
-    for r in read_table_csv(stats_path) if os.path.exists(stats_path) else []:
-        if r['kind'] == 'improvement' and r['task'] == task:
-            lines.append(f"  P({r['column']} > {r['versus']}) = {float(r['point']):.2f} "
-                         f"[{float(r['lo']):.2f}, {float(r['hi']):.2f}]")
-    return lines
+             f'{os.path.relpath(table_path, ROOT)}): ' + ', '.join(text) + '.']
+    return lines + [f"  P({r['arm']} > {r['versus']}) = {float(r['point']):.2f} [{float(r['lo']):.2f}, "
+                    f"{float(r['hi']):.2f}]" for r in rows if r['kind'] == 'improvement']
 
 
 def main(args):

@@ -32,3 +32,10 @@ def test_describe_names_this_process_software_and_hardware(tmp_path):
     assert e['cpu'] and e['python'].count('.') == 2
     environment.record(str(tmp_path), e)
     assert json.load(open(tmp_path / environment.FILE)) == [json.loads(json.dumps(e))]
+
+
+def test_checkout_commit_outside_git_is_unknown(tmp_path, monkeypatch):
+    from utils import environment
+    assert environment.checkout_commit() != 'unknown'  # this checkout
+    monkeypatch.setattr(environment, 'REPO_ROOT', str(tmp_path))
+    assert environment.checkout_commit() == 'unknown' and environment.checkout_commit(mark_dirty=True) == 'unknown'

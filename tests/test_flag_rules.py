@@ -378,7 +378,7 @@ NO_BOUNDS = {
     'data_gen/report.py': dict(dataset_names='names parsed by the report: a name of no maze is one error line'),
     'bench/device_check.py': dict(commit='free text, only written into the report'),
     'tools/aggregate.py': dict(
-        table='parse_tables: "unknown --table ...; choose from ..."', groups_csv='a file name inside --out_dir',
+        table='parse_tables: "unknown --table ...; choose from ..."',
         seeds='parse_seeds: "--seeds must be comma-separated integers ..."'),
     'tools/sweep.py': dict(
         experiment='free text: the run group name', cell='parse_cell: one error line naming the bad cell',

@@ -262,3 +262,11 @@ def test_the_flag_helpers_and_the_one_line_errors_import_in_one_direction():
         assert not {m for m in imported_modules(os.path.join(ROOT, 'utils', leaf)) if m.startswith(project)}
     assert not {m for m in imported_modules(os.path.join(ROOT, 'utils', 'validation.py'))
                 if m.startswith(project) and not m.startswith(('utils.flag_defs', 'utils.files'))}
+
+
+def test_no_module_shadows_the_standard_library():
+    """A script run by path (``python tools/plot_maps.py``) has its folder first on sys.path: a module there named
+    like a standard-library one (a ``numbers.py``) would be imported by numpy in its place."""
+    clashes = [path for path in glob.glob(os.path.join(ROOT, '*', '*.py')) + glob.glob(os.path.join(ROOT, '*.py'))
+               if '.venv' not in path and os.path.basename(path)[:-3] in sys.stdlib_module_names]
+    assert clashes == []

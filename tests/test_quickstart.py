@@ -40,12 +40,11 @@ def test_no_committed_seeds_is_said_not_raised(tmp_path):
 
 def test_committed_lines_are_table3s_row(tmp_path):
     table = tmp_path / 'table3.csv'
-    table.write_text('# command: x\ntask,preset,hiql_merged_mean,hiql_merged_n,hiql_merged_ci_lo,hiql_merged_ci_hi,'
-                     'hiql_mean,hiql_n,hiql_ci_lo,hiql_ci_hi,dream_hiql_mean,dream_hiql_n,dream_hiql_ci_lo,'
-                     'dream_hiql_ci_hi\nm-navigate-v0,cpu,60,3,60,60,75.6,3,72.8,80,77.6,3,75.2,79.2\n')
-    (tmp_path / 'table3_stats.csv').write_text(
-        'kind,column,versus,task,point,lo,hi\nimprovement,DreamHIQL,HIQL merged,m-navigate-v0,1,1,1\n'
-        'improvement,DreamHIQL,HIQL merged,other-v0,0,0,0\ntask,DreamHIQL,,m-navigate-v0,77.6,75.2,79.2\n')
+    table.write_text('# command: x\nkind,task,preset,arm,versus,n,mean,lo,hi,point\n'
+                     'cell,m-navigate-v0,cpu,HIQL merged,,3,60,60,60,\ncell,m-navigate-v0,cpu,HIQL on D_high,,3,75.6,72.8,80,\n'
+                     'cell,m-navigate-v0,cpu,DreamHIQL,,3,77.6,75.2,79.2,\n'
+                     'improvement,m-navigate-v0,cpu,DreamHIQL,HIQL merged,3,,1,1,1\n'
+                     'improvement,other-v0,cpu,DreamHIQL,HIQL merged,3,,0,0,0\n')
     lines = print_success.committed_lines('m-navigate-v0', str(table))
     assert lines[0].endswith('HIQL(D_high) 75.6 [72.8, 80.0] (n=3), HIQL(merged) 60.0 [60.0, 60.0] (n=3), '
                              'DreamHIQL 77.6 [75.2, 79.2] (n=3).')

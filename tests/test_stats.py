@@ -2,7 +2,8 @@
 
 Each test can fail when the bootstrap is wrong: no resampling gives a zero-width interval, resampling
 without replacement gives the point, pooling the tasks' strata changes the two-task interval, and
-swapping X and Y flips the probability of improvement.
+swapping X and Y flips the probability of improvement; and the vectorised resamples must give rliable's own
+digits, to the last bit.
 """
 
 import itertools
@@ -12,7 +13,7 @@ import numpy as np
 import pytest
 from rliable import metrics
 
-from tools import stats
+from tools import render, stats
 
 REPS = 10_000
 
@@ -88,7 +89,7 @@ def test_improvement_interval_by_enumeration():
     0.5, 1; so the point is 0.5 and the 95 % interval [0, 1]: no detectable difference."""
     est = stats.improvement([1.0, 2.0], [1.5, 1.5])
     assert (est.point, est.lo, est.hi) == (0.5, 0.0, 1.0)
-    assert 'no detectable difference' in stats.improvement_text(est)
+    assert 'no detectable difference' in render.improvement_text(est, 2)
 
 
 def test_improvement_direction_and_exact_three_by_three():
@@ -110,32 +111,7 @@ def test_improvement_direction_and_exact_three_by_three():
     assert swapped.point == pytest.approx(1 - est.point)
     assert (swapped.lo, swapped.hi) == (0.0, pytest.approx(8 / 9, abs=1e-12))  # P(Y > X) = 1 - P(X > Y) per resample
     better = stats.improvement([0.7, 0.8, 0.9], [0.1, 0.2, 0.3])
-    assert (better.point, better.lo, better.hi) == (1.0, 1.0, 1.0) and 'better' in stats.improvement_text(better)
-
-
-def exact_profile_band(scores, taus):
-    """(lowest, highest) share of runs above each tau over every stratified resample (runs within each task)."""
-    runs, tasks = scores.shape
-    shares = []
-    for picks in itertools.product(itertools.product(range(runs), repeat=runs), repeat=tasks):
-        resample = np.stack([scores[list(p), t] for t, p in enumerate(picks)], axis=1)
-        shares.append([(resample > tau).mean() for tau in taus])
-    return np.min(shares, axis=0), np.max(shares, axis=0)
-
-
-def test_profile_point_is_share_above_tau():
-    """Two runs of two tasks: 4 x 4 equally likely resamples, each of mass 1/16 > 2.5 %, so the 95 % band is
-    exactly the lowest and highest share over them. Task 1 (0.1, 0.3) moves the share at tau = 0.2, task 2
-    (0.5, 0.9) at tau = 0.6; at tau = 0.3 and 0.4 no resample changes it (a resampling of tasks would)."""
-    scores = np.array([[0.1, 0.5], [0.3, 0.9]])
-    taus = [0.0, 0.2, 0.3, 0.4, 0.6, 0.95]
-    prof, lo, hi = stats.profile(scores, taus)
-    assert list(prof) == [1.0, 0.75, 0.5, 0.5, 0.25, 0.0]  # strictly above: 0.3 is not above tau = 0.3
-    band = exact_profile_band(scores, taus)
-    np.testing.assert_array_equal(band[0], [1.0, 0.5, 0.5, 0.5, 0.0, 0.0])
-    np.testing.assert_array_equal(band[1], [1.0, 1.0, 0.5, 0.5, 0.5, 0.0])
-    np.testing.assert_array_equal(lo, band[0])
-    np.testing.assert_array_equal(hi, band[1])
+    assert (better.point, better.lo, better.hi) == (1.0, 1.0, 1.0) and 'better' in render.improvement_text(better, 3)
 
 
 def test_same_seed_same_digits_and_global_rng_untouched():
@@ -169,63 +145,32 @@ def test_t_interval_closed_form():
         stats.t_interval([0.1])
 
 
-class Cell:
-    """A stand-in for ``tools.tables.Group``: the per-seed scores and what the over-tasks rows read of them."""
-
-    def __init__(self, scores):
-        self.scores, self.n, self.mean = np.array(scores, float), len(scores), float(np.mean(scores))
-
-    def seed_scores(self):
-        return dict(enumerate(self.scores))
 
 
-def test_one_seed_arms_get_no_verdict_and_leave_the_over_tasks_row():
-    """With one seed in an arm the bootstrap has nothing to resample: no 'better'/'worse', and such a task is
-    left out of the estimate over tasks (which would otherwise cut every task to one seed)."""
-    from tools import tables
-
-    x = {('maze-a', 'cpu'): Cell([0.6, 0.7, 0.8]), ('maze-b', 'cpu'): Cell([0.5, 0.6, 0.7]),
-         ('maze-c', 'cpu'): Cell([0.9])}
-    y = {('maze-a', 'cpu'): Cell([0.1, 0.2, 0.3]), ('maze-b', 'cpu'): Cell([0.1, 0.2, 0.3]),
-         ('maze-c', 'cpu'): Cell([0.1])}
-    columns = [('X', x), ('Y', y)]
-    md, out = tables._improvement_rows(columns, [('X', 'Y')], [('cpu', 'maze')],
-                                       tables._task_improvements(columns, [('X', 'Y')]))
-    # Every X seed beats every Y seed in maze-a and maze-b: P(X > Y) = 1 in every resample, so [1.00, 1.00];
-    # the over-tasks row is over those two (mean difference (50 + 40) / 2).
-    assert md == [['X vs Y', 'maze-a (cpu)', '3, 3', '+50.0', '1.00 [1.00, 1.00] (better)', '2'],
-                  ['X vs Y', 'maze-b (cpu)', '3, 3', '+40.0', '1.00 [1.00, 1.00] (better)', '2'],
-                  ['X vs Y', 'maze-c (cpu)', '1, 1', '+80.0', '1.00 (one seed in an arm: no interval, no verdict)',
-                   '—'],
-                  ['X vs Y', 'all 2 maze tasks (cpu)', '3, 3', '+45.0', '1.00 [1.00, 1.00] (better)', '—']]
-    assert [row[3] for row in out] == ['maze-a', 'maze-b', 'maze-c', '2 maze tasks']
-    assert [row[8:11] for row in out] == [['1', '1', '1']] * 2 + [['1', '', '']] + [['1', '1', '1']]  # point, lo, hi
+def rliable_estimate(data, func):
+    from rliable import library as rly
+    with stats.seeded_global_numpy(0):
+        point, ci = rly.get_interval_estimates({'x': data}, lambda *s: np.array([func(*s)]), reps=2000)
+    return stats.Estimate(float(point['x'][0]), float(ci['x'][0, 0]), float(ci['x'][1, 0]))
 
 
-def test_estimates_over_tasks_stay_within_a_suite():
-    """A pointmaze and an antmaze task are never averaged together: one over-tasks row per suite, each over
-    its own tasks; the pointmaze row's mean is the mean of its two tasks' runs (0.5 and 0.3), not 0.9's."""
-    from tools import tables
-
-    x = {('pointmaze-a', 'cpu'): Cell([0.5, 0.5]), ('pointmaze-b', 'cpu'): Cell([0.3, 0.3]),
-         ('antmaze-a', 'cpu'): Cell([0.9, 0.9])}
-    assert tables.scopes_of([('X', x)]) == [('cpu', 'antmaze'), ('cpu', 'pointmaze')]
-    md, _ = tables._aggregate_rows([('X', x)], tables.scopes_of([('X', x)]))
-    assert [row[:5] for row in md] == [['X', 'antmaze', 'cpu', 1, '0,1'], ['X', 'pointmaze', 'cpu', 2, '0,1']]
-    # every resample of constant runs is the runs: zero-width intervals, the IQM of two equal values the same
-    assert [row[5:] for row in md] == [['90.0 [90.0, 90.0]'] * 2, ['40.0 [40.0, 40.0]'] * 2]
+@pytest.mark.parametrize('shape', [(3, 1), (8, 1), (3, 4), (5, 3), (8, 2)])
+def test_intervals_are_rliables_to_the_last_bit(shape):
+    """The same global-RNG draws as rliable's StratifiedBootstrap, in one call: every digit equal."""
+    scores = np.round(np.random.default_rng(sum(shape)).random(shape), 3)
+    assert stats.interval(scores, reps=2000) == rliable_estimate(scores, metrics.aggregate_mean)
+    assert stats.interval(scores, 'iqm', reps=2000) == rliable_estimate(scores, metrics.aggregate_iqm)
 
 
-def test_one_seed_prints_no_interval():
-    """From one seed the bootstrap has nothing to resample: cells and over-tasks rows show the point alone,
-    as the caption says, while two seeds show their interval."""
-    from tools import tables
+@pytest.mark.parametrize('nx,ny,tasks', [(3, 3, 1), (3, 3, 4), (8, 3, 1), (3, 5, 2)])
+def test_improvement_is_rliables_to_the_last_bit(nx, ny, tasks):
+    """Equal run counts share one draw per resample; unequal ones are drawn call by call, as rliable does."""
+    rng = np.random.default_rng(nx * ny + tasks)
+    x, y = np.round(rng.random((nx, tasks)), 2), np.round(rng.random((ny, tasks)), 2)
+    assert stats.improvement(x, y, reps=2000) == rliable_estimate([x, y], metrics.probability_of_improvement)
 
-    one = {('pointmaze-a', 'cpu'): Cell([0.5]), ('pointmaze-b', 'cpu'): Cell([0.3])}
-    md, out = tables._aggregate_rows([('X', one)], tables.scopes_of([('X', one)]))
-    assert md[0][4:] == ['0', '40.0', '40.0']
-    assert out[0][8:14] == ['40', '', '', '40', '', '']  # CSV: the point, no bounds
-    two = {('pointmaze-a', 'cpu'): Cell([0.5, 0.7])}
-    md, _ = tables._aggregate_rows([('X', two)], tables.scopes_of([('X', two)]))
-    # resamples of (0.5, 0.7): both 0.5 or both 0.7 with probability 1/4 each, so the band is [50, 70]
-    assert md[0][5:] == ['60.0 [50.0, 70.0]'] * 2
+
+def test_exact_mann_whitney_p():
+    """Three runs against three, X all above: 1 of the C(6, 3) = 20 orderings is as extreme each way, p = 2/20."""
+    assert stats.exact_p([0.7, 0.8, 0.9], [0.1, 0.2, 0.3]) == pytest.approx(0.1)
+    assert stats.exact_p([0.5], [0.1, 0.2]) is None

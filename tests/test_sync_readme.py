@@ -6,33 +6,10 @@ import pytest
 
 from tools import sync_readme
 
-SOURCE = """# Table 1
-
-| task | a |
-| --- | --- |
-| t | 1 |
-
-## By agent
-
-| agent | t |
-| --- | --- |
-| A | 1.0 ± 0.0 (n=1) |
-| B | 2.0 ± 0.5 (n=2) |
-
-## Unfinished or missing runs
-
-None.
-"""
-README = """# Project
-
-Intro.
-
-<!-- synced from results/t1.md "By agent" -->
-| old | table |
-<!-- end synced -->
-
-Reading: kept as written.
-"""
+SOURCE = ('# Table 1\n\n| task | a |\n| --- | --- |\n| t | 1 |\n\n## By agent\n\n| agent | t |\n| --- | --- |\n'
+          '| A | 1.0 ± 0.0 (n=1) |\n| B | 2.0 ± 0.5 (n=2) |\n\n## Unfinished or missing runs\n\nNone.\n')
+README = ('# Project\n\nIntro.\n\n<!-- synced from results/t1.md "By agent" -->\n| old | table |\n<!-- end synced -->\n\n'
+          'Reading: kept as written.\n')
 
 
 def write(path, text):
@@ -76,10 +53,3 @@ def test_repository_readme_shows_the_committed_tables():
     assert sync_readme.BLOCK.search(text), 'README.md has no synced block'
     _, stale = sync_readme.synced(text)
     assert stale == []
-
-
-def test_checkout_commit_outside_git_is_unknown(tmp_path, monkeypatch):
-    from utils import environment
-    assert environment.checkout_commit() != 'unknown'  # this checkout
-    monkeypatch.setattr(environment, 'REPO_ROOT', str(tmp_path))
-    assert environment.checkout_commit() == 'unknown' and environment.checkout_commit(mark_dirty=True) == 'unknown'

@@ -1,6 +1,9 @@
-"""Experiment tooling. Sweeps: ``tools.cells`` (what to run: tasks, per-task overrides, commands) and
-``tools.sweep`` (how: shards, skip-finished, worker pool, Ray). Results: ``tools.runs`` (reading run
-directories), ``tools.stats`` (rliable intervals), ``tools.tables`` (the runs as a DataFrame, grouping, rendering),
-``tools.paper_tables`` (each paper table's layout; the published numbers in ``published.json``, the captions in
-``captions.txt``), ``tools.aggregate`` (their command line) and ``tools.rebuild`` (results/cpu rebuilt from its
-committed runs). Also ``tools.mechanism``, ``tools.plot_maps``, ``tools.progress``, ``tools.export_runs``."""
+"""Tools around main.py: sweeps (``tools.cells``, ``tools.sweep``, ``tools.progress``) and the results layer.
+
+The results layer: ``tools.runs`` (run directories, finished or not), ``tools.frame`` (every run as rows of one
+pandas DataFrame, scored and grouped by seed), ``tools.tables`` (each table declared as data, the published
+numbers in ``published.json``, the captions in ``captions.txt``), ``tools.render`` (one renderer: Markdown, CSV,
+figures), ``tools.stats`` (rliable's intervals and P(X > Y), the exact Mann-Whitney p), ``tools.aggregate`` (the
+command line), ``tools.rebuild`` (results/cpu from its committed runs), ``tools.number_check`` (the check that every
+number survives a rebuild), ``tools.mechanism``, ``tools.export_runs``, ``tools.sync_readme``. Also
+``tools.plot_maps``, ``tools.render_run``, ``tools.flag_docs``, ``tools.doc_links``."""

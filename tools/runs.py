@@ -4,20 +4,19 @@ A run directory holds main.py's ``flags.json`` (``flags``, ``agent``, ``agent_fi
 ``data``) and, once it has evaluated, ``eval.csv`` and ``train.csv``. :func:`load_run`'s status is what "finished"
 means for ``tools.sweep`` and ``tools.aggregate``: ``finished`` (the last evaluation step >= ``flags.train_steps``),
 ``unfinished``, ``missing`` (no or an empty ``eval.csv``) or ``broken`` (``flags.json`` unreadable). Only the
-standard library is imported, so the sweep runner starts fast on a machine without the training stack.
+standard library is imported, so the sweep runner starts fast on a machine without the training stack; the
+results layer's DataFrame of runs is ``tools.frame``.
 """
 
 import csv
 import dataclasses
 import json
-import math
 import os
 
 from utils.run_dir import ROLLING_CHECKPOINT
 
 OVERALL = 'evaluation/overall_success'
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-LAST_K = 3  # OGBench's per-seed score: the mean of the last three evaluations
 
 
 @dataclasses.dataclass
@@ -99,37 +98,3 @@ def find_run_dirs(roots):
             raise FileNotFoundError(f'{root} is not a directory')
         found.update(os.path.normpath(d) for d, _, files in os.walk(root) if 'flags.json' in files)
     return sorted(found)
-
-
-def _scored_rows(evals):
-    """(the evaluations a score averages, its rule): the last three after step 1 (untrained) if three, else the last."""
-    trained = [r for r in evals if r['step'] > 1]
-    return (trained[-LAST_K:], 'last3') if len(trained) >= LAST_K else (evals[-1:], 'final')
-
-
-def seed_score(evals):
-    """(score in [0, 1], rule 'last3' or 'final') of one finished run: its mean overall success (OGBench's)."""
-    rows, rule = _scored_rows(evals)
-    return sum(float(r[OVERALL]) for r in rows) / len(rows), rule
-
-
-def evaluation_se(run):
-    """The standard error of a run's score from its evaluation episodes alone (tasks weigh equally, each binomial
-    over ``eval_episodes``; the scored evaluations independent); None without per-task columns or episodes."""
-    episodes = run.flags.get('eval_episodes')
-    if not episodes:
-        return None
-    rows, _ = _scored_rows(run.evals)
-    variances = []
-    for row in rows:
-        rates = [float(v) for k, v in row.items() if k.startswith('evaluation/task') and k.endswith('_success')
-                 and v != '']
-        if not rates:
-            return None
-        variances.append(sum(p * (1 - p) / episodes for p in rates) / len(rates) ** 2)
-    return math.sqrt(sum(variances)) / len(rows)
-
-
-def describe(value):
-    """Compact text of a config value for labels (tuples as 256x256)."""
-    return 'x'.join(str(v) for v in value) if isinstance(value, (list, tuple)) else str(value)

@@ -1,9 +1,10 @@
-"""Interval estimates over seeds with ``rliable`` (Agarwal et al., 2021): what a comparison can claim.
+"""Interval estimates over seeds (rliable, Agarwal et al., 2021): what a comparison can claim.
 
-Scores are per-seed success rates in [0, 1] as rliable's ``(num_runs, num_tasks)`` matrices; every estimate has a
-95 % percentile interval of rliable's stratified bootstrap (runs resampled within each task). rliable draws from
-numpy's global RNG: each estimate seeds it (``seed``) and restores its state after, so a rebuild gives the same
-digits.
+Scores are per-seed success rates in [0, 1] as rliable's ``(num_runs, num_tasks)`` matrices. Every interval is
+rliable's 95 % percentile interval of its stratified bootstrap (runs resampled within each task). rliable draws
+each resample's indices from numpy's global RNG in a Python loop, 10k resamples in about 0.5 s; :func:`_resamples`
+makes the very same draws in one call (seeded, the global state restored after) and the estimates are computed
+on all resamples at once, so the digits are rliable's (``tests/test_stats.py`` checks them against it).
 """
 
 import contextlib
@@ -11,15 +12,15 @@ import dataclasses
 import math
 
 import numpy as np
+from scipy import stats as st
 
 REPS = 10_000  # bootstrap resamples per estimate (rliable's default is 50k; tools.aggregate --reps sets it)
-PROFILE_REPS = 2_000  # resamples of a performance profile's band (51 thresholds each: slower per resample)
 CONFIDENCE = 0.95
 
 
 @contextlib.contextmanager
 def seeded_global_numpy(seed):
-    """numpy's global RNG seeded with ``seed`` inside the block, its previous state back after it."""
+    """numpy's global RNG seeded with ``seed`` inside the block (rliable draws from it), its state back after."""
     state = np.random.get_state()
     np.random.seed(seed)
     try:
@@ -42,52 +43,78 @@ class Estimate:
         return self.lo <= value <= self.hi
 
 
-def _matrix(scores):
+def matrix(scores):
     scores = np.asarray(scores, dtype=float)
     scores = scores[:, None] if scores.ndim == 1 else scores  # the runs of one task
-    if scores.ndim != 2 or scores.shape[0] < 1 or scores.shape[1] < 1:
+    if scores.ndim != 2 or min(scores.shape) < 1:
         raise ValueError(f'scores must be (num_runs, num_tasks) with at least one of each, got shape {scores.shape}')
     return scores
 
 
-def _bootstrap(data, func, reps, seed):
-    """rliable's point estimate and 95 % interval of ``func(*data)``."""
-    from rliable import library as rly
+def _resamples(arrays, reps, seed):
+    """Each array resampled ``reps`` times as rliable does: ``(reps, runs, tasks)`` each."""
+    shapes = [a.shape for a in arrays]
+    if len({r for r, _ in shapes}) > 1:  # different run counts: draw the stream rliable draws, call by call
+        with seeded_global_numpy(seed):
+            idx = [[np.random.choice(r, (r, t), replace=True) for r, t in shapes] for _ in range(reps)]
+        return [a[np.array([i[k] for i in idx]), np.arange(a.shape[1])] for k, a in enumerate(arrays)]
     with seeded_global_numpy(seed):
-        points, cis = rly.get_interval_estimates({'x': data}, lambda *s: np.array([func(*s)]), reps=reps,
-                                                 confidence_interval_size=CONFIDENCE)
-    return Estimate(float(points['x'][0]), float(cis['x'][0, 0]), float(cis['x'][1, 0]))
+        flat = np.random.choice(shapes[0][0], (reps, sum(r * t for r, t in shapes)), replace=True)
+    out, start = [], 0
+    for a in arrays:
+        idx = flat[:, start:start + a.size].reshape(reps, *a.shape)
+        out.append(a[idx, np.arange(a.shape[1])])
+        start += a.size
+    return out
+
+
+def _mean(x):  # rliable's aggregate_mean (the mean of the per-task means), over the last two axes
+    return x.mean(axis=-2).mean(axis=-1)
+
+
+def _iqm(x):
+    """rliable's aggregate_iqm (scipy's trim_mean, 25 %) of each resample: the partition vectorised, each row's
+    mean taken alone (a reduction along the rows would sum them in another order)."""
+    flat = x.reshape(-1, x.shape[-2] * x.shape[-1])
+    cut = int(0.25 * flat.shape[1])
+    middle = np.partition(flat, (cut, flat.shape[1] - cut - 1), axis=1)[:, cut:flat.shape[1] - cut]
+    values = np.array([np.mean(row) for row in middle])
+    return values[0] if x.ndim == 2 else values
+
+
+def probability_of_improvement(x, y):
+    """rliable's P(X > Y) in closed form (per task the share of (X run, Y run) pairs with X above, ties one half;
+    then the mean over tasks), over the last two axes."""
+    above = (x[..., :, None, :] > y[..., None, :, :]).mean(axis=(-3, -2))
+    ties = (x[..., :, None, :] == y[..., None, :, :]).mean(axis=(-3, -2))
+    return (above + 0.5 * ties).mean(axis=-1)
+
+
+def _estimate(func, arrays, reps, seed):
+    values = func(*_resamples(arrays, reps, seed))
+    lo, hi = np.percentile(values, [100 * (1 - CONFIDENCE) / 2, 100 * (1 + CONFIDENCE) / 2])
+    return Estimate(float(func(*arrays)), float(lo), float(hi))
 
 
 def interval(scores, metric='mean', reps=REPS, seed=0):
     """The ``metric`` ('mean' or 'iqm', the 25 % trimmed mean) over runs and tasks, with its interval."""
-    from rliable import metrics
-    funcs = dict(mean=metrics.aggregate_mean, iqm=metrics.aggregate_iqm)
+    funcs = dict(mean=_mean, iqm=_iqm)
     if metric not in funcs:
         raise ValueError(f'unknown metric {metric!r} (choose from {", ".join(funcs)})')
-    return _bootstrap(_matrix(scores), funcs[metric], reps, seed)
-
-
-def probability_of_improvement(x, y):
-    """rliable's ``metrics.probability_of_improvement`` in closed form (per task the share of (X run, Y run) pairs
-    with X above, ties one half; then the mean over tasks), ten times faster in the bootstrap."""
-    above = (x[:, None, :] > y[None, :, :]).mean(axis=(0, 1))
-    ties = (x[:, None, :] == y[None, :, :]).mean(axis=(0, 1))
-    return float(np.mean(above + 0.5 * ties))
+    return _estimate(funcs[metric], [matrix(scores)], reps, seed)
 
 
 def improvement(x, y, reps=REPS, seed=0):
     """P(X > Y) averaged over tasks, with its interval (runs of X and of Y resampled independently per task)."""
-    x, y = _matrix(x), _matrix(y)
+    x, y = matrix(x), matrix(y)
     if x.shape[1] != y.shape[1]:
         raise ValueError(f'X and Y must have the same tasks, got {x.shape[1]} and {y.shape[1]}')
-    return _bootstrap([x, y], probability_of_improvement, reps, seed)
+    return _estimate(probability_of_improvement, [x, y], reps, seed)
 
 
 def t_interval(x, confidence=CONFIDENCE):
     """The mean of paired differences ``x`` with its Student t interval (``ddof=1``): at a handful of seeds a
     percentile bootstrap's interval lies within the values' range, the t interval widens honestly."""
-    from scipy import stats as st
     x = np.asarray(x, float).ravel()
     if len(x) < 2:
         raise ValueError(f'a t interval needs at least two values, got {len(x)}')
@@ -96,26 +123,16 @@ def t_interval(x, confidence=CONFIDENCE):
     return Estimate(mean, mean - half, mean + half)
 
 
-def profile(scores, taus, reps=None, seed=0):
-    """(share of runs x tasks with score > tau, lower, upper) for each tau: a performance profile with its band."""
-    from rliable import library as rly
-    with seeded_global_numpy(seed):
-        prof, cis = rly.create_performance_profile({'x': _matrix(scores)}, np.asarray(taus, float),
-                                                   reps=PROFILE_REPS if reps is None else reps,
-                                                   confidence_interval_size=CONFIDENCE)
-    return prof['x'], cis['x'][0], cis['x'][1]
-
-
-def improvement_text(est):
-    """``0.78 [0.44, 1.00] (verdict)``: whether the interval rules out 'no difference' (0.5)."""
-    verdict = 'no detectable difference' if est.covers(0.5) else ('better' if est.lo > 0.5 else 'worse')
-    return f'{est.point:.2f} [{est.lo:.2f}, {est.hi:.2f}] ({verdict})'
+def exact_p(x, y):
+    """The two-sided exact Mann-Whitney U p-value of X against Y (scipy; None under two runs an arm)."""
+    if min(len(x), len(y)) < 2:
+        return None
+    return float(st.mannwhitneyu(x, y, alternative='two-sided', method='exact').pvalue)
 
 
 def seeds_to_detect(x, y, alpha=0.05, power=0.8):
     """Seeds per arm a two-sided two-sample t-test would need to detect the measured mean difference (normal
     approximation, pooled ddof=1 variance; ``inf`` for equal means, None under two runs an arm): a planning figure."""
-    from scipy import stats as st
     x, y = np.asarray(x, float).ravel(), np.asarray(y, float).ravel()
     if len(x) < 2 or len(y) < 2:
         return None

@@ -1,10 +1,10 @@
-"""Copy tables from results/ into README.md, so the README shows what the aggregator last wrote.
+"""Copy tables from results/ into README.md, so the README shows what the results layer last wrote.
 
     python -m tools.sync_readme            # rewrite every synced block of README.md
     python -m tools.sync_readme --check    # exit 1, naming each stale block, if README.md is out of date
 
-A synced block is the text between ``<!-- synced from results/cpu/table1.md "By agent" -->`` and
-``<!-- end synced -->``: the first Markdown table under ``## By agent`` of that file (relative to the README).
+A synced block is the text between ``<!-- synced from results/cpu/table3.md "Per seed" -->`` and
+``<!-- end synced -->``: the first Markdown table under ``## Per seed`` of that file (relative to the README).
 """
 
 import argparse
@@ -21,15 +21,10 @@ BLOCK = re.compile(r'(<!-- synced from (?P<path>\S+) "(?P<section>[^"]+)" -->\n)
 
 def section_table(text, section, where):
     """The first Markdown table (consecutive lines starting with '|') under ``## section``."""
-    lines = text.splitlines()
-    if f'## {section}' not in lines:
+    if f'\n## {section}\n' not in f'\n{text}':
         raise ValueError(f'{where} has no "## {section}" heading; rebuild it with tools.aggregate')
-    table = []
-    for line in lines[lines.index(f'## {section}') + 1:]:
-        if line.startswith('|'):
-            table.append(line)
-        elif table or line.startswith('#'):
-            break
+    lines = f'\n{text}'.split(f'\n## {section}\n', 1)[1].split('\n## ', 1)[0].splitlines()
+    table = [line for line in lines if line.startswith('|')]
     if not table:
         raise ValueError(f'{where}: no table under "## {section}"')
     return '\n'.join(table) + '\n'
@@ -42,12 +37,11 @@ def synced(readme_text, root=REPO_ROOT):
     def replace(match):
         path, section = match.group('path'), match.group('section')
         if not os.path.exists(os.path.join(root, path)):
-            raise ValueError(f'{path} (named by a synced block of the README) does not exist; '
-                             f'run tools.aggregate to write it')
+            raise ValueError(f'{path} (named by a synced block of the README) does not exist; run tools.aggregate '
+                             'to write it')
         with open(os.path.join(root, path)) as f:
             table = section_table(f.read(), section, path)
-        if table != match.group('body'):
-            stale.append(f'{path} "{section}"')
+        stale.extend([f'{path} "{section}"'] if table != match.group('body') else [])
         return match.group(1) + table + match.group(5)
 
     return BLOCK.sub(replace, readme_text), stale
@@ -66,12 +60,10 @@ def main(argv=None):
         raise SystemExit(f'error: {e}')
     if args.check and stale:
         raise SystemExit(f'error: {args.readme} is out of date for {", ".join(stale)}; run python -m tools.sync_readme')
-    if args.check:
-        print(f'{args.readme}: every synced block is up to date')
-        return 0
-    if stale:
+    if stale and not args.check:
         write_text_atomic(args.readme, new_text)
-    print(f'{args.readme}: {len(stale)} block(s) updated' + (f' ({", ".join(stale)})' if stale else ''))
+    print(f'{args.readme}: ' + ('every synced block is up to date' if not stale else
+                                f'{len(stale)} block(s) updated ({", ".join(stale)})'))
     return 0
 
 

@@ -13,7 +13,7 @@
 #                      PointMaze observation is its position, so there it equals the default)
 # Default tasks (both scales): pointmaze-large-navigate-v0 antmaze-medium-navigate-v0.
 # Environment: SEEDS, TASKS, SCALE, SHARD, DRY_RUN, WORKERS, RAY_ADDRESS (see common.sh).
-# Then: python -m tools.aggregate exp/ablation_cpu exp/table1_cpu --out_dir=results/cpu --table=ablation --seeds=0,1,2 --groups_csv=
+# Then: python -m tools.aggregate exp/ablation_cpu exp/table1_cpu --out_dir=results/cpu --table=ablation --seeds=0,1,2
 . "$(dirname "$0")/common.sh"
 SCALE=${SCALE:-paper}
 TASKS=${TASKS:-pointmaze-large-navigate-v0 antmaze-medium-navigate-v0}

@@ -26,7 +26,6 @@
 #   FIG_TASK (pointmaze-teleport-navigate-v0), ABLATION_TASKS (pointmaze-large antmaze-medium),
 #   ANT_TASK (antmaze-teleport-navigate-v0), OUT (results/cpu), UNFINISHED (resume: a cell stopped midway continues
 #   from its rolling checkpoint, bit for bit as if never stopped; overwrite: it starts again),
-#   REPS (bootstrap resamples per interval in export; default tools.stats.REPS, the committed tables' count).
 # Cost on a 2-core machine at WORKERS=2: a GCIVL or GCIQL cell 15-20 min, a HIQL cell 20-30 min, a
 # DreamHIQL cell 35-55 min, a CRL cell about 35 min, a QRL cell about 1-1.2 h (1.5 h before the
 # masked-max IQE); all steps from nothing about 30 h. Commit results/cpu after `export`.
@@ -92,30 +91,11 @@ giant() {
   TASKS=antmaze-giant-navigate-v0 SEEDS=0 VARIANTS=hiql bash scripts/sweeps/table1.sh
 }
 
-export_tables() {  # tools/rebuild.py repeats these calls on the committed runs: keep the two alike
+export_tables() {  # the runs' logs into OUT/runs, then every table of tools/tables.py from them
   local groups=()
   for g in $GROUPS_ALL; do [ -d "$SAVE_DIR/$g" ] && groups+=("$SAVE_DIR/$g"); done
-  "$PY" -m tools.export_runs "${groups[@]}" --to="$OUT/runs"
-  local reps=()
-  [ -n "${REPS:-}" ] && reps=(--reps="$REPS")
-  "$PY" -m tools.aggregate "$OUT/runs/table1_cpu" "$OUT/runs/table3_cpu" --out_dir="$OUT" \
-    --table=table1,table3,curves,figs45 "${reps[@]}"
-  # Each one-factor sweep beside Table 1's runs, which hold its default cells, at the seeds the sweep ran
-  # (SEEDS): Table 1 has more seeds of some cells, and every point of a figure should rest on the same seeds.
-  local sweep_seeds
-  sweep_seeds=$(echo $SEEDS | tr ' ' ,)
-  for name in fig3 fig6 table2 ablation; do
-    [ -d "$OUT/runs/${name}_cpu" ] &&
-      "$PY" -m tools.aggregate "$OUT/runs/${name}_cpu" "$OUT/runs/table1_cpu" --out_dir="$OUT" --table=$name \
-        --seeds="$sweep_seeds" --groups_csv= "${reps[@]}"  # groups.csv stays the one of the tables above
-  done
-  [ -d "$OUT/runs/long_cpu_long" ] &&  # beside the CPU preset's 50k cells of the same tasks
-    "$PY" -m tools.aggregate "$OUT/runs/long_cpu_long" "$OUT/runs/table1_cpu" --out_dir="$OUT" --table=long \
-      --groups_csv= "${reps[@]}"
-  for t in $TASKS; do
-    local dream=("$OUT"/runs/table1_cpu/"$t"__dream_hiql__sd*)
-    [ -e "${dream[0]}" ] && "$PY" -m tools.mechanism "${dream[@]}" --out="$OUT/mechanism_${t%-navigate-v0}.md"
-  done
+  "$PY" -m tools.export_runs "${groups[@]}" --to="$OUT/runs" || return 1
+  "$PY" -m tools.rebuild "$OUT" "$OUT/runs" || return 1
   # the README's synced blocks name results/cpu/: refresh them only when that is what was rebuilt
   if [ "$OUT" = results/cpu ]; then "$PY" -m tools.sync_readme; fi
   return 0
