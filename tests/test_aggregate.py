@@ -78,8 +78,6 @@ def runs_root(tmp_path_factory):
     return str(root)
 
 
-
-
 def md_section(text, heading):
     """The Markdown table rows (cells, header first) under ``## heading`` (or the first table, heading None)."""
     lines = (text.split(f'## {heading}\n', 1)[1] if heading else text).split('\n## ', 1)[0].splitlines()
@@ -210,3 +208,17 @@ def test_table2_paired_by_seed_with_identical_networks(tmp_path):
     assert on_off[4:6] == ['15.0 [-48.5, 78.5] (no detectable difference)', '15.0 [10.0, 20.0]']
     # one task, 2 episodes: seed 0 at 0.6 / 0.5, seed 1 at 0.4 / 0.2 -> sqrt((0.245 + 0.2) / 2) = 47.2 points
     assert on_off[6:] == ['47.2', 'novelty, value'] and long_on[7] == long_off[7] == 'novelty'
+
+
+def test_long_table_shows_what_the_low_actor_receives_over_the_runs_that_logged_it(tmp_path):
+    received = {'step': 400, 'training/low_actor/adv_corr': 0.9, 'training/low_actor/sign_flip': 0.125,
+                'training/low_actor/cross_var_share': 0.25}
+    for seed in (0, 1):
+        make_run(str(tmp_path / 'runs'), f'hiql__sd{seed}', seed, [0.0, 0.5], [1, 400], preset='cpu_long')
+        run = make_run(str(tmp_path / 'runs'), f'dream__sd{seed}', seed, [0.0, 0.4], [1, 400], agent=DREAM_CONFIG,
+                       mode='decoupled', preset='cpu_long')
+        with open(os.path.join(run, 'train.csv'), 'w', newline='') as f:  # seed 1 ran before the metrics existed
+            csv.writer(f).writerows([list(received), list(received.values())] if seed == 0 else [['step'], [400]])
+    aggregate.main([str(tmp_path / 'runs'), f'--out_dir={tmp_path}', '--table=long'])
+    assert md_section((tmp_path / 'long.md').read_text(), 'What the low-level policy receives')[1:] == [
+        [TASK, 'DreamHIQL', '1 of 2', '400', '0.900 ± 0.000', '0.125 ± 0.000', '0.250 ± 0.000']]

@@ -19,6 +19,8 @@ from tools.runs import OVERALL, load_run, read_train_log
 MECHANISM = ('training/novelty/r_high', 'training/novelty/r_low', 'training/low_actor/explore_share',
              'training/low_actor/adv_exploit', 'training/low_actor/adv_mix', 'training/low_actor/v_exploit_mean',
              'training/low_actor/v_explore_mean', 'training/low_actor/in_warmup')
+# what the low-level policy receives against HIQL's advantage (logged by runs made since these were added)
+RECEIVED = ('training/low_actor/adv_corr', 'training/low_actor/sign_flip', 'training/low_actor/cross_var_share')
 KEYS = ['task', 'agent', 'preset', 'train_steps', 'eval_episodes', 'high', 'low_dataset', 'low', 'all_low', 'ratio',
         'setting']
 
@@ -80,8 +82,8 @@ def load_frame(run_dirs, seeds=None):
         evals = pd.DataFrame(run.evals).rename(columns={OVERALL: 'success'})
         evals = evals[['step', 'success'] + [c for c in evals if c.startswith('evaluation/task') and
                                              c.endswith('_success')]]
-        train = pd.DataFrame([dict(step=s, **{c: row.get(c) for c in MECHANISM})
-                              for s, row in read_train_log(run.path).items()], columns=['step', *MECHANISM])
+        train = pd.DataFrame([dict(step=s, **{c: row.get(c) for c in MECHANISM + RECEIVED})
+                              for s, row in read_train_log(run.path).items()], columns=['step', *MECHANISM, *RECEIVED])
         rows = evals.merge(train.apply(pd.to_numeric, errors='coerce'), on='step', how='outer')
         parts.append(rows.assign(**{k: [v] * len(rows) for k, v in common.items()}))
     frame = pd.concat(parts, ignore_index=True)

@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from tools import stats
-from tools.frame import MECHANISM
+from tools.frame import MECHANISM, RECEIVED
 from tools.runs import REPO_ROOT, read_train_log
 from utils.files import save_figure, write_text_atomic
 
@@ -25,6 +25,7 @@ TASK_ORDER = [f'{b}maze-{m}-navigate-v0' for b in ('point', 'ant', 'humanoid') f
 BOOTSTRAP = dict(reps=stats.REPS, seed=0)  # every interval's resamples and seed (--reps, --bootstrap_seed)
 METRIC_NAMES = dict(zip(MECHANISM, ('R on D_high', 'R on D_low', 'explore share', 'mean advantage, V_exploit',
                                     'mean advantage, V_mix', 'mean V_exploit', 'mean V_explore', 'in warm-up')))
+RECEIVED_NAMES = dict(zip(RECEIVED, ('corr(A_mix, A_exploit)', 'sign differs', "cross term's variance share")))
 with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), 'captions.txt')) as _f:  # [name], a paragraph
     CAPTIONS = {b[0][1:-1]: ' '.join(x for x in b[1:] if x) for b in (p.split('\n') for p in _f.read().split('\n\n'))
                 if b[0].startswith('[')}
@@ -325,6 +326,11 @@ def metrics_at(frame, paths, steps, metrics):
     rows = frame[frame.path.isin(paths)]
     return [(s, {m: (float(at[m].mean()), float(at[m].std(ddof=0))) for m in metrics if at[m].notna().all()})
             for s in steps for at in [rows[rows.step == s]] if at.path.nunique() == len(paths)]
+
+
+def metric_cells(values):
+    """CSV cells of metrics_at's {metric: (mean, std)}: ``r_high``, ``r_high_std``, ... to six significant digits."""
+    return {m.split('/')[-1] + k: f'{values[m][i]:.6g}' for m in values for i, k in ((0, ''), (1, '_std'))}
 
 
 def common_steps(frame, paths, column):

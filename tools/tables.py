@@ -14,8 +14,9 @@ import math
 import os
 from typing import Callable
 
-from tools.frame import describe
-from tools.render import METRIC_NAMES, common_steps, curve, interval_of, markdown, metrics_at, num, pct, task_key
+from tools.frame import RECEIVED, describe
+from tools.render import (METRIC_NAMES, RECEIVED_NAMES, common_steps, curve, interval_of, markdown, metric_cells,
+                          metrics_at, num, pct, task_key)
 
 with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), 'published.json')) as _file:
     PUBLISHED = json.load(_file)
@@ -195,8 +196,8 @@ def last_metrics(b):
         diff = None if ref is None or ref is c else c.g.mean - ref.g.mean
         rows.append([c.task, c.preset, c.arm, '—' if diff is None else f'{100 * diff:+.1f}']
                     + [f'{at[m][0]:.3g} ± {at[m][1]:.2g}' if m in at else '—' for m in R_METRICS])
-        b.csv.append(dict(kind='mechanism', task=c.task, preset=c.preset, arm=c.arm, mean=num(diff), **{
-            m.split('/')[-1] + s: f'{at[m][i]:.6g}' for m in at for i, s in ((0, ''), (1, '_std'))}))
+        b.csv.append(dict(kind='mechanism', task=c.task, preset=c.preset, arm=c.arm, mean=num(diff),
+                          **metric_cells(at)))
     b.section('Mechanism at the last step', 'ablation_metrics', rows, ['task', 'preset', 'setting',
               'vs DreamHIQL (points)'] + [f'{METRIC_NAMES[m]} (last step)' for m in R_METRICS])
 
@@ -217,7 +218,7 @@ def long_arms(groups):
 
 def long_extra(b):
     """Both arms' success along training and DreamHIQL's R and explore share, a row of panels per cpu_long task."""
-    panels, along_rows, mech_rows = [], [], []
+    panels, along_rows, mech_rows, received_rows = [], [], [], []
     for task in sorted({c.task for c in b.cells if c.preset == 'cpu_long'}, key=task_key):
         cells = {c.arm: c for c in b.cells if (c.task, c.preset) == (task, 'cpu_long') and c.g is not None}
         est, lines, mech = {}, [], []
@@ -237,6 +238,7 @@ def long_extra(b):
                          color='tab:orange', label=METRIC_NAMES[m]) for m, ls in zip(R_METRICS, ('-', '--', ':'))]
             mech_rows += [[task, str(s)] + [f'{v[m][0]:.3f} ± {v[m][1]:.3f}' if m in v else '—' for m in R_METRICS]
                           for s, v in logged]
+        received_rows += received(b, task, [c for arm, c in cells.items() if arm != HIQL])
         if len(est) == 2:
             along_rows += [[task, str(s), est[HIQL][s].text(), est[DREAM][s].text(),
                             f'{100 * (est[DREAM][s].point - est[HIQL][s].point):+.1f}']
@@ -247,6 +249,22 @@ def long_extra(b):
     b.section('Along training', 'long_curves', along_rows, ['task', 'update', HIQL, DREAM, 'difference'])
     b.section('Mechanism along training', 'long_mechanism', mech_rows,
               ['task', 'update'] + [METRIC_NAMES[m] for m in R_METRICS])
+    b.section('What the low-level policy receives', 'long_received', received_rows,
+              ['task', 'setting', 'runs', 'update'] + list(RECEIVED_NAMES.values()))
+
+
+def received(b, task, cells):
+    """Each DreamHIQL arm's A_mix against A_exploit at its evaluation steps, over the runs that logged it."""
+    rows = []
+    for c in cells:
+        paths = [p for p in c.g.paths if b.frame[b.frame.path == p][RECEIVED[0]].notna().any()]
+        logged = metrics_at(b.frame, paths, curve(b.frame, c.g.paths)[0], list(RECEIVED)) if paths else []
+        for s, v in (x for x in logged if x[1]):
+            rows.append([task, c.arm, f'{len(paths)} of {c.n}', str(s)]
+                        + [f'{v[m][0]:.3f} ± {v[m][1]:.3f}' if m in v else '—' for m in RECEIVED])
+            b.csv.append(dict(kind='received', task=task, preset=c.preset, arm=c.arm, step=str(s), n=len(paths),
+                              **metric_cells(v)))
+    return rows
 
 
 def curves_extra(b):
@@ -274,8 +292,8 @@ def mechanism_extra(b):
         common = common_steps(b.frame, g.paths, R_METRICS[0])
         steps = sorted({min(common, key=lambda c: (abs(c - s), c)) for s in (1000, 10000, 25000, 50000)})
         at = metrics_at(b.frame, g.paths, steps, list(METRIC_NAMES))
-        b.csv += [dict(kind='mechanism', task=g.task, preset=g.preset, step=str(s), n=g.n, **{
-            m.split('/')[-1] + k: f'{v[m][i]:.6g}' for m in v for i, k in ((0, ''), (1, '_std'))}) for s, v in at]
+        b.csv += [dict(kind='mechanism', task=g.task, preset=g.preset, step=str(s), n=g.n, **metric_cells(v))
+                  for s, v in at]
         b.sections.append((g.task, f'{g.n} run(s), mean ± std over runs (ddof=0):\n\n' + markdown(
             [[str(s)] + [f'{v[m][0]:.3g} ± {v[m][1]:.2g}' if m in v else '-' for m in METRIC_NAMES] for s, v in at],
             ['step'] + list(METRIC_NAMES.values()))))
