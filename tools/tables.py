@@ -255,9 +255,9 @@ def long_extra(b):
 
 def received(b, task, cells):
     """Each DreamHIQL arm's A_mix against A_exploit at its evaluation steps, over the runs that logged it."""
-    rows = []
+    rows, logging = [], set(b.frame.path[b.frame[RECEIVED[0]].notna()])  # the runs that logged the metrics
     for c in cells:
-        paths = [p for p in c.g.paths if b.frame[b.frame.path == p][RECEIVED[0]].notna().any()]
+        paths = [p for p in c.g.paths if p in logging]
         logged = metrics_at(b.frame, paths, curve(b.frame, c.g.paths)[0], list(RECEIVED)) if paths else []
         for s, v in (x for x in logged if x[1]):
             rows.append([task, c.arm, f'{len(paths)} of {c.n}', str(s)]
