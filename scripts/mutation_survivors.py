@@ -1,11 +1,17 @@
 """The mutation survey's tally and its survivors, each as the line it changed (docs/mutation.md).
 
     python scripts/mutation_survivors.py [--all]      # after `mutmut run` (scripts/mutation_survey.sh)
+    python scripts/mutation_survivors.py --recheck tests/test_x.py ...   # run these tests on each survivor
 
 Reads mutmut's results beside the mutated copy of the tree (``mutants/<file>.meta``, exit code per mutant) and
 the mutated sources (``mutants/<file>``: every mutant is a copy of its function, ``<name>__mutmut_<n>``
 beside ``<name>__mutmut_orig``). Prints, per file, the count of each verdict, then each survivor (``--all``:
 also the mutants no selected test reaches) as ``function #n: original line -> mutated line``.
+
+``--recheck`` runs the given test files against each survivor, the way mutmut runs a mutant (in the mutated
+tree, ``MUTANT_UNDER_TEST`` naming it), and says which the files now kill. A test file added to setup.cfg's
+selection makes mutmut reset every verdict and run the whole survey again; this checks new tests against the
+survivors alone (a test added can kill a mutant, never revive one).
 """
 
 import ast
@@ -15,6 +21,8 @@ import glob
 import json
 import os
 import re
+import shutil
+import subprocess
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -41,7 +49,17 @@ def changed_line(original, mutated):
     return f"{removed[0] if removed else '(nothing)'}  ->  {added[0] if added else '(removed)'}"
 
 
-def main(show_uncovered=False):
+def recheck(mutants_dir, key, test_files):
+    """True when ``test_files`` fail (kill the mutant ``key``) in the mutated tree."""
+    for path in test_files:
+        shutil.copy(os.path.join(ROOT, path), os.path.join(mutants_dir, path))
+    env = dict(os.environ, MUTANT_UNDER_TEST=key)
+    result = subprocess.run([sys.executable, '-m', 'pytest', '-x', '-q', '-p', 'no:cacheprovider', *test_files],
+                            cwd=mutants_dir, env=env, capture_output=True, text=True)
+    return result.returncode != 0
+
+
+def main(show_uncovered=False, recheck_files=()):
     mutants_dir = os.path.join(ROOT, 'mutants')
     metas = sorted(glob.glob(os.path.join(mutants_dir, '**', '*.py.meta'), recursive=True))
     if not metas:
@@ -63,9 +81,14 @@ def main(show_uncovered=False):
             original, mutated = sources.get((function, 'orig')), sources.get((function, n))
             where = function.replace('ǁ', '.').lstrip('x').lstrip('_').lstrip('.')
             line = changed_line(original, mutated) if original and mutated else '(source not found)'
+            if recheck_files and verdict == 'survived':
+                verdict = 'killed by ' + ', '.join(recheck_files) if recheck(mutants_dir, key, recheck_files) \
+                    else 'survived'
             print(f'- {verdict}: {where} #{n}: {line}')
     print('\nAll files: ' + ', '.join(f'{v} {k}' for k, v in sorted(totals.items())))
 
 
 if __name__ == '__main__':
-    main('--all' in sys.argv[1:])
+    args = sys.argv[1:]
+    main('--all' in args, [a for a in args[args.index('--recheck') + 1:] if a != '--all'] if '--recheck' in args
+         else ())
