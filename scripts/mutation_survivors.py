@@ -21,7 +21,6 @@ import glob
 import json
 import os
 import re
-import shutil
 import subprocess
 import sys
 
@@ -51,8 +50,10 @@ def changed_line(original, mutated):
 
 def recheck(mutants_dir, key, test_files):
     """True when ``test_files`` fail (kill the mutant ``key``) in the mutated tree."""
+    sys.path.insert(0, ROOT)
+    from utils.files import copy_file
     for path in test_files:
-        shutil.copy(os.path.join(ROOT, path), os.path.join(mutants_dir, path))
+        copy_file(os.path.join(ROOT, path), os.path.join(mutants_dir, path))
     env = dict(os.environ, MUTANT_UNDER_TEST=key)
     result = subprocess.run([sys.executable, '-m', 'pytest', '-x', '-q', '-p', 'no:cacheprovider', *test_files],
                             cwd=mutants_dir, env=env, capture_output=True, text=True)
