@@ -48,12 +48,16 @@ def changed_line(original, mutated):
     return f"{removed[0] if removed else '(nothing)'}  ->  {added[0] if added else '(removed)'}"
 
 
-def recheck(mutants_dir, key, test_files):
-    """True when ``test_files`` fail (kill the mutant ``key``) in the mutated tree."""
+def copy_into_mutated_tree(mutants_dir, test_files):
+    """The test files as they are now, into the mutated tree (mutmut copied the tests when it made it)."""
     sys.path.insert(0, ROOT)
     from utils.files import copy_file
     for path in test_files:
         copy_file(os.path.join(ROOT, path), os.path.join(mutants_dir, path))
+
+
+def recheck(mutants_dir, key, test_files):
+    """True when ``test_files`` fail (kill the mutant ``key``) in the mutated tree."""
     env = dict(os.environ, MUTANT_UNDER_TEST=key)
     result = subprocess.run([sys.executable, '-m', 'pytest', '-x', '-q', '-p', 'no:cacheprovider', *test_files],
                             cwd=mutants_dir, env=env, capture_output=True, text=True)
@@ -65,6 +69,8 @@ def main(show_uncovered=False, recheck_files=()):
     metas = sorted(glob.glob(os.path.join(mutants_dir, '**', '*.py.meta'), recursive=True))
     if not metas:
         sys.exit('error: no mutants/ results here; run bash scripts/mutation_survey.sh first.')
+    if recheck_files:
+        copy_into_mutated_tree(mutants_dir, recheck_files)
     totals = collections.Counter()
     for meta in metas:
         source_file = os.path.relpath(meta[:-len('.meta')], mutants_dir)

@@ -140,10 +140,12 @@ def value_batch(seed, batch_size=16, obs_dim=4):
                 masks=1.0 - success.astype(np.float32))
 
 
-def update_batch(seed, obs_dim=4, act_dim=2):
+def update_batch(seed, obs_dim=4, act_dim=2, suboptimal=True):
+    """Every key an update reads, at random; with a D_low half under ``suboptimal`` (DreamHIQL's batch)."""
     batch = dict(hand_batch(seed, obs_dim=obs_dim, act_dim=act_dim), **value_batch(seed + 100, obs_dim=obs_dim))
-    batch['suboptimal'] = dict(hand_batch(seed + 1, obs_dim=obs_dim, act_dim=act_dim),
-                               **value_batch(seed + 101, obs_dim=obs_dim))
+    if suboptimal:
+        batch['suboptimal'] = dict(hand_batch(seed + 1, obs_dim=obs_dim, act_dim=act_dim),
+                                   **value_batch(seed + 101, obs_dim=obs_dim))
     return batch
 
 
@@ -151,10 +153,7 @@ def update_batch(seed, obs_dim=4, act_dim=2):
                                           (dream_hiql.DreamHIQLAgent, DREAM_METRICS)], ids=['hiql', 'dream_hiql'])
 def test_an_update_logs_exactly_the_documented_metrics(cls, expected):
     agent = tiny_agent(cls)
-    batch = update_batch(0)
-    if cls is hiql.HIQLAgent:
-        batch.pop('suboptimal')
-    _, info = agent.update(batch)
+    _, info = agent.update(update_batch(0, suboptimal=cls is dream_hiql.DreamHIQLAgent))
     assert set(info) == expected
 
 

@@ -65,10 +65,6 @@ def test_the_low_actor_logs_both_values_at_s_t():
     assert abs(e.mean() - e1.mean()) > 1e-4 and abs(x.mean() - x1.mean()) > 1e-4  # s_{t+1} would show
 
 
-def moved_modules(grads):
-    return {name for name, g in grads.items() if any(float(jnp.abs(x).max()) > 0 for x in jax.tree_util.tree_leaves(g))}
-
-
 @pytest.mark.parametrize('rep_grad', [False, True])
 @pytest.mark.parametrize('agent_name', ['hiql', 'dream_hiql'])
 def test_each_actor_loss_trains_its_actor_and_phi_only_if_asked(agent_name, rep_grad):
@@ -76,18 +72,17 @@ def test_each_actor_loss_trains_its_actor_and_phi_only_if_asked(agent_name, rep_
     and the low actor's phi(s, w) input passes gradient to phi only with ``low_actor_rep_grad``."""
     from agents.dream_hiql import DreamHIQLAgent
     from agents.hiql import HIQLAgent
+    from tests.test_dream_hiql import nonzero_modules
     agent = tiny_agent(HIQLAgent if agent_name == 'hiql' else DreamHIQLAgent, low_actor_rep_grad=rep_grad)
-    batch = update_batch(6)
-    if agent_name == 'hiql':
-        batch.pop('suboptimal')
+    batch = update_batch(6, suboptimal=agent_name == 'dream_hiql')
 
     @jax.jit
     def grads(params):
         return (jax.grad(lambda p: agent.low_actor_loss(batch, p)[0])(params),
                 jax.grad(lambda p: agent.high_actor_loss(batch, p)[0])(params))
     low, high = grads(agent.network.params)
-    assert moved_modules(low) == ({'modules_low_actor', 'modules_goal_rep'} if rep_grad else {'modules_low_actor'})
-    assert moved_modules(high) == {'modules_high_actor'}
+    assert nonzero_modules(low) == ({'modules_low_actor', 'modules_goal_rep'} if rep_grad else {'modules_low_actor'})
+    assert nonzero_modules(high) == {'modules_high_actor'}
 
 
 def test_acting_clips_a_mean_beyond_one():
