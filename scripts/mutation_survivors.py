@@ -2,6 +2,8 @@
 
     python scripts/mutation_survivors.py [--all]      # after `mutmut run` (scripts/mutation_survey.sh)
     python scripts/mutation_survivors.py --recheck tests/test_x.py ...   # run these tests on each survivor
+    python scripts/mutation_survivors.py --recheck tests/test_x.py --match 'agents.hiql.*'   # on some survivors
+    python scripts/mutation_survivors.py --unscored 'agents.*'           # the names no verdict is recorded for
 
 Reads mutmut's results beside the mutated copy of the tree (``mutants/<file>.meta``, exit code per mutant) and
 the mutated sources (``mutants/<file>``: every mutant is a copy of its function, ``<name>__mutmut_<n>``
@@ -12,11 +14,18 @@ also the mutants no selected test reaches) as ``function #n: original line -> mu
 tree, ``MUTANT_UNDER_TEST`` naming it), and says which the files now kill. A test file added to setup.cfg's
 selection makes mutmut reset every verdict and run the whole survey again; this checks new tests against the
 survivors alone (a test added can kill a mutant, never revive one).
+
+``--unscored PATTERN`` prints the mutants matching the pattern (mutmut's names, shell-style) that have no
+verdict yet. ``mutmut run NAME...`` reruns every mutant it is given, scored or not, slowest-estimated last,
+so a stopped survey given a pattern spends its first hours on mutants it has already scored; given these
+names it runs only what is left.
 """
 
+import argparse
 import ast
 import collections
 import difflib
+import fnmatch
 import glob
 import json
 import os
@@ -43,8 +52,8 @@ def mutant_sources(path):
 
 def changed_line(original, mutated):
     """``old -> new`` for the one line a mutant changed (the first, if several)."""
-    removed = [line.strip() for line in difflib.ndiff(original, mutated) if line.startswith('- ')]
-    added = [line.strip() for line in difflib.ndiff(original, mutated) if line.startswith('+ ')]
+    removed = [line[2:].strip() for line in difflib.ndiff(original, mutated) if line.startswith('- ')]
+    added = [line[2:].strip() for line in difflib.ndiff(original, mutated) if line.startswith('+ ')]
     return f"{removed[0] if removed else '(nothing)'}  ->  {added[0] if added else '(removed)'}"
 
 
@@ -64,11 +73,24 @@ def recheck(mutants_dir, key, test_files):
     return result.returncode != 0
 
 
-def main(show_uncovered=False, recheck_files=()):
-    mutants_dir = os.path.join(ROOT, 'mutants')
+def result_files(mutants_dir):
+    """mutmut's per-file results (``mutants/<file>.meta``), or a one-line exit when there are none."""
     metas = sorted(glob.glob(os.path.join(mutants_dir, '**', '*.py.meta'), recursive=True))
     if not metas:
         sys.exit('error: no mutants/ results here; run bash scripts/mutation_survey.sh first.')
+    return metas
+
+
+def unscored(mutants_dir, pattern):
+    """Names of the mutants matching ``pattern`` that mutmut has no verdict for."""
+    return [key for meta in result_files(mutants_dir)
+            for key, code in json.load(open(meta))['exit_code_by_key'].items()
+            if code is None and fnmatch.fnmatchcase(key, pattern)]
+
+
+def main(show_uncovered=False, recheck_files=(), match=('*',)):
+    mutants_dir = os.path.join(ROOT, 'mutants')
+    metas = result_files(mutants_dir)
     if recheck_files:
         copy_into_mutated_tree(mutants_dir, recheck_files)
     totals = collections.Counter()
@@ -82,7 +104,8 @@ def main(show_uncovered=False, recheck_files=()):
         for key, code in sorted(codes.items(), key=lambda kv: (kv[0].rsplit('__mutmut_', 1)[0],
                                                               int(kv[0].rsplit('_', 1)[1]))):
             verdict = VERDICTS.get(code, f'exit {code}')
-            if verdict != 'survived' and not (show_uncovered and verdict == 'no tests'):
+            if verdict != 'survived' and not (show_uncovered and verdict == 'no tests') or \
+                    not any(fnmatch.fnmatchcase(key, pattern) for pattern in match):
                 continue
             function, n = key.rsplit('.', 1)[1].rsplit('__mutmut_', 1)
             original, mutated = sources.get((function, 'orig')), sources.get((function, n))
@@ -95,7 +118,21 @@ def main(show_uncovered=False, recheck_files=()):
     print('\nAll files: ' + ', '.join(f'{v} {k}' for k, v in sorted(totals.items())))
 
 
+def parse_args(argv):
+    parser = argparse.ArgumentParser(description='The mutation survey\'s tally and its survivors.')
+    parser.add_argument('--all', action='store_true', help='also list the mutants no selected test reaches')
+    parser.add_argument('--recheck', nargs='+', default=(), metavar='TEST_FILE',
+                        help='run these test files on each survivor and say which they kill')
+    parser.add_argument('--match', nargs='+', default=('*',), metavar='PATTERN',
+                        help="list (and recheck) only the survivors whose mutmut name matches, e.g. 'agents.hiql.*'")
+    parser.add_argument('--unscored', metavar='PATTERN',
+                        help="print the names of the mutants matching PATTERN with no verdict yet, e.g. 'agents.*'")
+    return parser.parse_args(argv)
+
+
 if __name__ == '__main__':
-    args = sys.argv[1:]
-    main('--all' in args, [a for a in args[args.index('--recheck') + 1:] if a != '--all'] if '--recheck' in args
-         else ())
+    args = parse_args(sys.argv[1:])
+    if args.unscored:
+        print('\n'.join(unscored(os.path.join(ROOT, 'mutants'), args.unscored)))
+    else:
+        main(args.all, tuple(args.recheck), tuple(args.match))

@@ -40,14 +40,16 @@ def test_every_default_is_ogbenchs_and_the_specs(module, expected):
 # --- the parameter tree -----------------------------------------------------------------------------------
 
 
-def tiny_agent(cls=dream_hiql.DreamHIQLAgent, obs_dim=4, act_dim=2, **overrides):
+def tiny_agent(cls=dream_hiql.DreamHIQLAgent, obs_dim=4, act_dim=2, seed=0, lead=(1,), **overrides):
+    """An agent with tiny networks, built from zero examples of shape ``(*lead, obs_dim)`` and
+    ``(*lead, act_dim)`` (main.py passes a batch of one); ``overrides`` set config entries."""
     config = (dream_hiql if cls is dream_hiql.DreamHIQLAgent else hiql).get_config()
     config.actor_hidden_dims, config.value_hidden_dims, config.rep_dim = (8,), (6,), 3
     if cls is dream_hiql.DreamHIQLAgent:
         config.novelty_hidden_dims, config.warmup_steps = (5,), 0
     for key, value in overrides.items():
         config[key] = value
-    return cls.create(0, np.zeros((1, obs_dim), np.float32), np.zeros((1, act_dim), np.float32), config)
+    return cls.create(seed, np.zeros((*lead, obs_dim), np.float32), np.zeros((*lead, act_dim), np.float32), config)
 
 
 def dense(n_in, n_out, ensemble=()):

@@ -1,6 +1,6 @@
 """Checks of HIQL and DreamHIQL the other tests lacked until the mutation survey (docs/mutation.md) showed it:
 what the low actor receives, from the agent's own batch with a learned R; leading batch shapes other than
-(B, obs_dim)."""
+(B, obs_dim); construction from examples of any leading shape and from a PRNG key."""
 
 import jax
 import jax.numpy as jnp
@@ -104,3 +104,32 @@ def test_the_unset_entries_are_typed_so_the_command_line_parses_them(agent_name)
         typed.update(warmup_steps=int, suboptimal_batch_size=int)
     for key, kind in typed.items():
         assert config[key] is None and config.get_type(key) is kind, key
+
+
+
+def assert_same_params(a, b):
+    jax.tree_util.tree_map(np.testing.assert_array_equal, a.network.params, b.network.params)
+
+
+@pytest.mark.parametrize('agent_name', ['hiql', 'dream_hiql'])
+def test_create_needs_only_the_examples_last_axis(agent_name):
+    """The examples fix the input widths only: one unbatched row, a batch of one (what main.py passes) and a
+    batch of four build the same parameters (a concatenation or a shape read on another axis would not)."""
+    from agents import dream_hiql, hiql
+    cls = hiql.HIQLAgent if agent_name == 'hiql' else dream_hiql.DreamHIQLAgent
+    batch_of_one = tiny_agent(cls)
+    assert_same_params(tiny_agent(cls, lead=()), batch_of_one)
+    assert_same_params(tiny_agent(cls, lead=(4,)), batch_of_one)
+    assert batch_of_one.network.params['modules_low_actor']['mean_net']['kernel'].shape[-1] == 2
+
+
+@pytest.mark.parametrize('agent_name', ['hiql', 'dream_hiql'])
+def test_create_takes_a_prng_key_as_its_seed(agent_name):
+    """A key is used as given (what --num_seeds vmaps over), and the int seed n is the key PRNGKey(n)."""
+    from agents import dream_hiql, hiql
+    cls = hiql.HIQLAgent if agent_name == 'hiql' else dream_hiql.DreamHIQLAgent
+    assert_same_params(tiny_agent(cls, seed=jax.random.PRNGKey(3)), tiny_agent(cls, seed=3))
+    keys = jax.random.split(jax.random.PRNGKey(0), 2)
+    both = jax.vmap(lambda k: tiny_agent(cls, seed=k).network.params)(keys)
+    second = tiny_agent(cls, seed=keys[1]).network.params
+    jax.tree_util.tree_map(lambda x, y: np.testing.assert_allclose(x[1], y, rtol=1e-6, atol=1e-7), both, second)
