@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from agents import dream_hiql, hiql
-from tests.test_hiql import hand_batch, np_distribution, np_phi
+from tests.test_hiql import apart, hand_batch, np_distribution, np_phi
 
 HIQL_DEFAULTS = dict(
     agent_name='hiql', lr=3e-4, batch_size=1024, actor_hidden_dims=(512, 512, 512),
@@ -171,14 +171,6 @@ def test_dreamhiql_logs_r_on_each_dataset_and_the_novelty_loss():
 
 
 # --- Eq. 1 in numpy, for V_exploit and V_explore ------------------------------------------------------------
-
-
-def apart(agent, *modules):
-    """``agent`` with each named target value moved away from its online network (so a swap shows)."""
-    params = dict(agent.network.params)
-    for name in modules:
-        params[name] = jax.tree_util.tree_map(lambda p: 0.5 * p + 0.1, params[name])
-    return agent.replace(network=agent.network.replace(params=params))
 
 
 def np_members(agent, module, phi_module, s, g):

@@ -26,14 +26,14 @@ def test_the_received_advantage_metrics_of_an_agent_by_hand(mix):
     """With a learned R: adv_corr, sign_flip and cross_var_share of A_mix against A_exploit, the cross term
     (R(s_{t+1}) - R(s_t)) (V_explore - V_exploit)(s_{t+1}) of Eq. 18 under mix='value' and none under 'advantage'."""
     from tests.test_agent_contract import update_batch
-    from tests.test_dream_hiql import closed_form_terms, eq_16_18
+    from tests.test_dream_hiql import closed_form_terms, eq_16_18, mix_advantage
     agent = tiny_agent(mix=mix)
     batch = update_batch(8)
     e, e1, x, x1, r, r1 = closed_form_terms(agent, batch)
     if mix == 'value':
         adv, cross = eq_16_18(e, e1, x, x1, r, r1), (r1 - r) * (x1 - e1)
     else:
-        adv, cross = (1 - r) * (e1 - e) + r * (x1 - x), np.zeros_like(r)
+        adv, cross = mix_advantage(e, e1, x, x1, r), np.zeros_like(r)
     exploit = e1 - e
     _, info = agent.low_actor_advantage(batch)
     assert float(info['adv_corr']) == pytest.approx(np.corrcoef(adv, exploit)[0, 1], rel=1e-4)

@@ -208,8 +208,7 @@ def test_mix_advantage_is_one_weight_per_transition(two_regions):
         batch = dual_batch(high, low, config)
         adv, _ = agent.low_actor_advantage(batch)
         e, e1, x, x1, r, r1 = parts(agent, batch)
-        by_hand = ((1 - r) * (e1 - e) + r * (x1 - x) if mix == 'advantage'
-                   else (1 - r1) * e1 + r1 * x1 - ((1 - r) * e + r * x))
+        by_hand = mix_advantage(e, e1, x, x1, r) if mix == 'advantage' else eq_16_18(e, e1, x, x1, r, r1)
         np.testing.assert_allclose(np.asarray(adv), by_hand, rtol=1e-5, atol=1e-6)
     # the two forms differ by the cross term (R(s_{t+1}) - R(s_t)) (X' - E'), which is not zero here
     cross = (r1 - r) * (x1 - e1)
@@ -400,6 +399,11 @@ def closed_form_terms(agent, batch):
 def eq_16_18(e, e1, x, x1, r, r1):
     """A_l = V_mix(s_{t+1}, w) - V_mix(s_t, w), V_mix(s, g) = (1 - R(s)) V_exploit(s, g) + R(s) V_explore(s, g)."""
     return ((1 - r1) * e1 + r1 * x1) - ((1 - r) * e + r * x)
+
+
+def mix_advantage(e, e1, x, x1, r):
+    """mix='advantage': A_l = (1 - R(s_t)) (E' - E) + R(s_t) (X' - X), one weight per transition (no cross term)."""
+    return (1 - r) * (e1 - e) + r * (x1 - x)
 
 
 def share_of_explore(e, e1, x, x1, r, r1):

@@ -116,6 +116,14 @@ def hand_batch(seed, batch_size=16, obs_dim=3, act_dim=2):
                 high_actor_goals=draw(batch_size, obs_dim), high_actor_targets=draw(batch_size, obs_dim))
 
 
+def apart(agent, *modules):
+    """``agent`` with each named target value moved away from its online network (so a swap shows)."""
+    params = dict(agent.network.params)
+    for name in modules:
+        params[name] = jax.tree_util.tree_map(lambda p: 0.5 * p + 0.1, params[name])
+    return agent.replace(network=agent.network.replace(params=params))
+
+
 @pytest.fixture(scope='module')
 def loss_agent():
     """A tiny HIQL agent with learned (non-unit) actor standard deviations and a target value that differs
@@ -123,9 +131,8 @@ def loss_agent():
     c = get_config()
     c.actor_hidden_dims, c.value_hidden_dims, c.rep_dim, c.const_std = (16, 16), (16, 16), 4, False
     batch = hand_batch(0)
-    agent = HIQLAgent.create(0, batch['observations'][:1], batch['actions'][:1], c)
+    agent = apart(HIQLAgent.create(0, batch['observations'][:1], batch['actions'][:1], c), 'modules_target_value')
     params = dict(agent.network.params)
-    params['modules_target_value'] = jax.tree_util.tree_map(lambda p: 0.5 * p + 0.1, params['modules_target_value'])
     for name, log_stds in (('modules_low_actor', [-0.5, 0.3]), ('modules_high_actor', [0.2, -0.4, 0.1, -0.2])):
         params[name] = dict(params[name], log_stds=jnp.asarray(log_stds, jnp.float32))
     return agent.replace(network=agent.network.replace(params=params))

@@ -195,7 +195,7 @@ def last_metrics(b):
         ref = paper.get((c.task, c.preset))
         diff = None if ref is None or ref is c else c.g.mean - ref.g.mean
         rows.append([c.task, c.preset, c.arm, '—' if diff is None else f'{100 * diff:+.1f}']
-                    + [f'{at[m][0]:.3g} ± {at[m][1]:.2g}' if m in at else '—' for m in R_METRICS])
+                    + metric_texts(at, R_METRICS, '.3g', '.2g'))
         b.csv.append(dict(kind='mechanism', task=c.task, preset=c.preset, arm=c.arm, mean=num(diff),
                           **metric_cells(at)))
     b.section('Mechanism at the last step', 'ablation_metrics', rows, ['task', 'preset', 'setting',
@@ -214,6 +214,12 @@ def long_arms(groups):
     return [Arm(HIQL, hiql, paper=lambda t: PAPER_T3.get((t, 'hiql'))),
             Arm(DREAM, dream, paper=lambda t: PAPER_T3.get((t, 'dream_hiql')))] + [
         Arm(v, lambda g, v=v: dream(g, 'a_plus', *SWITCHES) and variant(g) == v) for v in found]
+
+
+def metric_texts(at, metrics, point='.3f', spread='.3f'):
+    """Each metric's ``mean ± std`` over seeds from ``at`` ({metric: (mean, std)}), or a dash where not logged (the
+    cell-level mechanism table keeps 3 significant digits; the along-training tables 3 decimals)."""
+    return [f'{at[m][0]:{point}} ± {at[m][1]:{spread}}' if m in at else '—' for m in metrics]
 
 
 def long_extra(b):
@@ -236,7 +242,7 @@ def long_extra(b):
             logged = metrics_at(b.frame, cells[DREAM].g.paths, sorted(est[DREAM]), R_METRICS)
             mech = [dict(x=[s for s, v in logged if m in v], y=[v[m][0] for _, v in logged if m in v], ls=ls,
                          color='tab:orange', label=METRIC_NAMES[m]) for m, ls in zip(R_METRICS, ('-', '--', ':'))]
-            mech_rows += [[task, str(s)] + [f'{v[m][0]:.3f} ± {v[m][1]:.3f}' if m in v else '—' for m in R_METRICS]
+            mech_rows += [[task, str(s)] + metric_texts(v, R_METRICS)
                           for s, v in logged]
         received_rows += received(b, task, [c for arm, c in cells.items() if arm != HIQL])
         if len(est) == 2:
@@ -261,7 +267,7 @@ def received(b, task, cells):
         logged = metrics_at(b.frame, paths, curve(b.frame, c.g.paths)[0], list(RECEIVED)) if paths else []
         for s, v in (x for x in logged if x[1]):
             rows.append([task, c.arm, f'{len(paths)} of {c.n}', str(s)]
-                        + [f'{v[m][0]:.3f} ± {v[m][1]:.3f}' if m in v else '—' for m in RECEIVED])
+                        + metric_texts(v, RECEIVED))
             b.csv.append(dict(kind='received', task=task, preset=c.preset, arm=c.arm, step=str(s), n=len(paths),
                               **metric_cells(v)))
     return rows
