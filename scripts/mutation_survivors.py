@@ -104,8 +104,8 @@ def main(show_uncovered=False, recheck_files=(), match=('*',)):
         for key, code in sorted(codes.items(), key=lambda kv: (kv[0].rsplit('__mutmut_', 1)[0],
                                                               int(kv[0].rsplit('_', 1)[1]))):
             verdict = VERDICTS.get(code, f'exit {code}')
-            if verdict != 'survived' and not (show_uncovered and verdict == 'no tests') or \
-                    not any(fnmatch.fnmatchcase(key, pattern) for pattern in match):
+            listed = verdict == 'survived' or (show_uncovered and verdict == 'no tests')
+            if not (listed and any(fnmatch.fnmatchcase(key, pattern) for pattern in match)):
                 continue
             function, n = key.rsplit('.', 1)[1].rsplit('__mutmut_', 1)
             original, mutated = sources.get((function, 'orig')), sources.get((function, n))

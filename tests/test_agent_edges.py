@@ -7,6 +7,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from agents.dream_hiql import DreamHIQLAgent
+from agents.hiql import HIQLAgent
 from tests.test_agent_contract import tiny_agent
 
 
@@ -83,7 +85,7 @@ def test_layer_norm_off_reaches_every_value_side_network():
 
 
 def test_an_unfilled_warm_up_is_refused_naming_the_fix():
-    from agents.dream_hiql import DreamHIQLAgent, get_config
+    from agents.dream_hiql import get_config
     config = get_config()
     config.actor_hidden_dims = config.value_hidden_dims = config.novelty_hidden_dims = (4,)
     message = ('warmup_steps is unset: main.py fills it from the dataset size (one pass over D_high, '
@@ -106,28 +108,23 @@ def test_the_unset_entries_are_typed_so_the_command_line_parses_them(agent_name)
         assert config[key] is None and config.get_type(key) is kind, key
 
 
-
 def assert_same_params(a, b):
     jax.tree_util.tree_map(np.testing.assert_array_equal, a.network.params, b.network.params)
 
 
-@pytest.mark.parametrize('agent_name', ['hiql', 'dream_hiql'])
-def test_create_needs_only_the_examples_last_axis(agent_name):
+@pytest.mark.parametrize('cls', [HIQLAgent, DreamHIQLAgent], ids=['hiql', 'dream_hiql'])
+def test_create_needs_only_the_examples_last_axis(cls):
     """The examples fix the input widths only: one unbatched row, a batch of one (what main.py passes) and a
     batch of four build the same parameters (a concatenation or a shape read on another axis would not)."""
-    from agents import dream_hiql, hiql
-    cls = hiql.HIQLAgent if agent_name == 'hiql' else dream_hiql.DreamHIQLAgent
     batch_of_one = tiny_agent(cls)
     assert_same_params(tiny_agent(cls, lead=()), batch_of_one)
     assert_same_params(tiny_agent(cls, lead=(4,)), batch_of_one)
     assert batch_of_one.network.params['modules_low_actor']['mean_net']['kernel'].shape[-1] == 2
 
 
-@pytest.mark.parametrize('agent_name', ['hiql', 'dream_hiql'])
-def test_create_takes_a_prng_key_as_its_seed(agent_name):
+@pytest.mark.parametrize('cls', [HIQLAgent, DreamHIQLAgent], ids=['hiql', 'dream_hiql'])
+def test_create_takes_a_prng_key_as_its_seed(cls):
     """A key is used as given (what --num_seeds vmaps over), and the int seed n is the key PRNGKey(n)."""
-    from agents import dream_hiql, hiql
-    cls = hiql.HIQLAgent if agent_name == 'hiql' else dream_hiql.DreamHIQLAgent
     assert_same_params(tiny_agent(cls, seed=jax.random.PRNGKey(3)), tiny_agent(cls, seed=3))
     keys = jax.random.split(jax.random.PRNGKey(0), 2)
     both = jax.vmap(lambda k: tiny_agent(cls, seed=k).network.params)(keys)

@@ -52,3 +52,5 @@ def test_flags_parse_as_documented():
     assert survivors.parse_args(['--recheck', 'tests/a.py', 'tests/b.py']).recheck == ['tests/a.py', 'tests/b.py']
     assert survivors.parse_args(['--all']).all and survivors.parse_args([]).recheck == ()
     assert survivors.parse_args(['--unscored', 'agents.*']).unscored == 'agents.*'
+    assert survivors.parse_args(['--match', 'a.*', 'b.*']).match == ['a.*', 'b.*']
+    assert survivors.parse_args([]).match == ('*',)

@@ -216,10 +216,10 @@ def long_arms(groups):
         Arm(v, lambda g, v=v: dream(g, 'a_plus', *SWITCHES) and variant(g) == v) for v in found]
 
 
-def metric_texts(at, metrics, point='.3f', spread='.3f'):
-    """Each metric's ``mean ± std`` over seeds from ``at`` ({metric: (mean, std)}), or a dash where not logged (the
-    cell-level mechanism table keeps 3 significant digits; the along-training tables 3 decimals)."""
-    return [f'{at[m][0]:{point}} ± {at[m][1]:{spread}}' if m in at else '—' for m in metrics]
+def metric_texts(at, metrics, point='.3f', spread='.3f', missing='—'):
+    """Each metric's ``mean ± std`` over seeds from ``at`` ({metric: (mean, std)}), or ``missing`` where not logged
+    (the mechanism tables keep 3 significant digits; the along-training tables 3 decimals)."""
+    return [f'{at[m][0]:{point}} ± {at[m][1]:{spread}}' if m in at else missing for m in metrics]
 
 
 def long_extra(b):
@@ -301,7 +301,7 @@ def mechanism_extra(b):
         b.csv += [dict(kind='mechanism', task=g.task, preset=g.preset, step=str(s), n=g.n, **metric_cells(v))
                   for s, v in at]
         b.sections.append((g.task, f'{g.n} run(s), mean ± std over runs (ddof=0):\n\n' + markdown(
-            [[str(s)] + [f'{v[m][0]:.3g} ± {v[m][1]:.2g}' if m in v else '-' for m in METRIC_NAMES] for s, v in at],
+            [[str(s)] + metric_texts(v, METRIC_NAMES, '.3g', '.2g', missing='-') for s, v in at],
             ['step'] + list(METRIC_NAMES.values()))))
 
 
